@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.20)
+project(grasplab VERSION 0.1.0 LANGUAGES C CXX)
+
+# grasplab: a remote robot lab server. One folder = one library = one job;
+# dependencies point one way: core <- sim, storage <- learning <- server.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "" FORCE)
+endif()
+
+option(GRASPLAB_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(GRASPLAB_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(GRASPLAB_BUILD_BENCH "Build the benchmark programs" ON)
+
+add_compile_options(-Wall -Wextra)
+if(GRASPLAB_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(cmake/dependencies.cmake)
+
+add_subdirectory(core)
+add_subdirectory(sim)
+add_subdirectory(storage)
+add_subdirectory(learning)
+add_subdirectory(server)
+
+if(GRASPLAB_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GRASPLAB_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

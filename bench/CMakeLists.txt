@@ -1,0 +1,1 @@
+# Benchmarks: programs that print figures (SPEC section 8); never pass/fail.

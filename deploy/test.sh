@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The whole test suite on a fresh machine: installs what is missing, builds
+# (normal and sanitizer builds), runs every test. Exit code 0 = all passed.
+#   deploy/test.sh            everything
+#   GRASPLAB_SKIP_SANITIZE=1  skip the ASan+UBSan build
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+jobs=${GRASPLAB_JOBS:-$(nproc)}
+
+deploy/install-deps.sh
+
+echo "== build (RelWithDebInfo) =="
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake --build build -j "$jobs"
+
+echo "== tests =="
+(cd build && ctest --output-on-failure -j "$jobs" --timeout 900)
+
+if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
+  echo "== sanitizer build (ASan + UBSan), sim and core tests =="
+  cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
+    -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
+  cmake --build build-asan -j "$jobs" --target core_tests sim_tests
+  export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
+  export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|sim)\.')
+fi
+echo "== all tests passed =="

@@ -1,0 +1,13 @@
+# sim: the simulated lab. Bullet world, PR2 kinematics and control, objects,
+# events, scene state. Perception (rendering, cameras, depth noise, point
+# clouds, segmentation, JPEG, mesh import) is the sub-library in perception/
+# so that OSMesa and PCL headers stay in few translation units.
+add_subdirectory(perception)
+
+add_library(grasplab_sim STATIC
+  src/placeholder.cpp
+)
+target_include_directories(grasplab_sim PUBLIC include)
+target_link_libraries(grasplab_sim
+  PUBLIC grasplab_core grasplab_sim_perception Eigen3::Eigen
+  PRIVATE PkgConfig::BULLET nlohmann_json::nlohmann_json)

@@ -1,0 +1,17 @@
+# Test suites mirror the source folders. Each suite is one GoogleTest binary
+# per module, registered with CTest through gtest_discover_tests.
+function(grasplab_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main Threads::Threads)
+  target_compile_definitions(${name} PRIVATE
+    GRASPLAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GRASPLAB_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(sim)
+add_subdirectory(storage)
+add_subdirectory(learning)
+add_subdirectory(server)
