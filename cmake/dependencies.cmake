@@ -26,9 +26,9 @@ find_package(Boost 1.74 REQUIRED)
 # PCL: find_package(PCL) fails on Debian 12 (its VTK wants MPI::MPI_C), the
 # pkg-config files work. Only the components we use.
 pkg_check_modules(PCL REQUIRED IMPORTED_TARGET
-  pcl_common-1.13 pcl_kdtree-1.13 pcl_search-1.13 pcl_filters-1.13
-  pcl_sample_consensus-1.13 pcl_segmentation-1.13 pcl_features-1.13
-  pcl_keypoints-1.13 pcl_registration-1.13 pcl_io-1.13)
+  pcl_common pcl_kdtree pcl_search pcl_filters
+  pcl_sample_consensus pcl_segmentation pcl_features
+  pcl_keypoints pcl_registration pcl_io)
 add_library(grasplab_pcl INTERFACE)
 target_link_libraries(grasplab_pcl INTERFACE PkgConfig::PCL Eigen3::Eigen)
 # PCL's pkg-config Cflags pull in -I for VTK etc.; silence warnings from its headers.

@@ -24,6 +24,6 @@ if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   cmake --build build-asan -j "$jobs" --target core_tests sim_tests
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|sim)\.')
+  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|sim|sim_perception)\.')
 fi
 echo "== all tests passed =="

@@ -7,7 +7,11 @@ function(grasplab_add_test name)
   target_compile_definitions(${name} PRIVATE
     GRASPLAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     GRASPLAB_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Test names in CTest are "<suite>.<Case>.<Test>" where <suite> is the
+  # binary's name without "_tests" (core, sim, sim_perception, storage ...).
+  string(REGEX REPLACE "_tests$" "" suite ${name})
+  gtest_discover_tests(${name} TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+    PROPERTIES TIMEOUT 600)
 endfunction()
 
 add_subdirectory(core)

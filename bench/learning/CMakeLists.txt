@@ -1,0 +1,1 @@
+# Benchmarks of learning/ (programs that print figures).

@@ -1,0 +1,1 @@
+# Benchmarks of server/ (programs that print figures).

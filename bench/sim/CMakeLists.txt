@@ -1,0 +1,1 @@
+# Benchmarks of sim/ (programs that print figures).

@@ -1,0 +1,1 @@
+# Benchmarks of storage/ (programs that print figures).
