@@ -23,11 +23,23 @@ endif()
 
 include(cmake/dependencies.cmake)
 
+# Modules can be left out of a developer build (they are all on by default
+# and in CI); a module is only buildable with everything it depends on.
+option(GRASPLAB_WITH_STORAGE "Build storage/" ON)
+option(GRASPLAB_WITH_LEARNING "Build learning/ (needs storage)" ON)
+option(GRASPLAB_WITH_SERVER "Build server/ (needs everything)" ON)
+
 add_subdirectory(core)
 add_subdirectory(sim)
-add_subdirectory(storage)
-add_subdirectory(learning)
-add_subdirectory(server)
+if(GRASPLAB_WITH_STORAGE)
+  add_subdirectory(storage)
+endif()
+if(GRASPLAB_WITH_LEARNING)
+  add_subdirectory(learning)
+endif()
+if(GRASPLAB_WITH_SERVER)
+  add_subdirectory(server)
+endif()
 
 if(GRASPLAB_BUILD_TESTS)
   enable_testing()

@@ -5,9 +5,13 @@
 add_subdirectory(perception)
 
 add_library(grasplab_sim STATIC
-  src/placeholder.cpp
+  src/mesh_builder.cpp
+  src/object_catalog.cpp
+  src/physics_world.cpp
+  src/pr2_kinematics.cpp
+  src/table.cpp
 )
-target_include_directories(grasplab_sim PUBLIC include)
+target_include_directories(grasplab_sim PUBLIC include PRIVATE src)
 target_link_libraries(grasplab_sim
   PUBLIC grasplab_core grasplab_sim_perception Eigen3::Eigen
   PRIVATE PkgConfig::BULLET nlohmann_json::nlohmann_json)

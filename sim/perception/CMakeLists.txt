@@ -1,11 +1,21 @@
 # sim perception: OSMesa renderer, camera models, Kinect-like depth noise,
 # depth -> point cloud, table-top segmentation (PCL), JPEG (TurboJPEG),
-# mesh import (assimp).
+# mesh import (assimp; PNG textures via libpng).
+# GL, PCL and assimp headers stay inside src/renderer.cpp,
+# src/segmentation.cpp and src/mesh_import.cpp.
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+
 add_library(grasplab_sim_perception STATIC
-  src/placeholder.cpp
+  src/camera.cpp
+  src/depth_sensor.cpp
+  src/jpeg.cpp
+  src/mesh_import.cpp
+  src/point_cloud_builder.cpp
+  src/renderer.cpp
+  src/segmentation.cpp
 )
 target_include_directories(grasplab_sim_perception PUBLIC include ../include)
 target_link_libraries(grasplab_sim_perception
   PUBLIC grasplab_core Eigen3::Eigen
-  PRIVATE PkgConfig::OSMESA PkgConfig::TURBOJPEG PkgConfig::ASSIMP grasplab_pcl
+  PRIVATE PkgConfig::OSMESA PkgConfig::TURBOJPEG PkgConfig::ASSIMP PkgConfig::PNG grasplab_pcl
           nlohmann_json::nlohmann_json)

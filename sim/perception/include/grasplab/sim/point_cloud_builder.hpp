@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 
+#include "grasplab/core/geometry.hpp"
 #include "grasplab/core/point_cloud.hpp"
 #include "grasplab/sim/camera.hpp"
 #include "grasplab/sim/renderer.hpp"

@@ -1,1 +1,0 @@
-// Replaced as the perception sources land.
