@@ -19,3 +19,7 @@ target_link_libraries(grasplab_sim_perception
   PUBLIC grasplab_core Eigen3::Eigen
   PRIVATE PkgConfig::OSMESA PkgConfig::TURBOJPEG PkgConfig::ASSIMP PkgConfig::PNG grasplab_pcl
           nlohmann_json::nlohmann_json)
+# Let our Assimp::aiAssertViolation (src/mesh_import.cpp) interpose the
+# library's aborting one in every executable that links this library.
+target_link_options(grasplab_sim_perception INTERFACE
+  "LINKER:--export-dynamic-symbol=_ZN6Assimp17aiAssertViolationEPKcS1_i")

@@ -18,8 +18,12 @@ CameraIntrinsics CameraIntrinsics::from_fov(int w, int h, double hfov_rad, doubl
   return k;
 }
 
-double CameraIntrinsics::hfov() const { return 2.0 * std::atan((width / 2.0) / fx); }
-double CameraIntrinsics::vfov() const { return 2.0 * std::atan((height / 2.0) / fy); }
+double CameraIntrinsics::hfov() const {
+  return 2.0 * std::atan((width / 2.0) / fx);
+}
+double CameraIntrinsics::vfov() const {
+  return 2.0 * std::atan((height / 2.0) / fy);
+}
 
 bool CameraIntrinsics::valid() const {
   auto finite = [](double v) { return std::isfinite(v); };

@@ -20,17 +20,17 @@ Status JpegEncoder::encode_rgb_into(const std::uint8_t* rgb, int width, int heig
                                     std::vector<std::uint8_t>& out) {
   if (!rgb) return make_error("invalid_argument", "no pixels given", "rgb");
   if (width < 1 || width > kMaxJpegSide)
-    return make_error("invalid_argument",
-                      "width " + std::to_string(width) + " outside 1.." + std::to_string(kMaxJpegSide),
-                      "width");
+    return make_error(
+        "invalid_argument",
+        "width " + std::to_string(width) + " outside 1.." + std::to_string(kMaxJpegSide), "width");
   if (height < 1 || height > kMaxJpegSide)
-    return make_error("invalid_argument",
-                      "height " + std::to_string(height) + " outside 1.." +
-                          std::to_string(kMaxJpegSide),
-                      "height");
+    return make_error(
+        "invalid_argument",
+        "height " + std::to_string(height) + " outside 1.." + std::to_string(kMaxJpegSide),
+        "height");
   if (quality < 1 || quality > 100)
-    return make_error("invalid_argument",
-                      "quality " + std::to_string(quality) + " outside 1..100", "quality");
+    return make_error("invalid_argument", "quality " + std::to_string(quality) + " outside 1..100",
+                      "quality");
   if (!handle_) return make_error("internal", "TurboJPEG compressor could not be created");
 
   // compress into a buffer sized for the worst case, so TurboJPEG never reallocates
@@ -78,10 +78,9 @@ Result<DecodedImage> decode_jpeg(std::span<const std::uint8_t> data, int max_sid
   }
   if (ht < 1 || ht > max_side) {
     tjDestroy(h);
-    return make_error("out_of_range",
-                      "JPEG height " + std::to_string(ht) + " outside 1.." +
-                          std::to_string(max_side),
-                      "height");
+    return make_error(
+        "out_of_range",
+        "JPEG height " + std::to_string(ht) + " outside 1.." + std::to_string(max_side), "height");
   }
   DecodedImage img;
   img.width = w;

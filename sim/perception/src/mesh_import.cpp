@@ -8,17 +8,31 @@
 #include <assimp/scene.h>
 #include <assimp/texture.h>
 
-#include <assimp/Importer.hpp>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <assimp/Importer.hpp>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <stdexcept>
 #include <system_error>
 
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/sim/jpeg.hpp"
+
+// Debian's assimp is built with ASSIMP_BUILD_DEBUG: a failed internal
+// assertion (reachable with a corrupt file) calls this function, whose
+// default aborts the process. Our definition interposes the library's (the
+// executable exports it, see CMakeLists.txt) and turns it into an exception
+// that the importer call below catches, so a corrupt file is an Error.
+namespace Assimp {
+__attribute__((visibility("default"))) void aiAssertViolation(const char* expression,
+                                                              const char* file, int line) {
+  throw std::runtime_error(std::string("assimp internal check failed: ") + expression + " (" +
+                           file + ":" + std::to_string(line) + ")");
+}
+}  // namespace Assimp
 
 namespace grasplab::sim {
 namespace {
@@ -43,7 +57,8 @@ Result<std::vector<std::uint8_t>> read_file(const fs::path& file, std::uintmax_t
   std::ifstream in(file, std::ios::binary);
   if (!in) return file_error("io_error", file, "cannot be opened");
   std::vector<std::uint8_t> data(static_cast<std::size_t>(size));
-  if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(size)))
+  if (size > 0 &&
+      !in.read(reinterpret_cast<char*>(data.data()), static_cast<std::streamsize>(size)))
     return file_error("io_error", file, "read failed");
   return data;
 }
@@ -59,7 +74,8 @@ Status check_options(const MeshImportOptions& o) {
 // file coordinates -> object coordinates: R_rpy * R_up * diag(scale)
 Eigen::Matrix3d import_rotation(const MeshImportOptions& o) {
   Eigen::Matrix3d r_up = Eigen::Matrix3d::Identity();
-  if (o.up_axis == UpAxis::kY) r_up = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  if (o.up_axis == UpAxis::kY)
+    r_up = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const Eigen::Matrix3d r_rpy = (Eigen::AngleAxisd(o.rotation_rpy.z, Eigen::Vector3d::UnitZ()) *
                                  Eigen::AngleAxisd(o.rotation_rpy.y, Eigen::Vector3d::UnitY()) *
                                  Eigen::AngleAxisd(o.rotation_rpy.x, Eigen::Vector3d::UnitX()))
@@ -69,7 +85,8 @@ Eigen::Matrix3d import_rotation(const MeshImportOptions& o) {
 
 Eigen::Matrix4d to_eigen(const aiMatrix4x4& m) {
   Eigen::Matrix4d e;
-  e << m.a1, m.a2, m.a3, m.a4, m.b1, m.b2, m.b3, m.b4, m.c1, m.c2, m.c3, m.c4, m.d1, m.d2, m.d3, m.d4;
+  e << m.a1, m.a2, m.a3, m.a4, m.b1, m.b2, m.b3, m.b4, m.c1, m.c2, m.c3, m.c4, m.d1, m.d2, m.d3,
+      m.d4;
   return e;
 }
 
@@ -79,7 +96,8 @@ void collect_instances(const aiNode* node, const Eigen::Matrix4d& parent,
   if (!node || depth > 64) return;
   const Eigen::Matrix4d t = parent * to_eigen(node->mTransformation);
   for (unsigned i = 0; i < node->mNumMeshes; ++i) out.emplace_back(node->mMeshes[i], t);
-  for (unsigned c = 0; c < node->mNumChildren; ++c) collect_instances(node->mChildren[c], t, out, depth + 1);
+  for (unsigned c = 0; c < node->mNumChildren; ++c)
+    collect_instances(node->mChildren[c], t, out, depth + 1);
 }
 
 struct LoadedScene {
@@ -95,19 +113,25 @@ Result<LoadedScene> open_scene(const fs::path& file) {
   LoadedScene ls;
   ls.importer = std::make_unique<Assimp::Importer>();
   ls.importer->SetPropertyBool(AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION, true);
-  ls.importer->SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+  ls.importer->SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
+                                  aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const unsigned flags = aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
                          aiProcess_GenSmoothNormals | aiProcess_SortByPType |
                          aiProcess_ValidateDataStructure;
+  std::string why;
   try {
     // ReadFile (not ReadFileFromMemory) so OBJ finds its .mtl next to it
     ls.scene = ls.importer->ReadFile(file.string(), flags);
+    if (!ls.scene) why = ls.importer->GetErrorString();
+  } catch (const std::exception& e) {
+    ls.scene = nullptr;
+    why = e.what();
   } catch (...) {
     ls.scene = nullptr;
+    why = "unknown failure";
   }
   if (!ls.scene || !ls.scene->mRootNode || (ls.scene->mFlags & AI_SCENE_FLAGS_INCOMPLETE))
-    return file_error("corrupt", file,
-                      std::string("not a readable mesh file: ") + ls.importer->GetErrorString());
+    return file_error("corrupt", file, "not a readable mesh file: " + why);
   collect_instances(ls.scene->mRootNode, Eigen::Matrix4d::Identity(), ls.instances, 0);
   std::size_t verts = 0, tris = 0;
   for (auto& [mi, t] : ls.instances) {
@@ -118,11 +142,13 @@ Result<LoadedScene> open_scene(const fs::path& file) {
     tris += m->mNumFaces;
   }
   if (verts > kMaxMeshVertices)
-    return file_error("out_of_range", file,
-                      std::to_string(verts) + " vertices, more than " + std::to_string(kMaxMeshVertices));
+    return file_error(
+        "out_of_range", file,
+        std::to_string(verts) + " vertices, more than " + std::to_string(kMaxMeshVertices));
   if (tris > kMaxMeshTriangles)
-    return file_error("out_of_range", file,
-                      std::to_string(tris) + " triangles, more than " + std::to_string(kMaxMeshTriangles));
+    return file_error(
+        "out_of_range", file,
+        std::to_string(tris) + " triangles, more than " + std::to_string(kMaxMeshTriangles));
   if (tris == 0) return file_error("corrupt", file, "no triangles in the file");
   return ls;
 }
@@ -148,7 +174,8 @@ Result<std::shared_ptr<const Texture>> load_texture(const aiScene* scene, const 
     bytes = std::move(*data);
   }
   Result<DecodedImage> img = make_error("corrupt", "unknown image format");
-  if (bytes.size() >= 8 && bytes[0] == 0x89 && bytes[1] == 'P' && bytes[2] == 'N' && bytes[3] == 'G')
+  if (bytes.size() >= 8 && bytes[0] == 0x89 && bytes[1] == 'P' && bytes[2] == 'N' &&
+      bytes[3] == 'G')
     img = decode_png(bytes, kMaxTextureSide);
   else if (bytes.size() >= 3 && bytes[0] == 0xFF && bytes[1] == 0xD8)
     img = decode_jpeg(bytes, kMaxTextureSide);
@@ -161,7 +188,9 @@ Result<std::shared_ptr<const Texture>> load_texture(const aiScene* scene, const 
 }
 
 std::array<std::uint8_t, 3> to_rgb8(const aiColor4D& c) {
-  auto q = [](float v) { return static_cast<std::uint8_t>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f); };
+  auto q = [](float v) {
+    return static_cast<std::uint8_t>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+  };
   return {q(c.r), q(c.g), q(c.b)};
 }
 
@@ -207,7 +236,8 @@ Result<Mesh> load_mesh(const fs::path& file, const MeshImportOptions& options) {
 
     // colour of this sub-mesh when it has no vertex colours
     std::array<std::uint8_t, 3> fallback = {180, 180, 180};
-    const bool uses_texture = out.texture && static_cast<int>(m->mMaterialIndex) == textured_material;
+    const bool uses_texture =
+        out.texture && static_cast<int>(m->mMaterialIndex) == textured_material;
     if (options.color) {
       fallback = *options.color;
     } else if (uses_texture) {
@@ -219,7 +249,8 @@ Result<Mesh> load_mesh(const fs::path& file, const MeshImportOptions& options) {
     }
     for (unsigned v = 0; v < m->mNumVertices; ++v) {
       const aiVector3D& p = m->mVertices[v];
-      const Eigen::Vector3d po = rot * scale.cwiseProduct(lin * Eigen::Vector3d(p.x, p.y, p.z) + tr);
+      const Eigen::Vector3d po =
+          rot * scale.cwiseProduct(lin * Eigen::Vector3d(p.x, p.y, p.z) + tr);
       if (!po.allFinite()) return file_error("corrupt", file, "non-finite vertex coordinates");
       for (int k = 0; k < 3; ++k) out.positions.push_back(static_cast<float>(po[k]));
       Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
@@ -280,7 +311,8 @@ Result<std::vector<std::vector<Vec3>>> load_mesh_pieces(const fs::path& file,
     pts.reserve(m->mNumVertices);
     for (unsigned v = 0; v < m->mNumVertices; ++v) {
       const aiVector3D& p = m->mVertices[v];
-      const Eigen::Vector3d po = rot * scale.cwiseProduct(lin * Eigen::Vector3d(p.x, p.y, p.z) + tr);
+      const Eigen::Vector3d po =
+          rot * scale.cwiseProduct(lin * Eigen::Vector3d(p.x, p.y, p.z) + tr);
       if (!po.allFinite()) return file_error("corrupt", file, "non-finite vertex coordinates");
       pts.push_back(from_eigen(po));
     }
@@ -295,7 +327,8 @@ Result<std::vector<std::vector<Vec3>>> load_mesh_pieces(const fs::path& file,
 }
 
 std::vector<Vec3> reduce_hull_points(const std::vector<Vec3>& points, std::size_t max_points) {
-  if (points.size() <= max_points || max_points == 0) return max_points == 0 ? std::vector<Vec3>{} : points;
+  if (points.size() <= max_points || max_points == 0)
+    return max_points == 0 ? std::vector<Vec3>{} : points;
   // extreme points along directions spread on a Fibonacci sphere
   std::set<std::size_t> chosen;
   const double golden = M_PI * (3.0 - std::sqrt(5.0));
@@ -330,9 +363,9 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
   auto bad = [&](const std::string& field, const std::string& what) {
     return make_error("invalid_argument", json_file.string() + ": " + field + " " + what, field);
   };
-  static const std::set<std::string> kKnown = {"name",  "label", "visual", "collision",
-                                               "scale", "up_axis", "rotation_rpy", "mass",
-                                               "friction", "color", "com_offset", "properties"};
+  static const std::set<std::string> kKnown = {"name",     "label",   "visual",       "collision",
+                                               "scale",    "up_axis", "rotation_rpy", "mass",
+                                               "friction", "color",   "com_offset",   "properties"};
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!kKnown.count(it.key())) return bad(it.key(), "is not a known field");
 
@@ -341,7 +374,8 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
       if (required) return bad(key, "is required");
       return ok_status();
     }
-    if (!j[key].is_string() || j[key].get<std::string>().empty() || j[key].get<std::string>().size() > 256)
+    if (!j[key].is_string() || j[key].get<std::string>().empty() ||
+        j[key].get<std::string>().size() > 256)
       return bad(key, "must be a non-empty string of at most 256 characters");
     out = j[key].get<std::string>();
     return ok_status();
@@ -361,7 +395,9 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
     if (!v.is_array() || v.size() != 3) return bad(key, "must be an array of 3 numbers");
     double c[3];
     for (int i = 0; i < 3; ++i)
-      if (Status s = get_number(v[i], std::string(key) + "[" + std::to_string(i) + "]", lo, hi, c[i]); !s)
+      if (Status s =
+              get_number(v[i], std::string(key) + "[" + std::to_string(i) + "]", lo, hi, c[i]);
+          !s)
         return s;
     out = {c[0], c[1], c[2]};
     return ok_status();
@@ -392,7 +428,8 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
     opt.up_axis = u == "y" ? UpAxis::kY : UpAxis::kZ;
   }
   if (j.contains("rotation_rpy"))
-    if (Status s = get_vec3("rotation_rpy", -2 * M_PI, 2 * M_PI, opt.rotation_rpy); !s) return s.error();
+    if (Status s = get_vec3("rotation_rpy", -2 * M_PI, 2 * M_PI, opt.rotation_rpy); !s)
+      return s.error();
   double mass = 0;
   if (!j.contains("mass")) return bad("mass", "is required");
   if (Status s = get_number(j["mass"], "mass", 0, 100, mass); !s) return s.error();
@@ -403,8 +440,9 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
   if (j.contains("color")) {
     Vec3 c;
     if (Status s = get_vec3("color", 0, 255, c); !s) return s.error();
-    opt.color = std::array<std::uint8_t, 3>{static_cast<std::uint8_t>(c.x), static_cast<std::uint8_t>(c.y),
-                                            static_cast<std::uint8_t>(c.z)};
+    opt.color =
+        std::array<std::uint8_t, 3>{static_cast<std::uint8_t>(c.x), static_cast<std::uint8_t>(c.y),
+                                    static_cast<std::uint8_t>(c.z)};
   }
   if (j.contains("com_offset")) {
     if (Status s = get_vec3("com_offset", -10, 10, spec.com); !s) return s.error();
@@ -417,8 +455,9 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
     if (!p.is_array()) return bad("properties", "must be an array of strings");
     for (const auto& t : p) {
       if (!t.is_string() || !kTags.count(t.get<std::string>()))
-        return bad("properties", "entries must be one of slippery, off_centre_mass, detachable, "
-                                 "fragile, moving_parts");
+        return bad("properties",
+                   "entries must be one of slippery, off_centre_mass, detachable, "
+                   "fragile, moving_parts");
       spec.properties.push_back(t.get<std::string>());
     }
   }
@@ -460,7 +499,8 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
     std::vector<Vec3> all;
     all.reserve(mesh->vertex_count());
     for (std::size_t v = 0; v < mesh->vertex_count(); ++v)
-      all.push_back({mesh->positions[3 * v], mesh->positions[3 * v + 1], mesh->positions[3 * v + 2]});
+      all.push_back(
+          {mesh->positions[3 * v], mesh->positions[3 * v + 1], mesh->positions[3 * v + 2]});
     pieces.push_back(std::move(all));
   }
 

@@ -41,8 +41,10 @@ std::vector<float> compute_normals(const Mesh& m) {
   for (std::size_t v = 0; v + 2 < n.size(); v += 3) {
     Eigen::Map<Eigen::Vector3f> nv(&n[v]);
     const float len = nv.norm();
-    if (len > 0) nv /= len;
-    else nv = Eigen::Vector3f::UnitZ();
+    if (len > 0)
+      nv /= len;
+    else
+      nv = Eigen::Vector3f::UnitZ();
   }
   return n;
 }
@@ -156,8 +158,7 @@ Result<std::unique_ptr<Renderer>> Renderer::create(int max_width, int max_height
   if (!impl->make_current(max_width, max_height))
     return make_error("unavailable", "OSMesa context could not be made current");
   impl->init_state();
-  if (glGetError() != GL_NO_ERROR)
-    return make_error("unavailable", "OpenGL state setup failed");
+  if (glGetError() != GL_NO_ERROR) return make_error("unavailable", "OpenGL state setup failed");
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
 }
 
@@ -168,10 +169,11 @@ int Renderer::add_mesh(const Mesh& mesh) {
   if (!mesh.normals.empty() && mesh.normals.size() != 3 * nv) return -1;
   if (!mesh.colors.empty() && mesh.colors.size() != 3 * nv) return -1;
   const bool textured = mesh.texture && mesh.texture->width > 0 && mesh.texture->height > 0 &&
-                        mesh.texture->rgb.size() ==
-                            static_cast<std::size_t>(mesh.texture->width) * mesh.texture->height * 3;
+                        mesh.texture->rgb.size() == static_cast<std::size_t>(mesh.texture->width) *
+                                                        mesh.texture->height * 3;
   if (textured && mesh.texcoords.size() != 2 * nv) return -1;
-  if (nv > static_cast<std::size_t>(INT32_MAX) || mesh.indices.size() > static_cast<std::size_t>(INT32_MAX))
+  if (nv > static_cast<std::size_t>(INT32_MAX) ||
+      mesh.indices.size() > static_cast<std::size_t>(INT32_MAX))
     return -1;
   for (std::uint32_t i : mesh.indices)
     if (i >= nv) return -1;
@@ -187,14 +189,16 @@ int Renderer::add_mesh(const Mesh& mesh) {
     glBufferData(target, static_cast<GLsizeiptr>(bytes), data, GL_STATIC_DRAW);
     return b;
   };
-  g.positions = upload(GL_ARRAY_BUFFER, mesh.positions.data(), mesh.positions.size() * sizeof(float));
+  g.positions =
+      upload(GL_ARRAY_BUFFER, mesh.positions.data(), mesh.positions.size() * sizeof(float));
   if (mesh.normals.empty()) {
     const std::vector<float> n = compute_normals(mesh);
     g.normals = upload(GL_ARRAY_BUFFER, n.data(), n.size() * sizeof(float));
   } else {
     g.normals = upload(GL_ARRAY_BUFFER, mesh.normals.data(), mesh.normals.size() * sizeof(float));
   }
-  if (!mesh.colors.empty()) g.colors = upload(GL_ARRAY_BUFFER, mesh.colors.data(), mesh.colors.size());
+  if (!mesh.colors.empty())
+    g.colors = upload(GL_ARRAY_BUFFER, mesh.colors.data(), mesh.colors.size());
   if (textured) {
     g.texcoords =
         upload(GL_ARRAY_BUFFER, mesh.texcoords.data(), mesh.texcoords.size() * sizeof(float));
@@ -237,10 +241,18 @@ void Renderer::remove_mesh(int id) {
   impl_->meshes.erase(it);
 }
 
-std::size_t Renderer::mesh_count() const { return impl_->meshes.size(); }
-double Renderer::last_draw_ms() const { return impl_->draw_ms; }
-double Renderer::last_readback_ms() const { return impl_->readback_ms; }
-std::uint64_t Renderer::skipped_items() const { return impl_->skipped; }
+std::size_t Renderer::mesh_count() const {
+  return impl_->meshes.size();
+}
+double Renderer::last_draw_ms() const {
+  return impl_->draw_ms;
+}
+double Renderer::last_readback_ms() const {
+  return impl_->readback_ms;
+}
+std::uint64_t Renderer::skipped_items() const {
+  return impl_->skipped;
+}
 
 Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> items,
                         RenderedView& out) {
@@ -386,7 +398,8 @@ Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> item
   }
   glBindBuffer(GL_ARRAY_BUFFER, 0);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
-  if (glGetError() != GL_NO_ERROR) return make_error("unavailable", "OpenGL reported an error while rendering");
+  if (glGetError() != GL_NO_ERROR)
+    return make_error("unavailable", "OpenGL reported an error while rendering");
   return ok_status();
 }
 

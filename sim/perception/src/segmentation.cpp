@@ -54,10 +54,11 @@ Status check_params(const SegmentationParams& p) {
       p.crop_min.y > p.crop_max.y || p.crop_min.z > p.crop_max.z)
     return make_error("invalid_argument", "crop box must be finite with min <= max per axis",
                       "params.crop_min");
-  const double span = std::max({p.crop_max.x - p.crop_min.x, p.crop_max.y - p.crop_min.y,
-                                p.crop_max.z - p.crop_min.z});
+  const double span = std::max(
+      {p.crop_max.x - p.crop_min.x, p.crop_max.y - p.crop_min.y, p.crop_max.z - p.crop_min.z});
   if (span / p.voxel_leaf_m > 1.0e6)
-    return make_error("invalid_argument", "crop box too large for the voxel leaf (> 1e6 voxels a side)",
+    return make_error("invalid_argument",
+                      "crop box too large for the voxel leaf (> 1e6 voxels a side)",
                       "params.crop_max");
   return ok_status();
 }
@@ -97,10 +98,9 @@ bool inside_convex(const std::vector<Eigen::Vector2f>& hull, const Eigen::Vector
 
 }  // namespace
 
-Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
-                                                      const std::vector<std::uint16_t>& point_labels,
-                                                      const SegmentationParams& params,
-                                                      SegmentationStats* stats) {
+Result<std::vector<SegmentedObject>> segment_tabletop(
+    const PointCloud& scene, const std::vector<std::uint16_t>& point_labels,
+    const SegmentationParams& params, SegmentationStats* stats) {
   SegmentationStats local;
   SegmentationStats& st = stats ? *stats : local;
   st = SegmentationStats{};
@@ -112,8 +112,8 @@ Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
                       "scene.points");
   if (!point_labels.empty() && point_labels.size() != scene.points.size())
     return make_error("invalid_argument",
-                      "point_labels has " + std::to_string(point_labels.size()) +
-                          " entries for " + std::to_string(scene.points.size()) + " points",
+                      "point_labels has " + std::to_string(point_labels.size()) + " entries for " +
+                          std::to_string(scene.points.size()) + " points",
                       "point_labels");
   for (std::size_t i = 0; i < scene.points.size(); ++i) {
     const ColoredPoint& p = scene.points[i];
@@ -127,9 +127,11 @@ Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
 
   // crop to the workspace and bin into voxels
   const float leaf = static_cast<float>(params.voxel_leaf_m);
-  const float x0 = static_cast<float>(params.crop_min.x), y0 = static_cast<float>(params.crop_min.y),
+  const float x0 = static_cast<float>(params.crop_min.x),
+              y0 = static_cast<float>(params.crop_min.y),
               z0 = static_cast<float>(params.crop_min.z);
-  const float x1 = static_cast<float>(params.crop_max.x), y1 = static_cast<float>(params.crop_max.y),
+  const float x1 = static_cast<float>(params.crop_max.x),
+              y1 = static_cast<float>(params.crop_max.y),
               z1 = static_cast<float>(params.crop_max.z);
   const std::uint64_t nx = static_cast<std::uint64_t>((x1 - x0) / leaf) + 1;
   const std::uint64_t ny = static_cast<std::uint64_t>((y1 - y0) / leaf) + 1;
@@ -158,12 +160,18 @@ Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
     while (b < keyed.size() && keyed[b].first == keyed[a].first) {
       const std::uint32_t i = keyed[b].second;
       const ColoredPoint& p = scene.points[i];
-      sx += p.x; sy += p.y; sz += p.z;
-      sr += p.r; sg += p.g; sb += p.b;
+      sx += p.x;
+      sy += p.y;
+      sz += p.z;
+      sr += p.r;
+      sg += p.g;
+      sb += p.b;
       const std::uint16_t l = point_labels.empty() ? 0 : point_labels[i];
       auto it = std::find_if(counts.begin(), counts.end(), [l](auto& c) { return c.first == l; });
-      if (it == counts.end()) counts.emplace_back(l, 1);
-      else ++it->second;
+      if (it == counts.end())
+        counts.emplace_back(l, 1);
+      else
+        ++it->second;
       ++b;
     }
     const double m = static_cast<double>(b - a);
@@ -171,8 +179,8 @@ Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
                                        [](auto& u, auto& v) { return u.second < v.second; });
     voxels.push_back({static_cast<float>(sx / m), static_cast<float>(sy / m),
                       static_cast<float>(sz / m), static_cast<std::uint8_t>(sr / m + 0.5),
-                      static_cast<std::uint8_t>(sg / m + 0.5), static_cast<std::uint8_t>(sb / m + 0.5),
-                      best->first});
+                      static_cast<std::uint8_t>(sg / m + 0.5),
+                      static_cast<std::uint8_t>(sb / m + 0.5), best->first});
     a = b;
   }
   st.voxel_points = voxels.size();
@@ -254,13 +262,17 @@ Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
     for (int ai : c.indices) {
       const VoxelPoint& v = voxels[above_index[ai]];
       obj.cloud.points.push_back({v.x, v.y, v.z, v.r, v.g, v.b});
-      cx += v.x; cy += v.y; cz += v.z;
+      cx += v.x;
+      cy += v.y;
+      cz += v.z;
       if (v.label != 0) {
         ++labelled;
-        auto it = std::find_if(counts.begin(), counts.end(),
-                               [&](auto& e) { return e.first == v.label; });
-        if (it == counts.end()) counts.emplace_back(v.label, 1);
-        else ++it->second;
+        auto it =
+            std::find_if(counts.begin(), counts.end(), [&](auto& e) { return e.first == v.label; });
+        if (it == counts.end())
+          counts.emplace_back(v.label, 1);
+        else
+          ++it->second;
       }
     }
     const double m = static_cast<double>(c.indices.size());

@@ -11,7 +11,9 @@ namespace {
 
 constexpr int kW = 640, kH = 480;
 
-std::vector<float> flat(float z) { return std::vector<float>(kW * kH, z); }
+std::vector<float> flat(float z) {
+  return std::vector<float>(kW * kH, z);
+}
 
 struct Stats {
   double mean = 0, sd = 0;

@@ -5,11 +5,11 @@
 #include <gtest/gtest.h>
 #include <png.h>
 
+#include <unistd.h>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <unistd.h>
 
 #include <Eigen/Core>
 
@@ -87,7 +87,8 @@ TEST_F(MeshImport, ObjWithVertexColoursAndScale) {
 
 TEST_F(MeshImport, PlyWithVertexColours) {
   std::string ply =
-      "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+      "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float "
+      "z\n"
       "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face 4\n"
       "property list uchar int vertex_indices\nend_header\n"
       "0 0 0 10 200 30\n1 0 0 10 200 30\n0 1 0 10 200 30\n0 0 1 10 200 30\n"
@@ -104,8 +105,8 @@ TEST_F(MeshImport, PlyWithVertexColours) {
 TEST_F(MeshImport, StlTakesTheGivenColour) {
   std::string stl = "solid t\n";
   auto facet = [&](const char* a, const char* b, const char* c) {
-    stl += std::string("facet normal 0 0 0\nouter loop\nvertex ") + a + "\nvertex " + b + "\nvertex " + c +
-           "\nendloop\nendfacet\n";
+    stl += std::string("facet normal 0 0 0\nouter loop\nvertex ") + a + "\nvertex " + b +
+           "\nvertex " + c + "\nendloop\nendfacet\n";
   };
   facet("0 0 0", "0 1 0", "1 0 0");
   facet("0 0 0", "1 0 0", "0 0 1");
@@ -172,8 +173,15 @@ std::vector<std::uint8_t> two_colour_texture(int w, int h) {
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       std::uint8_t* p = &rgb[(static_cast<std::size_t>(y) * w + x) * 3];
-      if (y < h / 2) { p[0] = 250; p[1] = 140; p[2] = 20; }
-      else { p[0] = 20; p[1] = 160; p[2] = 160; }
+      if (y < h / 2) {
+        p[0] = 250;
+        p[1] = 140;
+        p[2] = 20;
+      } else {
+        p[0] = 20;
+        p[1] = 160;
+        p[2] = 160;
+      }
     }
   return rgb;
 }
@@ -190,8 +198,8 @@ TEST_F(MeshImport, TexturedQuadWithPngTexture) {
   ASSERT_TRUE(m->texture);
   EXPECT_EQ(m->texture->width, 16);
   EXPECT_EQ(m->texture->height, 8);
-  EXPECT_EQ(m->texture->rgb[0], 250);                     // top row orange
-  EXPECT_EQ(m->texture->rgb[(7 * 16) * 3 + 1], 160);      // bottom row teal
+  EXPECT_EQ(m->texture->rgb[0], 250);                 // top row orange
+  EXPECT_EQ(m->texture->rgb[(7 * 16) * 3 + 1], 160);  // bottom row teal
   ASSERT_EQ(m->texcoords.size(), 2 * m->vertex_count());
   EXPECT_EQ(m->colors[0], 255);  // textured: colour does not darken the texture
 }
@@ -255,7 +263,7 @@ TEST_F(MeshImport, DescriptionAppliesScaleRotationMassAndRecentres) {
 }
 
 TEST_F(MeshImport, DescriptionUpAxisYStandsTheObjectUpAndUsesTheCollisionFile) {
-  write("tall.obj", obj_box(1, 3, 1, false));   // tall along file y
+  write("tall.obj", obj_box(1, 3, 1, false));  // tall along file y
   // two collision pieces, one OBJ object each
   write("tall_col.obj",
         "o a\nv 0 0 0\nv 1 0 0\nv 0 1.5 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
@@ -299,13 +307,15 @@ TEST_F(MeshImport, MissingCorruptEmptyFilesAreErrorsNotCrashes) {
     EXPECT_EQ(r.error().code, "corrupt") << ext << ": " << r.error().to_string();
   }
   // a truncated PLY
-  auto trunc = load_mesh(write("t.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
-                                        "property float y\nproperty float z\nelement face 4\n"
-                                        "property list uchar int vertex_indices\nend_header\n0 0 0\n"),
+  auto trunc = load_mesh(write("t.ply",
+                               "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\n"
+                               "property float y\nproperty float z\nelement face 4\n"
+                               "property list uchar int vertex_indices\nend_header\n0 0 0\n"),
                          MeshImportOptions{});
   EXPECT_FALSE(trunc.ok());
   // a face index out of range
-  auto bad_index = load_mesh(write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"), MeshImportOptions{});
+  auto bad_index =
+      load_mesh(write("bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"), MeshImportOptions{});
   EXPECT_FALSE(bad_index.ok());
 
   MeshImportOptions neg;
@@ -333,10 +343,12 @@ TEST_F(MeshImport, BadDescriptionsNameTheFileAndField) {
   EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","mass":"heavy"})"), "mass");
   EXPECT_EQ(field_of(R"({"visual":"c.obj","mass":1})"), "name");
   EXPECT_EQ(field_of(R"({"name":"c","visual":"none.obj","mass":1})"), "visual");
-  EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","collision":"none.obj","mass":1})"), "collision");
+  EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","collision":"none.obj","mass":1})"),
+            "collision");
   EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","mass":1,"up_axis":"x"})"), "up_axis");
   EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","mass":1,"color":[1,2,300]})"), "color[2]");
-  EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","mass":1,"properties":["magic"]})"), "properties");
+  EXPECT_EQ(field_of(R"({"name":"c","visual":"c.obj","mass":1,"properties":["magic"]})"),
+            "properties");
   EXPECT_EQ(load_object_description(dir_ / "missing.json").error().code, "not_found");
 }
 
@@ -347,7 +359,7 @@ TEST(HullReduction, KeepsAtMostTheLimitAndOnlyHullPoints) {
   for (int i = 0; i < 5000; ++i) {
     Eigen::Vector3d p(g(rng), g(rng), g(rng));
     p = p.normalized() * 0.05;  // on a sphere of 5 cm
-    if (i % 2) p *= 0.5;         // and inside it
+    if (i % 2) p *= 0.5;        // and inside it
     pts.push_back({p.x(), p.y(), p.z()});
   }
   const auto hull = reduce_hull_points(pts, 100);
@@ -358,7 +370,9 @@ TEST(HullReduction, KeepsAtMostTheLimitAndOnlyHullPoints) {
 }
 
 // Real scanned objects (../shared/assets), sizes from ASSETS.md.
-fs::path assets() { return fs::path(GRASPLAB_SOURCE_DIR) / ".." / "shared" / "assets" / "objects"; }
+fs::path assets() {
+  return fs::path(GRASPLAB_SOURCE_DIR) / ".." / "shared" / "assets" / "objects";
+}
 
 class SharedAssets : public ::testing::Test {
  protected:
@@ -381,8 +395,9 @@ class SharedAssets : public ::testing::Test {
 };
 
 TEST_F(SharedAssets, DuckStandsUpWithItsTextureAndRealSize) {
-  auto s = load(R"({"name":"duck","visual":")" + rel("bullet_duck/duck.obj") + R"(","collision":")" +
-                rel("bullet_duck/duck_vhacd.obj") + R"(","scale":0.05,"up_axis":"y","mass":0.1})");
+  auto s =
+      load(R"({"name":"duck","visual":")" + rel("bullet_duck/duck.obj") + R"(","collision":")" +
+           rel("bullet_duck/duck_vhacd.obj") + R"(","scale":0.05,"up_axis":"y","mass":0.1})");
   ASSERT_TRUE(s.ok()) << s.error().to_string();
   const Mesh& m = s->parts[0].visual;
   ASSERT_TRUE(m.texture);
@@ -404,8 +419,8 @@ TEST_F(SharedAssets, MugAndOrangeHaveTheirRealSizes) {
   EXPECT_NEAR(b.size().x(), 0.082, 0.003);
   EXPECT_NEAR(b.size().y(), 0.122, 0.003);
   EXPECT_NEAR(b.size().z(), 0.100, 0.003);
-  auto orange = load(R"({"name":"orange","visual":")" + rel("ycb_orange/textured.obj") + R"(","collision":")" +
-                     rel("ycb_orange/collision.obj") + R"(","mass":0.14})");
+  auto orange = load(R"({"name":"orange","visual":")" + rel("ycb_orange/textured.obj") +
+                     R"(","collision":")" + rel("ycb_orange/collision.obj") + R"(","mass":0.14})");
   ASSERT_TRUE(orange.ok()) << orange.error().to_string();
   ASSERT_TRUE(orange->parts[0].visual.texture);
   b = bounds(orange->parts[0].visual);
@@ -415,7 +430,8 @@ TEST_F(SharedAssets, MugAndOrangeHaveTheirRealSizes) {
 }
 
 TEST_F(SharedAssets, GazeboBowlColladaIsUpright) {
-  auto bowl = load(R"({"name":"bowl","visual":")" + rel("gazebo_bowl/meshes/bowl.dae") + R"(","mass":0.1})");
+  auto bowl = load(R"({"name":"bowl","visual":")" + rel("gazebo_bowl/meshes/bowl.dae") +
+                   R"(","mass":0.1})");
   ASSERT_TRUE(bowl.ok()) << bowl.error().to_string();
   const Box3 b = bounds(bowl->parts[0].visual);
   // model.sdf: a cylinder of radius 0.098 and height 0.035 -> wide and flat

@@ -102,7 +102,8 @@ TEST(Renderer, DepthOfATiltedTableMatchesRayIntersectionWithin1mm) {
     for (int u = 0; u < 640; u += 4) {
       const std::size_t i = static_cast<std::size_t>(v) * 640 + u;
       if (view.labels[i] != 3) continue;
-      const Eigen::Vector3d ray = cam.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1);
+      const Eigen::Vector3d ray =
+          cam.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1);
       const double t = (0.70 - eye.z()) / ray.z();
       const Eigen::Vector3d hit = eye + t * ray;
       if (std::abs(hit.x() - 1.0) > 0.58 || std::abs(hit.y()) > 0.78) continue;  // near the edges
@@ -136,10 +137,18 @@ TEST(Renderer, TexturedQuadShowsTheTextureTheRightWayUp) {
   const std::uint8_t* tr = at(-0.1, 1.1);
   const std::uint8_t* bl = at(0.1, 0.9);
   const std::uint8_t* br = at(-0.1, 0.9);
-  EXPECT_GT(tl[0], 240); EXPECT_LT(tl[1], 15); EXPECT_LT(tl[2], 15);  // red
-  EXPECT_LT(tr[0], 15); EXPECT_GT(tr[1], 240); EXPECT_LT(tr[2], 15);  // green
-  EXPECT_LT(bl[0], 15); EXPECT_LT(bl[1], 15); EXPECT_GT(bl[2], 240);  // blue
-  EXPECT_GT(br[0], 240); EXPECT_GT(br[1], 240); EXPECT_LT(br[2], 15);  // yellow
+  EXPECT_GT(tl[0], 240);
+  EXPECT_LT(tl[1], 15);
+  EXPECT_LT(tl[2], 15);  // red
+  EXPECT_LT(tr[0], 15);
+  EXPECT_GT(tr[1], 240);
+  EXPECT_LT(tr[2], 15);  // green
+  EXPECT_LT(bl[0], 15);
+  EXPECT_LT(bl[1], 15);
+  EXPECT_GT(bl[2], 240);  // blue
+  EXPECT_GT(br[0], 240);
+  EXPECT_GT(br[1], 240);
+  EXPECT_LT(br[2], 15);  // yellow
 }
 
 TEST(Renderer, DirectionalLightMakesFacesTowardTheLightBrighter) {
@@ -213,7 +222,8 @@ TEST(Renderer, SmallerImagesAndRepeatedRendersReuseTheContext) {
 TEST(Renderer, TwoRenderersOnTwoThreadsGiveTheSameImagesAsOneThread) {
   const Eigen::Isometry3d cam = look_at({0, 0, 1.3}, {1, 0, 0.8});
   auto scene_for = [](Renderer& r, int which, std::vector<DrawItem>& items) {
-    const int box = r.add_mesh(make_box(0.05 + 0.02 * which, 0.05, 0.08, 50, 100 + 50 * which, 200));
+    const int box =
+        r.add_mesh(make_box(0.05 + 0.02 * which, 0.05, 0.08, 50, 100 + 50 * which, 200));
     const int floor = r.add_mesh(make_box(0.5, 0.5, 0.01, 120, 120, 120));
     items = {{box, translation(1.0, 0.1 * which, 0.8), 1}, {floor, translation(1.0, 0, 0.71), 2}};
   };

@@ -12,12 +12,12 @@
 
 namespace grasplab::sim::testing {
 
-inline constexpr double kTableTopZ = 0.72;       // metres, base_link
+inline constexpr double kTableTopZ = 0.72;  // metres, base_link
 inline constexpr std::uint16_t kTableLabel = 100;
 
 struct TabletopScene {
   std::vector<DrawItem> items;
-  std::vector<std::uint16_t> object_labels;  // 1..N
+  std::vector<std::uint16_t> object_labels;                  // 1..N
   Eigen::Isometry3d camera = Eigen::Isometry3d::Identity();  // optical frame in base_link
 };
 
@@ -31,7 +31,9 @@ inline TabletopScene make_tabletop_scene(Renderer& r, int n_objects, std::uint32
   const int floor = r.add_mesh(make_box(3, 3, 0.01, 90, 90, 90));
   s.items.push_back({table, translation(0.9, 0, kTableTopZ - 0.02), kTableLabel});
   s.items.push_back({floor, translation(1.0, 0, -0.01), 0});
-  struct Placed { double x, y, r; };
+  struct Placed {
+    double x, y, r;
+  };
   std::vector<Placed> placed;
   for (int i = 0; i < n_objects; ++i) {
     const std::uint8_t cr = static_cast<std::uint8_t>(40 + 200 * uni(rng));
@@ -62,7 +64,8 @@ inline TabletopScene make_tabletop_scene(Renderer& r, int n_objects, std::uint32
     }
     placed.push_back({x, y, radius});
     Eigen::Isometry3d pose = translation(x, y, kTableTopZ + (cylinder ? 0.0 : height / 2));
-    pose.linear() = Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    pose.linear() =
+        Eigen::AngleAxisd(2 * M_PI * uni(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const std::uint16_t label = static_cast<std::uint16_t>(i + 1);
     s.items.push_back({mesh, pose, label});
     s.object_labels.push_back(label);

@@ -12,7 +12,8 @@
 namespace grasplab::sim::testing {
 
 // Axis-aligned box centred on the mesh origin, flat-shaded, one colour.
-inline Mesh make_box(double hx, double hy, double hz, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
+inline Mesh make_box(double hx, double hy, double hz, std::uint8_t r, std::uint8_t g,
+                     std::uint8_t b) {
   Mesh m;
   const float h[3] = {static_cast<float>(hx), static_cast<float>(hy), static_cast<float>(hz)};
   for (int axis = 0; axis < 3; ++axis) {
@@ -31,23 +32,26 @@ inline Mesh make_box(double hx, double hy, double hz, std::uint8_t r, std::uint8
         m.colors.insert(m.colors.end(), {r, g, b});
       }
       // counter-clockwise seen from outside
-      if (sign > 0) m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
-      else m.indices.insert(m.indices.end(), {base, base + 2, base + 1, base, base + 3, base + 2});
+      if (sign > 0)
+        m.indices.insert(m.indices.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+      else
+        m.indices.insert(m.indices.end(), {base, base + 2, base + 1, base, base + 3, base + 2});
     }
   }
   return m;
 }
 
 // Upright cylinder (axis z) from z = 0 to z = height, with caps.
-inline Mesh make_cylinder(double radius, double height, std::uint8_t r, std::uint8_t g, std::uint8_t b,
-                          int segments = 48) {
+inline Mesh make_cylinder(double radius, double height, std::uint8_t r, std::uint8_t g,
+                          std::uint8_t b, int segments = 48) {
   Mesh m;
   for (int i = 0; i <= segments; ++i) {
     const double a = 2 * M_PI * i / segments;
     const float c = static_cast<float>(std::cos(a)), s = static_cast<float>(std::sin(a));
     for (int top = 0; top < 2; ++top) {
-      m.positions.insert(m.positions.end(), {static_cast<float>(radius) * c, static_cast<float>(radius) * s,
-                                             top ? static_cast<float>(height) : 0.0f});
+      m.positions.insert(m.positions.end(),
+                         {static_cast<float>(radius) * c, static_cast<float>(radius) * s,
+                          top ? static_cast<float>(height) : 0.0f});
       m.normals.insert(m.normals.end(), {c, s, 0.0f});
       m.colors.insert(m.colors.end(), {r, g, b});
     }
@@ -71,8 +75,10 @@ inline Mesh make_cylinder(double radius, double height, std::uint8_t r, std::uin
     }
     for (int i = 0; i < segments; ++i) {
       const std::uint32_t p = centre + 1 + i, q = centre + 2 + i;
-      if (top) m.indices.insert(m.indices.end(), {centre, p, q});
-      else m.indices.insert(m.indices.end(), {centre, q, p});
+      if (top)
+        m.indices.insert(m.indices.end(), {centre, p, q});
+      else
+        m.indices.insert(m.indices.end(), {centre, q, p});
     }
   }
   return m;
@@ -90,10 +96,23 @@ inline Mesh make_checker_quad(double size) {
     for (int x = 0; x < 64; ++x) {
       std::uint8_t c[3];
       const bool top = y < 32, left = x < 32;
-      if (top && left) { c[0] = 255; c[1] = 0; c[2] = 0; }
-      else if (top) { c[0] = 0; c[1] = 255; c[2] = 0; }
-      else if (left) { c[0] = 0; c[1] = 0; c[2] = 255; }
-      else { c[0] = 255; c[1] = 255; c[2] = 0; }
+      if (top && left) {
+        c[0] = 255;
+        c[1] = 0;
+        c[2] = 0;
+      } else if (top) {
+        c[0] = 0;
+        c[1] = 255;
+        c[2] = 0;
+      } else if (left) {
+        c[0] = 0;
+        c[1] = 0;
+        c[2] = 255;
+      } else {
+        c[0] = 255;
+        c[1] = 255;
+        c[2] = 0;
+      }
       for (int k = 0; k < 3; ++k) tex->rgb[(y * 64 + x) * 3 + k] = c[k];
     }
   Mesh m;

@@ -21,17 +21,17 @@ namespace grasplab::sim {
 
 struct DepthNoiseModel {
   double sigma_base_m = 0.0012;
-  double sigma_quad_m = 0.0019;   // per m^2
+  double sigma_quad_m = 0.0019;  // per m^2
   double sigma_offset_m = 0.4;
-  double quant_coeff = 2.85e-3;   // per m; 0 disables quantisation
+  double quant_coeff = 2.85e-3;  // per m; 0 disables quantisation
   double min_range_m = 0.5;
   double max_range_m = 4.5;
   double max_incidence_rad = 1.3963;  // 80 degrees between view ray and surface normal
   double focal_px = 525.0;            // focal length used to judge incidence from the image
-  double edge_jump_m = 0.02;          // a neighbour this much farther/closer (+ 1 % of z) is an edge
-  double edge_dropout = 0.6;          // probability an edge pixel is invalid, 0..1
-  double random_dropout = 0.003;      // probability any pixel is invalid, 0..1
-  bool enable_noise = true;           // false: only invalidation and quantisation
+  double edge_jump_m = 0.02;      // a neighbour this much farther/closer (+ 1 % of z) is an edge
+  double edge_dropout = 0.6;      // probability an edge pixel is invalid, 0..1
+  double random_dropout = 0.003;  // probability any pixel is invalid, 0..1
+  bool enable_noise = true;       // false: only invalidation and quantisation
 
   double sigma_at(double z_m) const {
     const double d = z_m - sigma_offset_m;

@@ -26,19 +26,20 @@ inline constexpr std::uintmax_t kMaxMeshFileBytes = 64ull << 20;  // 64 MiB
 inline constexpr std::size_t kMaxMeshVertices = 2'000'000;
 inline constexpr std::size_t kMaxMeshTriangles = 2'000'000;
 inline constexpr int kMaxTextureSide = 4096;
-inline constexpr std::size_t kMaxHullPoints = 100;   // per convex hull
+inline constexpr std::size_t kMaxHullPoints = 100;  // per convex hull
 inline constexpr std::size_t kMaxHullsPerObject = 64;
 
 enum class UpAxis { kZ, kY };  // kY: the file's +y is up (rotated +90 deg about x)
 
 struct MeshImportOptions {
-  Vec3 scale{1, 1, 1};        // file units -> metres, per file axis, each > 0
-  Vec3 rotation_rpy{0, 0, 0}; // radians, roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)), after the up-axis fix
+  Vec3 scale{1, 1, 1};  // file units -> metres, per file axis, each > 0
+  Vec3 rotation_rpy{0, 0,
+                    0};  // radians, roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)), after the up-axis fix
   UpAxis up_axis = UpAxis::kZ;
   // Colour for untextured surfaces without vertex or material colours, and
   // override of material colours when set.
   std::optional<std::array<std::uint8_t, 3>> color;
-  bool load_texture = true;   // read the diffuse texture image (jpg/png)
+  bool load_texture = true;  // read the diffuse texture image (jpg/png)
 };
 
 // Loads a mesh file into one Mesh (all sub-meshes merged; the first diffuse

@@ -49,9 +49,9 @@ struct RenderRequest {
 struct RenderedView {
   int width = 0;
   int height = 0;
-  std::vector<std::uint8_t> rgb;        // width*height*3, rows top to bottom
-  std::vector<float> depth_m;           // z along the optical axis (m), 0 = no surface; empty if not wanted
-  std::vector<std::uint16_t> labels;    // 0 = background; empty if not wanted
+  std::vector<std::uint8_t> rgb;  // width*height*3, rows top to bottom
+  std::vector<float> depth_m;  // z along the optical axis (m), 0 = no surface; empty if not wanted
+  std::vector<std::uint16_t> labels;  // 0 = background; empty if not wanted
 };
 
 class Renderer {

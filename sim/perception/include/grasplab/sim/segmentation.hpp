@@ -18,23 +18,23 @@ struct SegmentationParams {
   // Workspace crop box in base_link, metres (min <= max per axis).
   Vec3 crop_min{0.2, -1.0, 0.3};
   Vec3 crop_max{1.6, 1.0, 1.6};
-  double voxel_leaf_m = 0.005;          // 0.001 .. 0.1
-  double plane_threshold_m = 0.01;      // RANSAC inlier distance, 0.001 .. 0.1
-  double plane_max_tilt_rad = 0.17;     // plane normal within this of +z
-  int plane_max_iterations = 200;       // 1 .. 10000
-  double min_height_m = 0.012;          // above the plane; below = table
-  double max_height_m = 0.5;            // above the plane; above = ignored
-  double cluster_tolerance_m = 0.015;   // Euclidean clustering distance, 0.001 .. 0.2
-  int min_cluster_points = 30;          // after voxelisation
+  double voxel_leaf_m = 0.005;         // 0.001 .. 0.1
+  double plane_threshold_m = 0.01;     // RANSAC inlier distance, 0.001 .. 0.1
+  double plane_max_tilt_rad = 0.17;    // plane normal within this of +z
+  int plane_max_iterations = 200;      // 1 .. 10000
+  double min_height_m = 0.012;         // above the plane; below = table
+  double max_height_m = 0.5;           // above the plane; above = ignored
+  double cluster_tolerance_m = 0.015;  // Euclidean clustering distance, 0.001 .. 0.2
+  int min_cluster_points = 30;         // after voxelisation
   int max_cluster_points = 50000;
 };
 
 struct SegmentedObject {
-  PointCloud cloud;       // voxelised points, base_link
-  int truth_label = -1;   // majority ground-truth label, -1 if no labelled points
+  PointCloud cloud;           // voxelised points, base_link
+  int truth_label = -1;       // majority ground-truth label, -1 if no labelled points
   double truth_fraction = 0;  // share of the cluster's points carrying truth_label, 0..1
-  Vec3 centroid;          // base_link, metres
-  CloudBounds bounds;     // base_link, metres
+  Vec3 centroid;              // base_link, metres
+  CloudBounds bounds;         // base_link, metres
 };
 
 // Extra output of a segmentation run, for tests and benchmarks.
@@ -55,9 +55,8 @@ struct SegmentationStats {
 // Errors: "invalid_argument" — a NaN/inf point (field "scene.points[i]"),
 // point_labels of the wrong size (field "point_labels"), parameters out of
 // range (field "params.<name>"), more than kMaxCloudPoints points.
-Result<std::vector<SegmentedObject>> segment_tabletop(const PointCloud& scene,
-                                                      const std::vector<std::uint16_t>& point_labels,
-                                                      const SegmentationParams& params,
-                                                      SegmentationStats* stats = nullptr);
+Result<std::vector<SegmentedObject>> segment_tabletop(
+    const PointCloud& scene, const std::vector<std::uint16_t>& point_labels,
+    const SegmentationParams& params, SegmentationStats* stats = nullptr);
 
 }  // namespace grasplab::sim
