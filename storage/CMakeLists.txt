@@ -1,8 +1,23 @@
 # storage: the database (schema, migrations, typed repositories, exports).
+# Public headers (include/grasplab/storage) show no SQLite types; the SQLite
+# backend lives in src/sqlite_*.cpp.
+pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
 add_library(grasplab_storage STATIC
-  src/placeholder.cpp
+  src/records.cpp
+  src/validate.cpp
+  src/sqlite_db.cpp
+  src/migrations.cpp
+  src/sqlite_store.cpp
+  src/sqlite_accounts.cpp
+  src/sqlite_studies.cpp
+  src/sqlite_schedule.cpp
+  src/sqlite_sessions.cpp
+  src/sqlite_data.cpp
+  src/db_writer.cpp
+  src/export.cpp
+  src/tar_gz.cpp
 )
 target_include_directories(grasplab_storage PUBLIC include)
 target_link_libraries(grasplab_storage
-  PUBLIC grasplab_core
-  PRIVATE PkgConfig::SQLITE3 nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC grasplab_core Threads::Threads
+  PRIVATE PkgConfig::SQLITE3 PkgConfig::ZLIB nlohmann_json::nlohmann_json)

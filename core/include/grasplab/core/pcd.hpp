@@ -25,14 +25,13 @@ inline constexpr std::size_t kMaxPcdFields = 64;
 std::string encode_pcd_binary(const PointCloud& cloud,
                               const std::vector<std::uint32_t>* labels = nullptr);
 
-// Decodes a PCD file (DATA ascii or binary; binary_compressed gives
-// not_supported). Needs fields x, y, z (F, size 4 or 8); reads rgb or rgba
-// (size 4, any type: raw bits) and label when present, skips other fields.
-// Points with a non-finite coordinate (PCL's "invalid" points) are dropped.
-// Frame from "# frame <name>", else base_link.
+// Decodes a PCD file (DATA ascii, binary or binary_compressed). Needs
+// fields x, y, z (F, size 4 or 8); reads rgb or rgba (size 4, any type:
+// raw bits, PCL's packed convention) and label when present, skips other
+// fields. Points with a non-finite coordinate (PCL's "invalid" points) are
+// dropped. Frame from a "# frame <name>" comment, else base_link.
 // Errors: corrupt (malformed header/data, sizes that disagree),
-// out_of_range (more than kMaxCloudPoints points, header too long),
-// not_supported (compressed data).
+// out_of_range (more than kMaxCloudPoints points, header too long).
 Result<PointCloud> decode_pcd(std::string_view data);
 Result<PointCloud> decode_pcd(std::string_view data, std::vector<std::uint32_t>* labels);
 

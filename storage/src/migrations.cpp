@@ -1,0 +1,305 @@
+// The schema, as an append-only list of migrations. Migration N is never
+// edited once released: schema changes are new entries at the end.
+#include "migrations.hpp"
+
+#include <chrono>
+
+namespace grasplab::storage::detail {
+namespace {
+
+// v1: accounts, studies, scheduling, sessions, event log.
+constexpr const char* kV1 = R"SQL(
+CREATE TABLE users(
+  id INTEGER PRIMARY KEY,
+  email TEXT COLLATE NOCASE UNIQUE,
+  username TEXT NOT NULL COLLATE NOCASE UNIQUE,
+  role TEXT NOT NULL CHECK (role IN ('participant','researcher','admin')),
+  password_hash TEXT,
+  anonymous INTEGER NOT NULL DEFAULT 0 CHECK (anonymous IN (0,1)),
+  disabled INTEGER NOT NULL DEFAULT 0 CHECK (disabled IN (0,1)),
+  created_at_ms INTEGER NOT NULL);
+
+CREATE TABLE auth_sessions(
+  token_hash TEXT PRIMARY KEY,
+  user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  created_at_ms INTEGER NOT NULL,
+  expires_at_ms INTEGER NOT NULL,
+  csrf_secret TEXT NOT NULL);
+CREATE INDEX auth_sessions_user ON auth_sessions(user_id);
+
+CREATE TABLE password_resets(
+  token_hash TEXT PRIMARY KEY,
+  user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  created_at_ms INTEGER NOT NULL,
+  expires_at_ms INTEGER NOT NULL,
+  used_at_ms INTEGER);
+
+CREATE TABLE studies(
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL,
+  description TEXT NOT NULL DEFAULT '',
+  start_ms INTEGER,
+  end_ms INTEGER,
+  session_length_s INTEGER NOT NULL DEFAULT 1200 CHECK (session_length_s > 0),
+  repeatable INTEGER NOT NULL DEFAULT 0,
+  anonymous_allowed INTEGER NOT NULL DEFAULT 0,
+  status TEXT NOT NULL CHECK (status IN ('draft','active','closed')),
+  created_by INTEGER REFERENCES users(id) ON DELETE SET NULL,
+  created_at_ms INTEGER NOT NULL);
+
+CREATE TABLE conditions(
+  id INTEGER PRIMARY KEY,
+  study_id INTEGER NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  name TEXT NOT NULL,
+  feedback_level TEXT NOT NULL CHECK (feedback_level IN ('none','score','full')),
+  interface_layout TEXT NOT NULL,
+  UNIQUE (study_id, name));
+
+CREATE TABLE condition_assignments(
+  study_id INTEGER NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  condition_id INTEGER NOT NULL REFERENCES conditions(id) ON DELETE CASCADE,
+  assigned_at_ms INTEGER NOT NULL,
+  PRIMARY KEY (study_id, user_id));
+CREATE INDEX condition_assignments_condition ON condition_assignments(condition_id);
+
+CREATE TABLE environments(
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  object_set TEXT NOT NULL,
+  seed INTEGER NOT NULL,
+  scene_state_json TEXT,
+  scene_version INTEGER NOT NULL DEFAULT 0,
+  created_at_ms INTEGER NOT NULL,
+  updated_at_ms INTEGER NOT NULL);
+
+CREATE TABLE slots(
+  id INTEGER PRIMARY KEY,
+  study_id INTEGER NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  environment_id INTEGER REFERENCES environments(id) ON DELETE SET NULL,
+  start_ms INTEGER NOT NULL,
+  end_ms INTEGER NOT NULL,
+  capacity INTEGER NOT NULL DEFAULT 1 CHECK (capacity >= 1),
+  CHECK (end_ms > start_ms));
+CREATE INDEX slots_study_start ON slots(study_id, start_ms);
+
+CREATE TABLE appointments(
+  id INTEGER PRIMARY KEY,
+  slot_id INTEGER NOT NULL REFERENCES slots(id),
+  user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  booked_at_ms INTEGER NOT NULL,
+  UNIQUE (slot_id, user_id));
+CREATE INDEX appointments_user ON appointments(user_id);
+
+CREATE TABLE participant_links(
+  id INTEGER PRIMARY KEY,
+  study_id INTEGER NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  token_hash TEXT NOT NULL UNIQUE,
+  created_at_ms INTEGER NOT NULL,
+  expires_at_ms INTEGER,
+  used_at_ms INTEGER,
+  user_id INTEGER REFERENCES users(id) ON DELETE SET NULL,
+  completion_code TEXT);
+CREATE INDEX participant_links_study ON participant_links(study_id);
+
+CREATE TABLE queue_entries(
+  id INTEGER PRIMARY KEY,
+  study_id INTEGER NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  joined_at_ms INTEGER NOT NULL,
+  status TEXT NOT NULL CHECK (status IN ('waiting','assigned','left')),
+  environment_id INTEGER REFERENCES environments(id) ON DELETE SET NULL,
+  assigned_at_ms INTEGER,
+  left_at_ms INTEGER);
+CREATE UNIQUE INDEX queue_entries_one_waiting ON queue_entries(study_id, user_id)
+  WHERE status = 'waiting';
+CREATE INDEX queue_entries_study_status ON queue_entries(study_id, status, id);
+
+CREATE TABLE participant_sessions(
+  id INTEGER PRIMARY KEY,
+  user_id INTEGER NOT NULL REFERENCES users(id),
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  condition_id INTEGER NOT NULL REFERENCES conditions(id),
+  environment_id INTEGER NOT NULL REFERENCES environments(id),
+  slot_id INTEGER REFERENCES slots(id) ON DELETE SET NULL,
+  link_id INTEGER REFERENCES participant_links(id) ON DELETE SET NULL,
+  started_at_ms INTEGER NOT NULL,
+  ended_at_ms INTEGER,
+  status TEXT NOT NULL CHECK (status IN ('active','completed','aborted')),
+  score INTEGER NOT NULL DEFAULT 0,
+  completion_code TEXT,
+  successful_pickups INTEGER NOT NULL DEFAULT 0,
+  failed_pickups INTEGER NOT NULL DEFAULT 0,
+  successful_placements INTEGER NOT NULL DEFAULT 0,
+  failed_placements INTEGER NOT NULL DEFAULT 0);
+CREATE INDEX participant_sessions_study ON participant_sessions(study_id, started_at_ms, id);
+CREATE INDEX participant_sessions_user ON participant_sessions(user_id);
+
+CREATE TABLE events(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  session_id INTEGER REFERENCES participant_sessions(id),
+  time_ms INTEGER NOT NULL,
+  type TEXT NOT NULL,
+  payload_json TEXT NOT NULL);
+CREATE INDEX events_session ON events(session_id, id);
+CREATE TRIGGER events_append_only_update BEFORE UPDATE ON events
+  BEGIN SELECT RAISE(ABORT, 'the event log is append-only'); END;
+CREATE TRIGGER events_append_only_delete BEFORE DELETE ON events
+  BEGIN SELECT RAISE(ABORT, 'the event log is append-only'); END;
+)SQL";
+
+// v2: demonstrations and their simulation ground truth (own table). Blob
+// columns come last so listings do not read through them.
+constexpr const char* kV2 = R"SQL(
+CREATE TABLE demonstrations(
+  id INTEGER PRIMARY KEY,
+  session_id INTEGER NOT NULL REFERENCES participant_sessions(id),
+  user_id INTEGER NOT NULL REFERENCES users(id),
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  condition_id INTEGER NOT NULL REFERENCES conditions(id),
+  environment_id INTEGER NOT NULL REFERENCES environments(id),
+  time_ms INTEGER NOT NULL,
+  label TEXT,
+  arm TEXT NOT NULL CHECK (arm IN ('left','right')),
+  pose_frame TEXT NOT NULL,
+  px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+  qw REAL NOT NULL, qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL,
+  point_count INTEGER NOT NULL,
+  image_bytes INTEGER NOT NULL,
+  left_pressure BLOB NOT NULL,
+  right_pressure BLOB NOT NULL,
+  cloud BLOB NOT NULL,
+  head_image BLOB NOT NULL);
+CREATE INDEX demonstrations_study ON demonstrations(study_id, id);
+CREATE INDEX demonstrations_session ON demonstrations(session_id, id);
+CREATE INDEX demonstrations_label ON demonstrations(label);
+
+CREATE TABLE demonstration_ground_truth(
+  demonstration_id INTEGER PRIMARY KEY REFERENCES demonstrations(id) ON DELETE CASCADE,
+  object_id TEXT NOT NULL,
+  object_name TEXT NOT NULL,
+  pose_frame TEXT NOT NULL,
+  px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+  qw REAL NOT NULL, qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL);
+)SQL";
+
+// v3: the learning core's results.
+constexpr const char* kV3 = R"SQL(
+CREATE TABLE learning_runs(
+  id INTEGER PRIMARY KEY,
+  kind TEXT NOT NULL,
+  parameters_json TEXT NOT NULL,
+  status TEXT NOT NULL CHECK (status IN ('queued','running','succeeded','failed','cancelled')),
+  created_at_ms INTEGER NOT NULL,
+  started_at_ms INTEGER,
+  finished_at_ms INTEGER,
+  report_text TEXT NOT NULL DEFAULT '',
+  report_blob BLOB);
+
+CREATE TABLE object_models(
+  id INTEGER PRIMARY KEY,
+  label TEXT NOT NULL,
+  parent_run_id INTEGER REFERENCES learning_runs(id) ON DELETE SET NULL,
+  metadata_json TEXT NOT NULL,
+  point_count INTEGER NOT NULL,
+  created_at_ms INTEGER NOT NULL,
+  updated_at_ms INTEGER NOT NULL,
+  cloud BLOB NOT NULL);
+CREATE INDEX object_models_label ON object_models(label);
+
+CREATE TABLE model_grasps(
+  id INTEGER PRIMARY KEY,
+  model_id INTEGER NOT NULL REFERENCES object_models(id) ON DELETE CASCADE,
+  arm TEXT NOT NULL CHECK (arm IN ('left','right')),
+  pose_frame TEXT NOT NULL,
+  px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+  qw REAL NOT NULL, qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL,
+  attempts INTEGER NOT NULL DEFAULT 0 CHECK (attempts >= 0),
+  successes INTEGER NOT NULL DEFAULT 0 CHECK (successes >= 0 AND successes <= attempts),
+  source_demonstration_id INTEGER REFERENCES demonstrations(id) ON DELETE SET NULL);
+CREATE INDEX model_grasps_model ON model_grasps(model_id);
+
+CREATE TABLE merge_pairs(
+  id INTEGER PRIMARY KEY,
+  a_kind TEXT NOT NULL CHECK (a_kind IN ('demonstration','model')),
+  a_demonstration_id INTEGER REFERENCES demonstrations(id) ON DELETE SET NULL,
+  a_model_id INTEGER REFERENCES object_models(id) ON DELETE SET NULL,
+  b_kind TEXT NOT NULL CHECK (b_kind IN ('demonstration','model')),
+  b_demonstration_id INTEGER REFERENCES demonstrations(id) ON DELETE SET NULL,
+  b_model_id INTEGER REFERENCES object_models(id) ON DELETE SET NULL,
+  metrics_json TEXT NOT NULL,
+  label TEXT NOT NULL CHECK (label IN ('unknown','yes','no')),
+  source TEXT NOT NULL CHECK (source IN ('researcher','simulation')),
+  created_at_ms INTEGER NOT NULL,
+  updated_at_ms INTEGER NOT NULL);
+CREATE INDEX merge_pairs_label ON merge_pairs(label, id);
+)SQL";
+
+struct Migration {
+  int version;
+  const char* name;
+  const char* sql;
+};
+
+constexpr Migration kMigrations[] = {
+    {1, "accounts, studies, scheduling, sessions, event log", kV1},
+    {2, "demonstrations and ground truth", kV2},
+    {3, "object models, grasps, merge pairs, learning runs", kV3},
+};
+static_assert(std::size(kMigrations) == 3, "kSchemaVersion in sqlite_store.hpp must match");
+
+std::int64_t now_ms() {
+  using namespace std::chrono;
+  return duration_cast<milliseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+int known_schema_version() {
+  return static_cast<int>(std::size(kMigrations));
+}
+
+Result<int> current_version(Db& db) {
+  Result<Stmt> st = db.prepare(
+      "SELECT count(*) FROM sqlite_master WHERE type='table' AND name='schema_migrations'");
+  if (!st.ok()) return st.error();
+  Result<bool> row = st->step("read schema version");
+  if (!row.ok()) return row.error();
+  if (st->i64(0) == 0) return 0;
+  Result<Stmt> v = db.prepare("SELECT coalesce(max(version), 0) FROM schema_migrations");
+  if (!v.ok()) return v.error();
+  Result<bool> r = v->step("read schema version");
+  if (!r.ok()) return r.error();
+  return static_cast<int>(v->i64(0));
+}
+
+Status migrate(Db& db, int target) {
+  // One write transaction for the whole upgrade: concurrent openers wait
+  // on the lock, then see the migrations already applied.
+  return db.write("apply migrations", [&]() -> Status {
+    if (Status st = db.exec(
+            "CREATE TABLE IF NOT EXISTS schema_migrations("
+            "version INTEGER PRIMARY KEY, name TEXT NOT NULL, applied_at_ms INTEGER NOT NULL)",
+            "create schema_migrations");
+        !st.ok())
+      return st;
+    Result<int> cur = current_version(db);
+    if (!cur.ok()) return cur.error();
+    if (*cur > known_schema_version())
+      return make_error("conflict", "database schema version " + std::to_string(*cur) +
+                                        " is newer than this grasplab (" +
+                                        std::to_string(known_schema_version()) + ")");
+    for (const Migration& m : kMigrations) {
+      if (m.version <= *cur || m.version > target) continue;
+      if (Status st = db.exec(m.sql, "migration " + std::to_string(m.version)); !st.ok()) return st;
+      Result<Stmt> ins =
+          db.prepare("INSERT INTO schema_migrations(version, name, applied_at_ms) VALUES(?,?,?)");
+      if (!ins.ok()) return ins.error();
+      ins->bind(1, m.version).bind(2, m.name).bind(3, now_ms());
+      if (Status st = ins->run("record migration"); !st.ok()) return st;
+    }
+    return ok_status();
+  });
+}
+
+}  // namespace grasplab::storage::detail

@@ -1,1 +1,0 @@
-// Replaced as the storage sources land.
