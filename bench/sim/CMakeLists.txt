@@ -1,1 +1,2 @@
 # Benchmarks of sim/ (programs that print figures).
+add_subdirectory(perception)

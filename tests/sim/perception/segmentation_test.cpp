@@ -75,6 +75,48 @@ TEST(Segmentation, LabelsNeverInfluenceTheClusters) {
   }
 }
 
+TEST(Segmentation, HashGridAndPclKdTreeClusteringAgree) {
+  const Captured c = capture(10, 21, true);
+  SegmentationParams grid, kdtree;
+  kdtree.cluster_method = ClusterMethod::kPclKdTree;
+  auto a = segment_tabletop(c.cloud, c.labels, grid);
+  auto b = segment_tabletop(c.cloud, c.labels, kdtree);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_EQ(a->size(), b->size());
+  std::map<int, std::size_t> sizes_a, sizes_b;
+  for (const auto& o : *a) sizes_a[o.truth_label] = o.cloud.size();
+  for (const auto& o : *b) sizes_b[o.truth_label] = o.cloud.size();
+  EXPECT_EQ(sizes_a, sizes_b);
+}
+
+TEST(Segmentation, TouchingObjectsMergeSeparatedOnesDoNot) {
+  // boxes ~9 mm apart merge (tolerance 1.5 cm); ~34 mm apart they do not
+  auto scene_with_gap = [](double gap) {
+    PointCloud cloud;
+    std::vector<std::uint16_t> labels;
+    for (int i = 0; i < 160; ++i)
+      for (int j = 0; j < 160; ++j) {
+        cloud.points.push_back({0.6f + 0.004f * i, -0.32f + 0.004f * j, 0.72f, 100, 100, 100});
+        labels.push_back(0);
+      }
+    for (int k = 0; k < 2; ++k) {
+      const float x0 = 0.8f + static_cast<float>(k * (0.06 + gap));
+      for (int i = 0; i < 15; ++i)
+        for (int j = 0; j < 15; ++j)
+          for (int h = 0; h < 15; ++h) {
+            cloud.points.push_back({x0 + 0.004f * i, 0.004f * j, 0.735f + 0.004f * h, 200, 0, 0});
+            labels.push_back(static_cast<std::uint16_t>(k + 1));
+          }
+    }
+    return segment_tabletop(cloud, labels, SegmentationParams{});
+  };
+  auto near = scene_with_gap(0.005);
+  auto far = scene_with_gap(0.03);
+  ASSERT_TRUE(near.ok() && far.ok());
+  EXPECT_EQ(near->size(), 1u);
+  EXPECT_EQ(far->size(), 2u);
+}
+
 TEST(Segmentation, EmptySceneIsAnEmptyListAndBadInputIsAnError) {
   PointCloud empty;
   auto r = segment_tabletop(empty, {}, SegmentationParams{});

@@ -14,6 +14,14 @@
 
 namespace grasplab::sim {
 
+// Neighbour search of the Euclidean clustering. Both give the same clusters
+// (region growing with the same tolerance); the hash grid is ~10x faster on
+// table-top scenes.
+enum class ClusterMethod {
+  kHashGrid,   // uniform grid of cell size = tolerance (default)
+  kPclKdTree,  // pcl::EuclideanClusterExtraction with a FLANN kd-tree
+};
+
 struct SegmentationParams {
   // Workspace crop box in base_link, metres (min <= max per axis).
   Vec3 crop_min{0.2, -1.0, 0.3};
@@ -27,6 +35,7 @@ struct SegmentationParams {
   double cluster_tolerance_m = 0.015;  // Euclidean clustering distance, 0.001 .. 0.2
   int min_cluster_points = 30;         // after voxelisation
   int max_cluster_points = 50000;
+  ClusterMethod cluster_method = ClusterMethod::kHashGrid;
 };
 
 struct SegmentedObject {
@@ -46,6 +55,10 @@ struct SegmentationStats {
   std::size_t above_plane_points = 0;
   double plane[4] = {0, 0, 1, 0};  // a x + b y + c z + d = 0, unit normal pointing up
   bool plane_found = false;
+  // wall-clock milliseconds per stage
+  double voxel_ms = 0;    // crop + voxel grid
+  double plane_ms = 0;    // RANSAC + table extent + points above
+  double cluster_ms = 0;  // Euclidean clustering + output
 };
 
 // Segments `scene` (base_link). point_labels is either empty or one label
