@@ -7,6 +7,8 @@ add_subdirectory(perception)
 add_library(grasplab_sim STATIC
   src/mesh_builder.cpp
   src/object_catalog.cpp
+  src/environment.cpp
+  src/grasp_executor.cpp
   src/physics_world.cpp
   src/pr2_kinematics.cpp
   src/table.cpp

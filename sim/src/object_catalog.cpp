@@ -77,7 +77,9 @@ class PartBuilder {
     part_.shapes.push_back(s);
     return *this;
   }
-  PartBuilder& ellipsoid(const V3& semi, const Iso& where, Rgb c, double friction = 0.8) {
+  // flat: the share of the lower half cut off to give a flat base (0 = none).
+  PartBuilder& ellipsoid(const V3& semi, const Iso& where, Rgb c, double friction = 0.8,
+                         double flat = 0.0) {
     append_ellipsoid(part_.visual, semi, where, c, 16);
     CollisionShape s;
     s.kind = ShapeKind::kConvexHull;
@@ -86,8 +88,9 @@ class PartBuilder {
     for (int i = 0; i <= 6; ++i)
       for (int j = 0; j < 10; ++j) {
         const double th = kPi * i / 6, ph = 2 * kPi * j / 10;
-        const V3 p(semi.x() * std::sin(th) * std::cos(ph), semi.y() * std::sin(th) * std::sin(ph),
-                   semi.z() * std::cos(th));
+        V3 p(semi.x() * std::sin(th) * std::cos(ph), semi.y() * std::sin(th) * std::sin(ph),
+             semi.z() * std::cos(th));
+        p.z() = std::max(p.z(), -semi.z() * (1.0 - flat));
         s.hull_points.push_back(from_eigen(V3(where * p)));
         if (i == 0 || i == 6) break;
       }
@@ -180,7 +183,7 @@ ObjectSpec book() {  // children's dinosaur book: 23 x 16 x 3 cm
 ObjectSpec dragon() {  // plush dragon toy, ~18 cm long
   PartBuilder p("dragon", 0.12);
   const Rgb green{60, 170, 60}, purple{130, 60, 160}, yellow{230, 210, 50};
-  p.ellipsoid({0.065, 0.032, 0.03}, at(0, 0, 0.032), green);
+  p.ellipsoid({0.065, 0.032, 0.03}, at(0, 0, 0.029), green, 0.8, 0.1);
   p.sphere(0.024, at(0.07, 0, 0.06), green);
   p.box({0.012, 0.008, 0.006}, at(0.095, 0, 0.055), yellow);  // snout
   p.box({0.04, 0.01, 0.008}, at_rot(-0.085, 0, 0.025, V3::UnitY(), 0.3), green);  // tail
@@ -192,7 +195,7 @@ ObjectSpec dragon() {  // plush dragon toy, ~18 cm long
 ObjectSpec duck() {  // rubber duck, ~9 cm long
   PartBuilder p("duck", 0.05);
   const Rgb yellow{250, 215, 30}, orange{240, 120, 20};
-  p.ellipsoid({0.045, 0.034, 0.028}, at(0, 0, 0.028), yellow, 0.9);
+  p.ellipsoid({0.045, 0.034, 0.028}, at(0, 0, 0.024), yellow, 0.9, 0.15);
   p.sphere(0.022, at(0.022, 0, 0.07), yellow, 0.9);
   p.box({0.012, 0.009, 0.004}, at(0.048, 0, 0.066), orange, 0.9);
   return make_object("duck", "duck", {p.take()});

@@ -105,6 +105,7 @@ std::unique_ptr<btCollisionShape> make_shape(const CollisionShape& s) {
     case ShapeKind::kConvexHull: {
       auto hull = std::make_unique<btConvexHullShape>();
       for (const Vec3& p : s.hull_points) hull->addPoint(bt(to_eigen(p)), false);
+      hull->setMargin(kMargin);  // before the cached AABB is computed
       hull->recalcLocalAabb();
       out = std::move(hull);
       break;
@@ -449,6 +450,21 @@ struct PhysicsWorld::Impl {
     motion = true;
   }
 
+  // Exact lowest point (world z) of a body's compound shape, from the
+  // support function of each convex child (an AABB is loose once rotated).
+  static double lowest_point(const btRigidBody& body) {
+    const btTransform& t = body.getWorldTransform();
+    const auto* compound = static_cast<const btCompoundShape*>(body.getCollisionShape());
+    double lowest = 1e9;
+    for (int i = 0; i < compound->getNumChildShapes(); ++i) {
+      const btTransform child = t * compound->getChildTransform(i);
+      const auto* convex = static_cast<const btConvexShape*>(compound->getChildShape(i));
+      const btVector3 down_local = child.getBasis().transpose() * btVector3(0, 0, -1);
+      lowest = std::min<double>(lowest, (child * convex->localGetSupportingVertex(down_local)).z());
+    }
+    return lowest;
+  }
+
   Eigen::Isometry3d object_pose(const ObjectEntry& o) const {
     return eig(o.bodies[0].body->getWorldTransform()) * o.bodies[0].body_in_object.inverse();
   }
@@ -460,14 +476,11 @@ struct PhysicsWorld::Impl {
     obs.pose = object_pose(o);
     obs.linear_velocity = eig(root.body->getLinearVelocity());
     obs.angular_speed = root.body->getAngularVelocity().length();
-    btVector3 lo, hi;
-    root.body->getAabb(lo, hi);
-    double bottom = lo.z();
+    double bottom = lowest_point(*root.body);
     for (std::size_t gi = 1; gi < o.bodies.size(); ++gi) {
       const PartBody& pb = o.bodies[gi];
       if (pb.broken || pb.detached) continue;
-      pb.body->getAabb(lo, hi);
-      bottom = std::min<double>(bottom, lo.z());
+      bottom = std::min(bottom, lowest_point(*pb.body));
     }
     obs.bottom_z = bottom;
     obs.broken = std::any_of(o.bodies.begin(), o.bodies.end(), [](const PartBody& b) { return b.broken; });

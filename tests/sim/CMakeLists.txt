@@ -4,6 +4,7 @@ grasplab_add_test(sim_tests
   SOURCES
     pr2_kinematics_test.cpp
     physics_world_test.cpp
-  LIBS grasplab_sim)
+    environment_test.cpp
+  LIBS grasplab_sim nlohmann_json::nlohmann_json)
 # physics_world.hpp is private to sim/; its tests reach it directly.
 target_include_directories(sim_tests PRIVATE ${PROJECT_SOURCE_DIR}/sim/src)
