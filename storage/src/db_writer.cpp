@@ -143,16 +143,25 @@ void DbWriter::loop() {
     // BEGIN itself failed (busy, io_error): every job of the batch gets it.
     if (!body_ran) ran = batch.size();
     std::uint64_t ok_count = 0, failed_count = 0;
+    std::vector<const Error*> outcome(ran, nullptr);
     for (std::size_t i = 0; i < ran; ++i) {
-      const Error* err = nullptr;
       if (job_errors[i]) {
-        err = &*job_errors[i];
+        outcome[i] = &*job_errors[i];
       } else if (!commit.ok()) {
-        err = &commit.error();
+        outcome[i] = &commit.error();
       }
-      (err ? failed_count : ok_count) += 1;
+      (outcome[i] ? failed_count : ok_count) += 1;
+    }
+    {
+      // Stats first, so a caller woken by its future sees them updated.
+      std::lock_guard<std::mutex> lock(mutex_);
+      stats_.jobs_ok += ok_count;
+      stats_.jobs_failed += failed_count;
+      if (commit.ok()) ++stats_.commits;
+    }
+    for (std::size_t i = 0; i < ran; ++i) {
       try {
-        batch[i].done(err);
+        batch[i].done(outcome[i]);
       } catch (...) {
         // A throwing completion callback must not end the writer loop.
       }
@@ -161,9 +170,6 @@ void DbWriter::loop() {
     std::lock_guard<std::mutex> lock(mutex_);
     for (std::size_t i = batch.size(); i > ran; --i) queue_.push_front(std::move(batch[i - 1]));
     in_flight_ = 0;
-    stats_.jobs_ok += ok_count;
-    stats_.jobs_failed += failed_count;
-    if (commit.ok()) ++stats_.commits;
     if (queue_.empty()) idle_cv_.notify_all();
   }
   std::lock_guard<std::mutex> lock(mutex_);

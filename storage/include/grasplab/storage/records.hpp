@@ -96,20 +96,20 @@ Result<RunStatus> parse_run_status(std::string_view s, std::string_view field = 
 // ---- accounts ------------------------------------------------------------------
 
 struct NewUser {
-  std::optional<std::string> email;  // <= kMaxEmail, must contain '@'; unique
-  std::string username;              // kMinUsername..kMaxUsername, printable; unique
+  std::optional<std::string> email{};  // <= kMaxEmail, must contain '@'; unique
+  std::string username{};              // kMinUsername..kMaxUsername, printable; unique
   Role role = Role::participant;
-  std::optional<std::string> password_hash;  // argon2id string from the server; null = no login
-  bool anonymous = false;                    // created from a one-time participant link
+  std::optional<std::string> password_hash{};  // argon2id string from the server; null = no login
+  bool anonymous = false;                      // created from a one-time participant link
   std::int64_t created_at_ms = 0;
 };
 
 struct User {
   std::int64_t id = 0;
-  std::optional<std::string> email;
-  std::string username;
+  std::optional<std::string> email{};
+  std::string username{};
   Role role = Role::participant;
-  std::optional<std::string> password_hash;
+  std::optional<std::string> password_hash{};
   bool anonymous = false;
   bool disabled = false;
   std::int64_t created_at_ms = 0;
@@ -117,53 +117,53 @@ struct User {
 
 // A login session. Only the hash of the cookie token is stored.
 struct AuthSession {
-  std::string token_hash;  // 1..kMaxTokenHash; unique
+  std::string token_hash{};  // 1..kMaxTokenHash; unique
   std::int64_t user_id = 0;
   std::int64_t created_at_ms = 0;
   std::int64_t expires_at_ms = 0;  // > created_at_ms
-  std::string csrf_secret;         // 1..kMaxSecret
+  std::string csrf_secret{};       // 1..kMaxSecret
 };
 
 struct PasswordResetToken {
-  std::string token_hash;  // 1..kMaxTokenHash; unique
+  std::string token_hash{};  // 1..kMaxTokenHash; unique
   std::int64_t user_id = 0;
   std::int64_t created_at_ms = 0;
   std::int64_t expires_at_ms = 0;
-  std::optional<std::int64_t> used_at_ms;
+  std::optional<std::int64_t> used_at_ms{};
 };
 
 // ---- studies -------------------------------------------------------------------
 
 struct NewStudy {
-  std::string name;                      // 1..kMaxName
-  std::string description;               // 0..kMaxDescription
-  std::optional<std::int64_t> start_ms;  // first day participants may take part
-  std::optional<std::int64_t> end_ms;    // last moment (>= start_ms when both set)
+  std::string name{};                      // 1..kMaxName
+  std::string description{};               // 0..kMaxDescription
+  std::optional<std::int64_t> start_ms{};  // first day participants may take part
+  std::optional<std::int64_t> end_ms{};    // last moment (>= start_ms when both set)
   std::int64_t session_length_s = kDefaultSessionLengthS;  // kMinSessionLengthS..kMaxSessionLengthS
   bool repeatable = false;         // a participant may take part more than once
   bool anonymous_allowed = false;  // one-time links create anonymous participants
   StudyStatus status = StudyStatus::draft;
-  std::optional<std::int64_t> created_by;  // user id
+  std::optional<std::int64_t> created_by{};  // user id
   std::int64_t created_at_ms = 0;
 };
 
 struct Study {
   std::int64_t id = 0;
-  std::string name;
-  std::string description;
-  std::optional<std::int64_t> start_ms;
-  std::optional<std::int64_t> end_ms;
+  std::string name{};
+  std::string description{};
+  std::optional<std::int64_t> start_ms{};
+  std::optional<std::int64_t> end_ms{};
   std::int64_t session_length_s = kDefaultSessionLengthS;
   bool repeatable = false;
   bool anonymous_allowed = false;
   StudyStatus status = StudyStatus::draft;
-  std::optional<std::int64_t> created_by;
+  std::optional<std::int64_t> created_by{};
   std::int64_t created_at_ms = 0;
 };
 
 struct NewCondition {
   std::int64_t study_id = 0;
-  std::string name;  // 1..kMaxName, unique within the study
+  std::string name{};  // 1..kMaxName, unique within the study
   FeedbackLevel feedback = FeedbackLevel::none;
   std::string interface_layout = "default";  // 1..kMaxLayout
 };
@@ -171,9 +171,9 @@ struct NewCondition {
 struct Condition {
   std::int64_t id = 0;
   std::int64_t study_id = 0;
-  std::string name;
+  std::string name{};
   FeedbackLevel feedback = FeedbackLevel::none;
-  std::string interface_layout;
+  std::string interface_layout{};
 };
 
 // The condition a participant was given in a study (one per user and study).
@@ -188,7 +188,7 @@ struct ConditionAssignment {
 // ---- environments (simulated lab scenes) ---------------------------------------
 
 struct NewEnvironment {
-  std::string name;                    // 1..kMaxName, unique
+  std::string name{};                  // 1..kMaxName, unique
   std::string object_set = "default";  // 1..kMaxName
   std::int64_t seed = 0;
   std::int64_t created_at_ms = 0;
@@ -196,11 +196,11 @@ struct NewEnvironment {
 
 struct Environment {
   std::int64_t id = 0;
-  std::string name;
-  std::string object_set;
+  std::string name{};
+  std::string object_set{};
   std::int64_t seed = 0;
-  std::optional<std::string> scene_state_json;  // persisted object poses; <= kMaxSceneState
-  std::int64_t scene_version = 0;               // 0 = never saved; +1 per save
+  std::optional<std::string> scene_state_json{};  // persisted object poses; <= kMaxSceneState
+  std::int64_t scene_version = 0;                 // 0 = never saved; +1 per save
   std::int64_t created_at_ms = 0;
   std::int64_t updated_at_ms = 0;
 };
@@ -209,7 +209,7 @@ struct Environment {
 
 struct NewSlot {
   std::int64_t study_id = 0;
-  std::optional<std::int64_t> environment_id;  // null = any free environment
+  std::optional<std::int64_t> environment_id{};  // null = any free environment
   std::int64_t start_ms = 0;
   std::int64_t end_ms = 0;    // start_ms < end_ms <= start_ms + kMaxSlotLengthMs
   std::int64_t capacity = 1;  // 1..kMaxSlotCapacity
@@ -218,7 +218,7 @@ struct NewSlot {
 struct Slot {
   std::int64_t id = 0;
   std::int64_t study_id = 0;
-  std::optional<std::int64_t> environment_id;
+  std::optional<std::int64_t> environment_id{};
   std::int64_t start_ms = 0;
   std::int64_t end_ms = 0;
   std::int64_t capacity = 1;
@@ -236,12 +236,12 @@ struct Appointment {
 struct ParticipantLink {
   std::int64_t id = 0;
   std::int64_t study_id = 0;
-  std::string token_hash;  // 1..kMaxTokenHash, unique
+  std::string token_hash{};  // 1..kMaxTokenHash, unique
   std::int64_t created_at_ms = 0;
-  std::optional<std::int64_t> expires_at_ms;
-  std::optional<std::int64_t> used_at_ms;
-  std::optional<std::int64_t> user_id;  // who claimed it
-  std::optional<std::string> completion_code;
+  std::optional<std::int64_t> expires_at_ms{};
+  std::optional<std::int64_t> used_at_ms{};
+  std::optional<std::int64_t> user_id{};  // who claimed it
+  std::optional<std::string> completion_code{};
 };
 
 struct QueueEntry {
@@ -250,9 +250,9 @@ struct QueueEntry {
   std::int64_t user_id = 0;
   std::int64_t joined_at_ms = 0;
   QueueStatus status = QueueStatus::waiting;
-  std::optional<std::int64_t> environment_id;  // set when assigned
-  std::optional<std::int64_t> assigned_at_ms;
-  std::optional<std::int64_t> left_at_ms;
+  std::optional<std::int64_t> environment_id{};  // set when assigned
+  std::optional<std::int64_t> assigned_at_ms{};
+  std::optional<std::int64_t> left_at_ms{};
 };
 
 // ---- participant sessions and events ---------------------------------------------
@@ -270,8 +270,8 @@ struct NewParticipantSession {
   std::int64_t study_id = 0;
   std::int64_t condition_id = 0;  // must belong to study_id
   std::int64_t environment_id = 0;
-  std::optional<std::int64_t> slot_id;
-  std::optional<std::int64_t> link_id;  // the participant link used, if any
+  std::optional<std::int64_t> slot_id{};
+  std::optional<std::int64_t> link_id{};  // the participant link used, if any
   std::int64_t started_at_ms = 0;
 };
 
@@ -281,29 +281,29 @@ struct ParticipantSession {
   std::int64_t study_id = 0;
   std::int64_t condition_id = 0;
   std::int64_t environment_id = 0;
-  std::optional<std::int64_t> slot_id;
-  std::optional<std::int64_t> link_id;
+  std::optional<std::int64_t> slot_id{};
+  std::optional<std::int64_t> link_id{};
   std::int64_t started_at_ms = 0;
-  std::optional<std::int64_t> ended_at_ms;
+  std::optional<std::int64_t> ended_at_ms{};
   SessionStatus status = SessionStatus::active;
   std::int64_t score = 0;
-  std::optional<std::string> completion_code;
-  SessionMeasures measures;
+  std::optional<std::string> completion_code{};
+  SessionMeasures measures{};
 };
 
 struct NewEvent {
-  std::optional<std::int64_t> session_id;  // null = environment/system event
+  std::optional<std::int64_t> session_id{};  // null = environment/system event
   std::int64_t time_ms = 0;
-  std::string type;                 // 1..kMaxEventType, [a-z0-9_.-]
+  std::string type{};               // 1..kMaxEventType, [a-z0-9_.-]
   std::string payload_json = "{}";  // JSON, <= kMaxEventPayload
 };
 
 struct Event {
   std::int64_t id = 0;  // strictly increasing in append order
-  std::optional<std::int64_t> session_id;
+  std::optional<std::int64_t> session_id{};
   std::int64_t time_ms = 0;
-  std::string type;
-  std::string payload_json;
+  std::string type{};
+  std::string payload_json{};
 };
 
 // ---- demonstrations --------------------------------------------------------------
@@ -314,7 +314,7 @@ struct Event {
 struct PressureArray {
   std::uint16_t rows = 0;
   std::uint16_t cols = 0;
-  std::vector<float> values;
+  std::vector<float> values{};
 };
 
 // Finger pressure blob "GLFP" version 1 (little-endian):
@@ -331,9 +331,9 @@ Result<PressureArray> decode_pressure_blob(std::span<const std::uint8_t> blob);
 // Simulation-only ground truth of a demonstration, kept in its own table so
 // learning code cannot read it by accident.
 struct GroundTruth {
-  std::string object_id;    // 1..kMaxName (the sim's object instance id)
-  std::string object_name;  // 1..kMaxName ("bowl", "rubber_duck" ...)
-  Pose object_pose;         // base_link, finite
+  std::string object_id{};    // 1..kMaxName (the sim's object instance id)
+  std::string object_name{};  // 1..kMaxName ("bowl", "rubber_duck" ...)
+  Pose object_pose{};         // base_link, finite
 };
 
 // Written on every successful pickup (SPEC §3 "Demonstration record").
@@ -344,15 +344,15 @@ struct NewDemonstration {
   std::int64_t condition_id = 0;
   std::int64_t environment_id = 0;
   std::int64_t time_ms = 0;
-  std::optional<std::string> label;  // null until the participant names it; 1..kMaxLabel
-  Arm arm = Arm::right;              // which gripper held the object
-  Pose gripper_pose;                 // base_link, finite, |q| ~ 1
-  PressureArray left_finger;
-  PressureArray right_finger;
-  PointCloud cloud;                           // segmented object before the grasp, base_link;
-                                              // 1..kMaxCloudPoints finite points
-  std::vector<std::uint8_t> head_image_jpeg;  // empty or a JPEG (FF D8 FF ...), <= kMaxImageBytes
-  std::optional<GroundTruth> ground_truth;    // sim only; stored in its own table
+  std::optional<std::string> label{};  // null until the participant names it; 1..kMaxLabel
+  Arm arm = Arm::right;                // which gripper held the object
+  Pose gripper_pose{};                 // base_link, finite, |q| ~ 1
+  PressureArray left_finger{};
+  PressureArray right_finger{};
+  PointCloud cloud{};                           // segmented object before the grasp, base_link;
+                                                // 1..kMaxCloudPoints finite points
+  std::vector<std::uint8_t> head_image_jpeg{};  // empty or a JPEG (FF D8 FF ...), <= kMaxImageBytes
+  std::optional<GroundTruth> ground_truth{};    // sim only; stored in its own table
 };
 
 // A demonstration without its blobs, for listings.
@@ -364,27 +364,27 @@ struct DemonstrationSummary {
   std::int64_t condition_id = 0;
   std::int64_t environment_id = 0;
   std::int64_t time_ms = 0;
-  std::optional<std::string> label;
+  std::optional<std::string> label{};
   Arm arm = Arm::right;
-  Pose gripper_pose;
+  Pose gripper_pose{};
   std::int64_t point_count = 0;
   std::int64_t image_bytes = 0;
 };
 
 struct Demonstration {
-  DemonstrationSummary summary;
-  PressureArray left_finger;
-  PressureArray right_finger;
-  PointCloud cloud;
-  std::vector<std::uint8_t> head_image_jpeg;
+  DemonstrationSummary summary{};
+  PressureArray left_finger{};
+  PressureArray right_finger{};
+  PointCloud cloud{};
+  std::vector<std::uint8_t> head_image_jpeg{};
 };
 
 struct DemonstrationFilter {
-  std::optional<std::int64_t> study_id;
-  std::optional<std::int64_t> session_id;
-  std::optional<std::int64_t> condition_id;
-  std::optional<std::int64_t> user_id;
-  std::optional<std::string> label;  // exact label
+  std::optional<std::int64_t> study_id{};
+  std::optional<std::int64_t> session_id{};
+  std::optional<std::int64_t> condition_id{};
+  std::optional<std::int64_t> user_id{};
+  std::optional<std::string> label{};  // exact label
   bool only_labelled = false;
   std::int64_t after_id = 0;   // keyset paging: ids > after_id
   std::int64_t limit = 1'000;  // 1..kMaxListLimit
@@ -393,45 +393,45 @@ struct DemonstrationFilter {
 // ---- learning results --------------------------------------------------------------
 
 struct NewObjectModel {
-  std::string label;  // 1..kMaxLabel
-  PointCloud cloud;   // frame "model" by convention; 1..kMaxCloudPoints points
-  std::optional<std::int64_t> parent_run_id;
+  std::string label{};  // 1..kMaxLabel
+  PointCloud cloud{};   // frame "model" by convention; 1..kMaxCloudPoints points
+  std::optional<std::int64_t> parent_run_id{};
   std::string metadata_json = "{}";  // <= kMaxJson
   std::int64_t created_at_ms = 0;
 };
 
 struct ObjectModelSummary {
   std::int64_t id = 0;
-  std::string label;
-  std::optional<std::int64_t> parent_run_id;
-  std::string metadata_json;
+  std::string label{};
+  std::optional<std::int64_t> parent_run_id{};
+  std::string metadata_json{};
   std::int64_t point_count = 0;
   std::int64_t created_at_ms = 0;
   std::int64_t updated_at_ms = 0;
 };
 
 struct ObjectModel {
-  ObjectModelSummary summary;
-  PointCloud cloud;
+  ObjectModelSummary summary{};
+  PointCloud cloud{};
 };
 
 struct NewModelGrasp {
   std::int64_t model_id = 0;
-  Pose pose;  // gripper pose in the model's frame, finite
+  Pose pose{};  // gripper pose in the model's frame, finite
   Arm arm = Arm::right;
   std::int64_t attempts = 0;   // >= 0
   std::int64_t successes = 0;  // 0..attempts
-  std::optional<std::int64_t> source_demonstration_id;
+  std::optional<std::int64_t> source_demonstration_id{};
 };
 
 struct ModelGrasp {
   std::int64_t id = 0;
   std::int64_t model_id = 0;
-  Pose pose;
+  Pose pose{};
   Arm arm = Arm::right;
   std::int64_t attempts = 0;
   std::int64_t successes = 0;
-  std::optional<std::int64_t> source_demonstration_id;
+  std::optional<std::int64_t> source_demonstration_id{};
 };
 
 // A reference to a stored cloud: a demonstration's or a model's.
@@ -441,8 +441,8 @@ struct CloudRef {
 };
 
 struct NewMergePair {
-  CloudRef a;
-  CloudRef b;
+  CloudRef a{};
+  CloudRef b{};
   std::string metrics_json = "{}";  // merge metrics (paper eq. 1-7), <= kMaxJson
   MergeLabel label = MergeLabel::unknown;
   LabelSource source = LabelSource::researcher;
@@ -451,9 +451,9 @@ struct NewMergePair {
 
 struct MergePair {
   std::int64_t id = 0;
-  CloudRef a;
-  CloudRef b;
-  std::string metrics_json;
+  CloudRef a{};
+  CloudRef b{};
+  std::string metrics_json{};
   MergeLabel label = MergeLabel::unknown;
   LabelSource source = LabelSource::researcher;
   std::int64_t created_at_ms = 0;
@@ -461,7 +461,7 @@ struct MergePair {
 };
 
 struct NewLearningRun {
-  std::string kind;  // 1..kMaxEventType, [a-z0-9_.-] e.g. "build_models", "grasp_training"
+  std::string kind{};  // 1..kMaxEventType, [a-z0-9_.-] e.g. "build_models", "grasp_training"
   std::string parameters_json = "{}";  // <= kMaxJson
   RunStatus status = RunStatus::queued;
   std::int64_t created_at_ms = 0;
@@ -469,14 +469,14 @@ struct NewLearningRun {
 
 struct LearningRun {
   std::int64_t id = 0;
-  std::string kind;
-  std::string parameters_json;
+  std::string kind{};
+  std::string parameters_json{};
   RunStatus status = RunStatus::queued;
   std::int64_t created_at_ms = 0;
-  std::optional<std::int64_t> started_at_ms;
-  std::optional<std::int64_t> finished_at_ms;
-  std::string report_text;                // <= kMaxReportText (Markdown/JSON)
-  std::vector<std::uint8_t> report_blob;  // <= kMaxReportBlob (e.g. a tarball of figures)
+  std::optional<std::int64_t> started_at_ms{};
+  std::optional<std::int64_t> finished_at_ms{};
+  std::string report_text{};                // <= kMaxReportText (Markdown/JSON)
+  std::vector<std::uint8_t> report_blob{};  // <= kMaxReportBlob (e.g. a tarball of figures)
 };
 
 }  // namespace grasplab::storage
