@@ -1,7 +1,12 @@
 # learning: registration, merge metrics, C4.5 merge classifier, graph model
 # construction, recognition, grasp learning, geometric baseline, reports.
+# Only kd_index.cpp includes PCL headers; public headers use core + Eigen.
 add_library(grasplab_learning STATIC
-  src/placeholder.cpp
+  src/kd_index.cpp
+  src/cloud_ops.cpp
+  src/registration.cpp
+  src/metrics.cpp
+  src/synthetic.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning

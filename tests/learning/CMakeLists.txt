@@ -1,0 +1,5 @@
+grasplab_add_test(learning_tests
+  SOURCES
+    registration_test.cpp
+    metrics_test.cpp
+  LIBS grasplab_learning)

@@ -1,1 +1,0 @@
-// Replaced as the learning sources land.
