@@ -19,6 +19,10 @@ add_compile_options(-Wall -Wextra)
 if(GRASPLAB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Under ASan, Eigen stops trusting glibc's 16-byte malloc alignment and
+  # switches to its own offset allocations, while Debian's PCL binaries free
+  # Eigen buffers with plain free(): bad-free. Keep Eigen on plain malloc.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 include(cmake/dependencies.cmake)
