@@ -9,7 +9,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   # libraries named in the README's dependency table
   libboost1.74-dev libsqlite3-dev libpcl-dev libeigen3-dev libbullet-dev
-  libosmesa6-dev libturbojpeg0-dev libassimp-dev libsodium-dev nlohmann-json3-dev
+  libosmesa6-dev libturbojpeg0-dev libassimp-dev libpng-dev libsodium-dev nlohmann-json3-dev
   libssl-dev libgtest-dev libgmock-dev
   # the database shell (used by tests for PRAGMA integrity_check) and tools
   sqlite3
