@@ -113,13 +113,14 @@ inline NewDemonstration make_demo(std::int64_t session_id, std::uint32_t seed, s
     p.g = static_cast<std::uint8_t>(rng());
     p.b = static_cast<std::uint8_t>(rng());
   }
-  d.head_image_jpeg.assign(jpeg_bytes, 0);
-  d.head_image_jpeg[0] = 0xff;
-  d.head_image_jpeg[1] = 0xd8;
-  d.head_image_jpeg[2] = 0xff;
-  for (std::size_t i = 3; i + 2 < jpeg_bytes; ++i)
-    d.head_image_jpeg[i] = static_cast<std::uint8_t>(rng());
+  // jpeg_bytes == 0: no image; otherwise SOI marker, random body, EOI marker.
   if (jpeg_bytes >= 4) {
+    d.head_image_jpeg.assign(jpeg_bytes, 0);
+    d.head_image_jpeg[0] = 0xff;
+    d.head_image_jpeg[1] = 0xd8;
+    d.head_image_jpeg[2] = 0xff;
+    for (std::size_t i = 3; i + 2 < jpeg_bytes; ++i)
+      d.head_image_jpeg[i] = static_cast<std::uint8_t>(rng());
     d.head_image_jpeg[jpeg_bytes - 2] = 0xff;
     d.head_image_jpeg[jpeg_bytes - 1] = 0xd9;
   }
