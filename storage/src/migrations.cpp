@@ -235,6 +235,11 @@ CREATE TABLE merge_pairs(
 CREATE INDEX merge_pairs_label ON merge_pairs(label, id);
 )SQL";
 
+// v4: keyset paging of a study's sessions by id uses an index.
+constexpr const char* kV4 = R"SQL(
+CREATE INDEX participant_sessions_study_id ON participant_sessions(study_id, id);
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -245,8 +250,9 @@ constexpr Migration kMigrations[] = {
     {1, "accounts, studies, scheduling, sessions, event log", kV1},
     {2, "demonstrations and ground truth", kV2},
     {3, "object models, grasps, merge pairs, learning runs", kV3},
+    {4, "index sessions by study and id", kV4},
 };
-static_assert(std::size(kMigrations) == 3, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 4, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;
