@@ -7,6 +7,7 @@ add_library(grasplab_learning STATIC
   src/registration.cpp
   src/metrics.cpp
   src/synthetic.cpp
+  src/decision_tree.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning
