@@ -52,6 +52,8 @@ struct ArmState {
   ArmJoints q{};
   Iso tool = Iso::Identity();       // current tool frame
   Iso goal = Iso::Identity();       // reachable goal the tool moves to
+  ArmJoints q_goal{};               // joints that put the tool at goal
+  bool joint_mode = false;          // following q_goal in joint space
   bool moving = false;
   ArmEvents ev;
 };
@@ -299,6 +301,8 @@ struct Environment::Impl {
                      c.y() > tb.y_right + 0.01 && c.y() < tb.y_left - 0.01;
           }
         if (!inside) continue;
+        // within a comfortable reach of the nearer shoulder (top-down grasps)
+        if (std::hypot(x - 0.05, std::abs(y) - 0.188) > 0.64) continue;
         double sep = 1.0;
         for (const Footprint& o : occupied) sep = std::min(sep, separation(f, o));
         if (sep > best_sep) {
@@ -319,6 +323,7 @@ struct Environment::Impl {
       ArmState& s = arms[static_cast<int>(a)];
       s.q = Pr2Kinematics::ready_pose(a);
       s.tool = s.goal = kin.tool_pose(a, s.q);
+      s.q_goal = s.q;
       s.moving = false;
       s.ev = ArmEvents{};
       world->place_gripper(a, s.tool, kGripperMaxOpening);
@@ -379,35 +384,74 @@ struct Environment::Impl {
     reply.target = to_pose(goal);
     reply.reachable_pose = to_pose(ik.reached);
     s.goal = ik.reached;
+    s.q_goal = ik.joints;
     s.moving = true;
+    s.joint_mode = false;
     return reply;
   }
 
-  // Moves each arm's tool a bounded step towards its goal (straight line,
-  // slerp), following it with IK from the current joints.
+  // Moves each arm a bounded step towards its goal: along the straight
+  // line (position) and the shortest rotation (orientation), followed by IK
+  // from the current joints, at most max_tool_speed / max_tool_turn_rate.
+  // Where the line cannot be followed (joint limits, singularities) the arm
+  // moves in joint space towards the joints found for the goal instead,
+  // within the joints' velocity limits.
   void control_arms(double dt) {
     for (Arm a : {Arm::kLeft, Arm::kRight}) {
       ArmState& s = arms[static_cast<int>(a)];
       if (!s.moving) continue;
+      ++version;
       const Eigen::Vector3d dp = s.goal.translation() - s.tool.translation();
       const Eigen::Quaterniond q0(s.tool.linear()), q1(s.goal.linear());
-      const double angle = q0.angularDistance(q1);
-      const double dist = dp.norm();
-      const double frac = std::min(
-          1.0, std::min(config.max_tool_speed * dt / std::max(dist, 1e-12),
-                        config.max_tool_turn_rate * dt / std::max(angle, 1e-12)));
+      const double angle = q0.angularDistance(q1), dist = dp.norm();
+      if (dist < 2e-4 && angle < 2e-3) {
+        s.moving = false;
+        continue;
+      }
+      const double frac = std::min({1.0, config.max_tool_speed * dt / std::max(dist, 1e-12),
+                                    config.max_tool_turn_rate * dt / std::max(angle, 1e-12)});
       Iso next = Iso::Identity();
       next.translation() = s.tool.translation() + frac * dp;
       next.linear() = q0.slerp(frac, q1).toRotationMatrix();
       IkOptions opt;
       opt.restarts = 0;
       opt.max_iterations = 12;
-      const IkResult ik = solve_ik(kin, a, next, s.q, opt);
-      s.q = ik.joints;
+      opt.position_tolerance = 0.0005;
+      opt.orientation_tolerance = 0.01;
+      const IkResult ik = s.joint_mode ? IkResult{} : solve_ik(kin, a, next, s.q, opt);
+      if (!s.joint_mode && ik.reachable) {
+        s.q = ik.joints;
+      } else {
+        // once the line is lost, go the rest of the way in joint space
+        s.joint_mode = true;
+        joint_step_towards_goal(a, s, dt);
+      }
       s.tool = kin.tool_pose(a, s.q);
       world->set_tool_pose(a, s.tool);
-      if (frac >= 1.0 || (dist < 1e-4 && angle < 1e-3)) s.moving = false;
-      ++version;
+    }
+  }
+
+  void joint_step_towards_goal(Arm a, ArmState& s, double dt) {
+    const ArmLimits& lim = arm_limits(a);
+    ArmJoints dq;
+    double frac = 1.0;
+    for (int k = 0; k < kArmJoints; ++k) {
+      dq[k] = s.q_goal[k] - s.q[k];
+      if (lim.joint[k].continuous) dq[k] = std::remainder(dq[k], 2 * kPi);
+      if (std::abs(dq[k]) > 1e-12) frac = std::min(frac, lim.joint[k].velocity * dt / std::abs(dq[k]));
+    }
+    ArmJoints next;
+    for (int k = 0; k < kArmJoints; ++k) next[k] = s.q[k] + frac * dq[k];
+    const Iso tool = kin.tool_pose(a, next);
+    const double moved = (tool.translation() - s.tool.translation()).norm();
+    const double turned =
+        Eigen::Quaterniond(tool.linear()).angularDistance(Eigen::Quaterniond(s.tool.linear()));
+    const double scale = std::min({1.0, config.max_tool_speed * dt / std::max(moved, 1e-12),
+                                   config.max_tool_turn_rate * dt / std::max(turned, 1e-12)});
+    for (int k = 0; k < kArmJoints; ++k) s.q[k] += scale * frac * dq[k];
+    if (scale * frac >= 1.0) {
+      s.q = s.q_goal;
+      s.goal = kin.tool_pose(a, s.q);
     }
   }
 
@@ -701,6 +745,7 @@ struct Environment::Impl {
       ArmState& s = arms[a];
       s.q = joints[a];
       s.tool = s.goal = kin.tool_pose(static_cast<Arm>(a), s.q);
+      s.q_goal = s.q;
       s.moving = false;
       s.ev = ArmEvents{};
       s.ev.closed = openings[a] < kGripperMaxOpening / 2;
@@ -974,6 +1019,7 @@ GripperReading Environment::gripper(Arm arm) const {
   r.force_limit = g.force_limit;
   for (int f = 0; f < 2; ++f) std::copy(g.pads[f].begin(), g.pads[f].end(), r.pads[f].begin());
   r.tool_pose = to_pose(impl_->arms[static_cast<int>(arm)].tool);
+  r.arm_moving = impl_->arms[static_cast<int>(arm)].moving;
   return r;
 }
 

@@ -19,12 +19,10 @@ bool move_to(Environment& env, Arm arm, const Eigen::Isometry3d& pose, GraspTria
     trial.detail = r.error().to_string();
     return false;
   }
-  const ArmCommandReply& reply = *r;
-  const double dist = (to_isometry(reply.reachable_pose).translation() -
-                       to_isometry(env.gripper(arm).tool_pose).translation()).norm();
-  const double seconds = std::min(max_seconds, dist / env.config().max_tool_speed + 0.6);
-  env.step(seconds);
-  return reply.reachable;
+  // travel until the arm stops, then let the fingers settle
+  for (double t = 0; t < max_seconds && env.gripper(arm).arm_moving; t += 0.05) env.step(0.05);
+  env.step(0.2);
+  return r->reachable;
 }
 
 void collect(Environment& env, GraspTrial& t) {
@@ -47,6 +45,11 @@ GraspTrial execute_grasp(Environment& env, const GraspPlan& plan) {
   env.step(0.4);
   Eigen::Isometry3d pre = plan.grasp;
   pre.translation() -= plan.grasp.linear().col(0) * plan.approach_distance;
+  // turn to the grasp orientation high above the table first, so the
+  // fingers do not sweep through the objects, then descend to the pre-grasp
+  Eigen::Isometry3d high = pre;
+  high.translation().z() = std::max(pre.translation().z(), env.config().table.top_z + 0.35);
+  move_to(env, plan.arm, high, trial);
   const bool pre_ok = move_to(env, plan.arm, pre, trial);
   const bool grasp_ok = pre_ok && move_to(env, plan.arm, plan.grasp, trial);
   trial.reachable = pre_ok && grasp_ok;

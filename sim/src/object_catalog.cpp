@@ -295,15 +295,15 @@ ObjectSpec hammer() {  // claw hammer: light wooden handle, heavy steel head
 
 ObjectSpec toy() {  // toy figure whose hat comes off when it is pulled
   const Rgb white{235, 235, 240}, black{30, 30, 30}, orange{240, 120, 20};
-  PartBuilder body("body", 0.25);
+  PartBuilder body("body", 0.3);
   body.cylinder(0.032, 0.08, at(0, 0, 0.04), white);
   body.sphere(0.026, at(0, 0, 0.1), white);
   body.box({0.012, 0.004, 0.004}, at(0.03, 0, 0.102), orange);
-  PartBuilder hat("hat", 0.02);
+  PartBuilder hat("hat", 0.01);
   hat.cylinder(0.03, 0.004, at(0, 0, 0.002), black, 1.0);
   hat.cylinder(0.019, 0.035, at(0, 0, 0.0215), black, 1.0);
   hat.joint(PartJoint::kDetachable, at(0, 0, 0.124));
-  hat.spec().break_force = 1.2;  // N: less than the toy's weight (2.5 N)
+  hat.spec().break_force = 2.0;  // N: less than the toy's weight (2.9 N)
   return make_object("toy", "toy", {body.take(), hat.take()}, {"detachable"});
 }
 

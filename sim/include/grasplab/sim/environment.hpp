@@ -80,6 +80,7 @@ struct GripperReading {
   static constexpr int kColumns = 3;
   std::array<std::array<float, kRows * kColumns>, 2> pads{};
   Pose tool_pose;               // tool frame in base_link
+  bool arm_moving = false;      // the arm is still travelling to its target
 };
 
 struct JointState {
