@@ -42,6 +42,11 @@ if(GRASPLAB_WITH_LEARNING)
   add_subdirectory(learning)
 endif()
 if(GRASPLAB_WITH_SERVER)
+  # live sessions (study rules, protocol, environment workers) before the
+  # server that serves them
+  if(EXISTS ${PROJECT_SOURCE_DIR}/server/live/CMakeLists.txt)
+    add_subdirectory(server/live)
+  endif()
   add_subdirectory(server)
 endif()
 
