@@ -1,12 +1,38 @@
 # server: HTTP + WebSocket (Boost.Beast/Asio), auth, studies and scheduling,
 # scoring and feedback, wiring of the other modules, the `grasplab` binary.
+#
+# Build cost: Asio/Beast are header-only; they are compiled once in
+# src/asio_impl.cpp (separate compilation). Only src/http_server.cpp and
+# src/http_client.cpp include Beast; no Beast type is in a public header.
 add_library(grasplab_server STATIC
-  src/cli_sim.cpp
+  src/asio_impl.cpp
+  src/http_server.cpp
+  src/http_client.cpp
+  src/http_types.cpp
+  src/metrics.cpp
+  src/security.cpp
+  src/rate_limiter.cpp
+  src/router.cpp
+  src/static_files.cpp
+  src/json_util.cpp
+  src/config.cpp
+  src/environment_pool.cpp
+  src/app.cpp
+  src/app_accounts.cpp
+  src/app_studies.cpp
+  src/cli_serve.cpp
 )
 target_include_directories(grasplab_server PUBLIC include PRIVATE src)
+target_compile_definitions(grasplab_server PRIVATE
+  BOOST_ASIO_SEPARATE_COMPILATION BOOST_BEAST_SEPARATE_COMPILATION
+  BOOST_ASIO_NO_DEPRECATED)
+# sim/ and learning/ are wired into the binary (cli_sim, later the live
+# sessions); the HTTP/accounts/studies library needs only core and storage,
+# so its tests build without the heavy simulation and PCL code.
 target_link_libraries(grasplab_server
-  PUBLIC grasplab_core grasplab_sim grasplab_storage grasplab_learning
-  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+  PUBLIC grasplab_core grasplab_storage
+  PRIVATE nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto
+          PkgConfig::SODIUM Threads::Threads)
 
-add_executable(grasplab src/main.cpp)
-target_link_libraries(grasplab PRIVATE grasplab_server)
+add_executable(grasplab src/main.cpp src/cli_sim.cpp)
+target_link_libraries(grasplab PRIVATE grasplab_server grasplab_sim grasplab_learning)

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <string>
 
+#include "cli_serve.hpp"
 #include "cli_sim.hpp"
 
 namespace {
@@ -12,6 +13,8 @@ void print_usage(std::FILE* out) {
                "usage: grasplab <command> [options]\n"
                "\n"
                "commands:\n"
+               "  serve     run the lab server (HTTP API, web pages, accounts, studies)\n"
+               "  admin     admin tasks: 'grasplab admin create-user --db FILE --email ...'\n"
                "  sim       look at the simulated lab (snapshot, grasp) without a server\n"
                "  help      this text; 'grasplab <command> --help' for a command\n");
 }
@@ -25,6 +28,8 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
+  if (command == "serve") return grasplab::cli::run_serve_command(argc - 1, argv + 1);
+  if (command == "admin") return grasplab::cli::run_admin_command(argc - 1, argv + 1);
   if (command == "sim") return grasplab::cli::run_sim_command(argc - 1, argv + 1);
   std::fprintf(stderr, "grasplab: unknown command '%s'\n\n", command.c_str());
   print_usage(stderr);

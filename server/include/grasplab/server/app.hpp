@@ -1,0 +1,85 @@
+// App: the JSON API, accounts and study management behind one request
+// handler (HttpResponse handle(const HttpRequest&)), independent of the
+// network layer. Every request goes through one route table where each
+// route declares its access rule (route_info.hpp); the rule, the CSRF and
+// Origin checks and the JSON error model are applied in one place.
+//
+// Threading: handle() is called concurrently from the HttpServer's handler
+// threads. Each call checks out one of `db_connections` storage connections
+// (a Store per connection, SQLite WAL), so requests never share a
+// connection and never run on the I/O threads. Shared in-memory state (rate
+// limiters, environment pool, metrics) is internally synchronised.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grasplab/core/clock.hpp"
+#include "grasplab/core/result.hpp"
+#include "grasplab/server/environment_pool.hpp"
+#include "grasplab/server/http_types.hpp"
+#include "grasplab/server/metrics.hpp"
+#include "grasplab/server/rate_limiter.hpp"
+#include "grasplab/server/route_info.hpp"
+#include "grasplab/server/security.hpp"
+
+namespace grasplab::server {
+
+inline constexpr const char* kSessionCookie = "grasplab_session";
+
+struct AppConfig {
+  std::string db_path;   // SQLite file (created and migrated when missing)
+  std::string web_root;  // static files; empty = none
+  // Origins allowed on state-changing requests ("https://lab.example.org").
+  // Empty = same origin as the request's Host header (http or https).
+  std::vector<std::string> allowed_origins;
+  KdfStrength kdf = KdfStrength::interactive;  // `min` only in tests/benchmarks
+  std::int64_t session_ttl_s = 12 * 3600;      // login session lifetime [60, 30 days]
+  std::int64_t reset_token_ttl_s = 3600;       // password reset token lifetime [60, 7 days]
+  bool registration_open = true;               // POST /api/auth/register allowed
+  bool secure_cookies = false;  // add Secure even without built-in TLS (behind a TLS proxy)
+  RateLimit login_per_account{5, 15 * 60 * 1000};  // failed logins per account name
+  RateLimit login_per_ip{30, 15 * 60 * 1000};      // failed logins per client IP
+  int db_connections = 4;                          // [1, 64]; use >= handler threads
+  bool db_sync_full = true;      // fsync at every commit (false: survive kill -9 only)
+  const Clock* clock = nullptr;  // null = system clock; must outlive the App
+  // Server log (password reset tokens, startup notes). Null = stderr.
+  std::function<void(const std::string&)> log;
+};
+
+class App {
+ public:
+  // Opens the database, loads environments into the pool, builds the route
+  // table. Errors: invalid_argument (config field named), storage errors.
+  static Result<std::unique_ptr<App>> create(AppConfig config);
+  ~App();
+  App(const App&) = delete;
+  App& operator=(const App&) = delete;
+
+  // Thread-safe; never throws (a handler exception becomes a 500 JSON error).
+  HttpResponse handle(const HttpRequest& req);
+
+  // The route table: every route with its declared access rule.
+  std::vector<RouteInfo> routes() const;
+  Metrics& metrics();
+  EnvironmentPool& environments();
+  const AppConfig& config() const;
+
+  struct Impl;
+
+ private:
+  explicit App(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Creates an account directly in the database (the `grasplab admin
+// create-user` command: the first admin). role: participant|researcher|admin.
+// Errors: invalid_argument (field named), conflict (name/email taken).
+Result<std::int64_t> create_user_in_db(const std::string& db_path, const std::string& username,
+                                       const std::string& email, const std::string& role,
+                                       const std::string& password, KdfStrength kdf);
+
+}  // namespace grasplab::server

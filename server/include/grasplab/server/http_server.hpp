@@ -1,0 +1,80 @@
+// HttpServer: the network layer. Boost.Beast HTTP/1.1 (optionally TLS via
+// OpenSSL) on one io_context run by `io_threads` threads, one strand per
+// connection. Request handling runs on a separate pool of `handler_threads`
+// so that database access and password hashing never block the I/O threads.
+//
+// Threading model:
+//   - I/O threads: accept, TLS handshake, read/parse, write. A connection's
+//     state is only touched on its strand.
+//   - handler threads: call the HttpHandler (sync), then post the response
+//     back to the connection's strand.
+//   - start()/stop() from any one controlling thread.
+//
+// Limits (all bounded): header bytes and body bytes per request (a request
+// over a limit gets 413 with a JSON error and the connection is closed), the
+// time to receive one request and to send one response, and the number of
+// open connections (over it, new connections are closed at once and counted).
+//
+// WebSocket (issue 4): a request with `Upgrade: websocket` is passed to the
+// UpgradeHandler when one is set (see below); without one it is answered 404.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/server/http_types.hpp"
+#include "grasplab/server/metrics.hpp"
+
+namespace grasplab::server {
+
+struct HttpServerOptions {
+  std::string address = "127.0.0.1";         // IPv4/IPv6 literal to bind
+  std::uint16_t port = 0;                    // 0 = ephemeral; the bound port is returned by start()
+  int io_threads = 2;                        // [1, 64]
+  int handler_threads = 2;                   // [1, 256]
+  std::size_t max_header_bytes = 16 * 1024;  // request line + headers
+  std::size_t max_body_bytes = 1024 * 1024;  // request body
+  int request_timeout_ms = 15'000;           // to receive one whole request (also keep-alive idle)
+  int write_timeout_ms = 30'000;             // to send one response
+  std::size_t max_connections = 512;
+  // Built-in TLS: both set = every connection is TLS (TLS 1.2+). PEM files.
+  std::string tls_cert_file;
+  std::string tls_key_file;
+  // One line per request (remote, method, target, status, bytes, ms). Null = stderr.
+  std::function<void(const std::string&)> log;
+};
+
+// Called on a handler thread for every complete request. Must not throw
+// (exceptions are caught and answered 500 as a last resort).
+using HttpHandler = std::function<HttpResponse(const HttpRequest&)>;
+
+class HttpServer {
+ public:
+  // `metrics` may be null; when set the server maintains
+  // grasplab_http_connections_active, grasplab_http_connections_rejected_total
+  // and grasplab_http_protocol_errors_total{kind=...}.
+  HttpServer(HttpServerOptions options, HttpHandler handler, Metrics* metrics = nullptr);
+  ~HttpServer();  // stops
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  // Binds, listens and starts the threads. Returns the bound port. Errors:
+  // invalid_argument (address, options), io_error (bind/listen), tls_error
+  // (certificate or key unreadable or not matching).
+  Result<std::uint16_t> start();
+  // Stops accepting, closes connections, joins all threads. Idempotent.
+  void stop();
+
+  std::uint16_t port() const;
+  bool tls() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace grasplab::server

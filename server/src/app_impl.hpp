@@ -1,0 +1,111 @@
+// Internals of App shared by app.cpp (dispatch, auth, CSRF), app_accounts.cpp
+// and app_studies.cpp (route handlers).
+#pragma once
+
+#include <condition_variable>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "grasplab/server/app.hpp"
+#include "grasplab/storage/store.hpp"
+#include "json_util.hpp"
+#include "router.hpp"
+#include "static_files.hpp"
+
+namespace grasplab::server {
+
+// A fixed set of Store connections; acquire() blocks until one is free.
+class StorePool {
+ public:
+  void add(std::unique_ptr<storage::Store> s);
+  class Lease {
+   public:
+    Lease(StorePool& pool, std::unique_ptr<storage::Store> s) : pool_(&pool), s_(std::move(s)) {}
+    Lease(Lease&& o) noexcept : pool_(o.pool_), s_(std::move(o.s_)) {}
+    Lease& operator=(Lease&&) = delete;
+    ~Lease() {
+      if (s_) pool_->put_back(std::move(s_));
+    }
+    storage::Store& operator*() { return *s_; }
+    storage::Store* operator->() { return s_.get(); }
+
+   private:
+    StorePool* pool_;
+    std::unique_ptr<storage::Store> s_;
+  };
+  Lease acquire();
+
+ private:
+  void put_back(std::unique_ptr<storage::Store> s);
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<std::unique_ptr<storage::Store>> free_;
+};
+
+// The signed-in account of a request, if any.
+struct Identity {
+  storage::User user;
+  std::string session_token;  // raw cookie value (never stored)
+  std::string token_hash;
+};
+
+struct RequestContext {
+  const HttpRequest& req;
+  std::map<std::string, std::string> params;
+  std::optional<Identity> who;
+  App::Impl& app;
+  StorePool::Lease* db_lease = nullptr;
+  storage::Store& db() { return **db_lease; }
+  std::int64_t now_ms() const;
+  // Path parameter `name` as a positive id (not_found otherwise).
+  Result<std::int64_t> id(const std::string& name) const { return parse_id(params.at(name), name); }
+};
+
+struct App::Impl {
+  AppConfig config;
+  SystemClock system_clock;
+  const Clock* clock = nullptr;
+  StorePool stores;
+  Router router;
+  Metrics metrics;
+  EnvironmentPool environments;
+  std::unique_ptr<PasswordHasher> hasher;
+  std::unique_ptr<RateLimiter> login_account_limiter;
+  std::unique_ptr<RateLimiter> login_ip_limiter;
+  std::unique_ptr<StaticFiles> static_files;
+  // serialises queue hand-offs (pool + storage assign_next)
+  std::mutex queue_mu;
+
+  void log(const std::string& line) const;
+  std::string session_cookie(const std::string& token, std::int64_t max_age_s, bool tls) const;
+  // Ends the participant session `session_id` (if active), frees its
+  // environment, gives out the next queued participant the environment.
+  void release_environment(storage::Store& db, std::int64_t environment_id);
+  // Hands free environments to waiting queue entries (oldest first).
+  void dispatch_queue(storage::Store& db);
+
+  HttpResponse dispatch(const HttpRequest& req);
+};
+
+void register_account_routes(App::Impl& app);
+void register_study_routes(App::Impl& app);
+
+// JSON views of records (no secrets: never password hashes or token hashes).
+json user_json(const storage::User& u);
+json study_json(const storage::Study& s);
+json condition_json(const storage::Condition& c);
+json environment_json(const storage::Environment& e);
+json slot_json(const storage::Slot& s);
+json session_json(const storage::ParticipantSession& s);
+inline json opt_json(const std::optional<std::string>& v) {
+  return v ? json(*v) : json(nullptr);
+}
+
+// Content-Type of a body-carrying request must be application/json.
+Status require_json_content(const HttpRequest& req);
+
+}  // namespace grasplab::server

@@ -1,0 +1,1099 @@
+// Study routes: studies, conditions, environments, slots and bookings,
+// the session window rule, the walk-in queue, one-time participant links,
+// and exports. Time comes from the injectable Clock (AppConfig::clock).
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include "app_impl.hpp"
+#include "grasplab/storage/export.hpp"
+
+namespace grasplab::server {
+
+namespace {
+
+namespace fs = std::filesystem;
+using storage::Role;
+
+#define TRY_ASSIGN(var, expr)                        \
+  auto var##_r = (expr);                             \
+  if (!var##_r) return error_reply(var##_r.error()); \
+  auto var = std::move(var##_r.value())
+#define TRY_STATUS(expr)                       \
+  do {                                         \
+    auto st_ = (expr);                         \
+    if (!st_) return error_reply(st_.error()); \
+  } while (0)
+
+// A handed-off environment not entered within this time goes to the next.
+constexpr std::int64_t kReservationTimeoutMs = 120'000;
+// Participant links per request.
+constexpr std::int64_t kMaxLinksPerRequest = 1000;
+// Slots per recurring-slot request.
+constexpr std::int64_t kMaxSlotsPerRequest = 500;
+constexpr std::int64_t kMaxTimeMs = 32503680000000;  // year 3000
+
+Result<std::int64_t> query_int(const HttpRequest& req, const char* name, std::int64_t def,
+                               std::int64_t min, std::int64_t max) {
+  auto v = req.query_param(name);
+  if (!v) return def;
+  std::int64_t x = 0;
+  try {
+    std::size_t pos = 0;
+    x = std::stoll(*v, &pos);
+    if (pos != v->size()) throw std::invalid_argument("trailing");
+  } catch (...) {
+    return make_error("bad_request", std::string(name) + " must be an integer", name);
+  }
+  if (x < min || x > max)
+    return make_error("out_of_range",
+                      std::string(name) + " must be in [" + std::to_string(min) + ", " +
+                          std::to_string(max) + "]",
+                      name);
+  return x;
+}
+
+// ---- studies ----------------------------------------------------------------------
+
+// Applies the optional study fields of a body onto `s` (create and edit).
+Status apply_study_fields(const JsonBody& b, storage::Study& s, bool require_name) {
+  auto name = b.string("name", 1, storage::kMaxName, require_name);
+  if (!name) return name.error();
+  if (*name) s.name = **name;
+  auto desc = b.string("description", 0, storage::kMaxDescription);
+  if (!desc) return desc.error();
+  if (*desc) s.description = **desc;
+  for (const char* f : {"start_ms", "end_ms"}) {
+    auto v = b.integer(f, 0, kMaxTimeMs);
+    if (!v) return v.error();
+    auto& target = std::string(f) == "start_ms" ? s.start_ms : s.end_ms;
+    if (b.is_null(f))
+      target.reset();
+    else if (*v)
+      target = **v;
+  }
+  if (s.start_ms && s.end_ms && *s.end_ms < *s.start_ms)
+    return make_error("out_of_range", "end_ms must not be before start_ms", "end_ms");
+  auto len =
+      b.integer("session_length_s", storage::kMinSessionLengthS, storage::kMaxSessionLengthS);
+  if (!len) return len.error();
+  if (*len) s.session_length_s = **len;
+  auto rep = b.boolean("repeatable");
+  if (!rep) return rep.error();
+  if (*rep) s.repeatable = **rep;
+  auto anon = b.boolean("anonymous_allowed");
+  if (!anon) return anon.error();
+  if (*anon) s.anonymous_allowed = **anon;
+  auto status = b.string("status", 1, 16);
+  if (!status) return status.error();
+  if (*status) {
+    auto st = storage::parse_study_status(**status);
+    if (!st) return st.error();
+    s.status = *st;
+  }
+  return ok_status();
+}
+
+json study_with_conditions(storage::Store& db, const storage::Study& s) {
+  json j = study_json(s);
+  json conds = json::array();
+  if (auto cs = db.studies().list_conditions(s.id); cs.ok())
+    for (const auto& c : *cs) conds.push_back(condition_json(c));
+  j["conditions"] = conds;
+  return j;
+}
+
+HttpResponse list_studies(RequestContext& ctx) {
+  TRY_ASSIGN(list, ctx.db().studies().list_studies());
+  json arr = json::array();
+  for (const auto& s : list) arr.push_back(study_json(s));
+  return json_reply(200, {{"studies", arr}});
+}
+
+HttpResponse create_study(RequestContext& ctx) {
+  TRY_ASSIGN(b,
+             JsonBody::parse(ctx.req.body,
+                             {"name", "description", "start_ms", "end_ms", "session_length_s",
+                              "repeatable", "anonymous_allowed", "status", "default_conditions"}));
+  storage::Study s;
+  TRY_STATUS(apply_study_fields(b, s, true));
+  TRY_ASSIGN(defaults, b.boolean("default_conditions"));
+  storage::NewStudy ns;
+  ns.name = s.name;
+  ns.description = s.description;
+  ns.start_ms = s.start_ms;
+  ns.end_ms = s.end_ms;
+  ns.session_length_s = s.session_length_s;
+  ns.repeatable = s.repeatable;
+  ns.anonymous_allowed = s.anonymous_allowed;
+  ns.status = s.status;
+  ns.created_by = ctx.who->user.id;
+  ns.created_at_ms = ctx.now_ms();
+  auto& db = ctx.db();
+  storage::Study created;
+  // the study and the paper's three conditions, all or nothing
+  auto st = db.transaction([&]() -> Status {
+    auto r = db.studies().create_study(ns);
+    if (!r) return r.error();
+    created = *r;
+    if (defaults.value_or(true)) {
+      for (auto [name, level] : {std::pair{"none", storage::FeedbackLevel::none},
+                                 std::pair{"score", storage::FeedbackLevel::score},
+                                 std::pair{"full", storage::FeedbackLevel::full}}) {
+        storage::NewCondition nc;
+        nc.study_id = created.id;
+        nc.name = name;
+        nc.feedback = level;
+        if (auto c = db.studies().create_condition(nc); !c) return c.error();
+      }
+    }
+    return ok_status();
+  });
+  TRY_STATUS(st);
+  return json_reply(201, {{"study", study_with_conditions(db, created)}});
+}
+
+HttpResponse get_study(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  return json_reply(200, {{"study", study_with_conditions(ctx.db(), s)}});
+}
+
+HttpResponse patch_study(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body,
+                                {"name", "description", "start_ms", "end_ms", "session_length_s",
+                                 "repeatable", "anonymous_allowed", "status"}));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  TRY_STATUS(apply_study_fields(b, s, false));
+  TRY_STATUS(ctx.db().studies().update_study(s));
+  TRY_ASSIGN(fresh, ctx.db().studies().get_study(id));
+  return json_reply(200, {{"study", study_with_conditions(ctx.db(), fresh)}});
+}
+
+HttpResponse list_conditions(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(list, ctx.db().studies().list_conditions(s.id));
+  json arr = json::array();
+  for (const auto& c : list) arr.push_back(condition_json(c));
+  return json_reply(200, {{"conditions", arr}});
+}
+
+HttpResponse create_condition(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "feedback", "interface_layout"}));
+  TRY_ASSIGN(name, b.string("name", 1, storage::kMaxName, true));
+  auto fb_r = b.string("feedback", 1, 16, true);
+  if (!fb_r) return error_reply(fb_r.error());
+  const std::string fb = fb_r.value().value_or(std::string());
+  TRY_ASSIGN(level, storage::parse_feedback_level(fb, "feedback"));
+  TRY_ASSIGN(layout, b.string("interface_layout", 1, storage::kMaxLayout));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  storage::NewCondition nc;
+  nc.study_id = s.id;
+  nc.name = *name;
+  nc.feedback = level;
+  if (layout) nc.interface_layout = *layout;
+  TRY_ASSIGN(c, ctx.db().studies().create_condition(nc));
+  return json_reply(201, {{"condition", condition_json(c)}});
+}
+
+HttpResponse patch_condition(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "feedback", "interface_layout"}));
+  TRY_ASSIGN(name, b.string("name", 1, storage::kMaxName));
+  TRY_ASSIGN(fb, b.string("feedback", 1, 16));
+  TRY_ASSIGN(layout, b.string("interface_layout", 1, storage::kMaxLayout));
+  TRY_ASSIGN(c, ctx.db().studies().get_condition(id));
+  if (name) c.name = *name;
+  if (fb) {
+    TRY_ASSIGN(level, storage::parse_feedback_level(*fb, "feedback"));
+    c.feedback = level;
+  }
+  if (layout) c.interface_layout = *layout;
+  TRY_STATUS(ctx.db().studies().update_condition(c));
+  return json_reply(200, {{"condition", condition_json(c)}});
+}
+
+HttpResponse assignment_counts(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(counts, ctx.db().studies().assignment_counts(s.id));
+  json arr = json::array();
+  for (auto [cid, n] : counts) arr.push_back({{"condition_id", cid}, {"participants", n}});
+  return json_reply(200, {{"assignments", arr}});
+}
+
+HttpResponse list_sessions(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(after, query_int(ctx.req, "after_id", 0, 0, std::numeric_limits<std::int64_t>::max()));
+  TRY_ASSIGN(limit, query_int(ctx.req, "limit", 100, 1, 1000));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(list, ctx.db().sessions().list_by_study(s.id, after, limit));
+  json arr = json::array();
+  for (const auto& x : list) arr.push_back(session_json(x));
+  return json_reply(200, {{"sessions", arr}});
+}
+
+HttpResponse leaderboard(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(limit, query_int(ctx.req, "limit", 10, 1, 100));
+  TRY_ASSIGN(s, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(rows, ctx.db().sessions().leaderboard(s.id, limit));
+  json arr = json::array();
+  const bool researcher = ctx.who->user.role != Role::participant;
+  int rank = 0;
+  for (auto [uid, score] : rows) {
+    json row = {{"rank", ++rank}, {"score", score}, {"you", uid == ctx.who->user.id}};
+    if (researcher) row["user_id"] = uid;  // participants see no one else's id
+    arr.push_back(row);
+  }
+  return json_reply(200, {{"leaderboard", arr}});
+}
+
+// ---- environments -----------------------------------------------------------------
+
+HttpResponse list_environments(RequestContext& ctx) {
+  TRY_ASSIGN(list, ctx.db().environments().list());
+  std::map<std::int64_t, EnvironmentSlot> state;
+  for (const auto& e : ctx.app.environments.snapshot()) state[e.environment_id] = e;
+  json arr = json::array();
+  for (const auto& e : list) {
+    json j = environment_json(e);
+    const auto it = state.find(e.id);
+    j["in_pool"] = it != state.end();
+    j["busy"] = it != state.end() && (it->second.holder_session_id || it->second.reserved_for_user);
+    j["session_id"] = it != state.end() && it->second.holder_session_id
+                          ? json(*it->second.holder_session_id)
+                          : json(nullptr);
+    arr.push_back(j);
+  }
+  return json_reply(200, {{"environments", arr}});
+}
+
+HttpResponse create_environment(RequestContext& ctx) {
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "object_set", "seed"}));
+  TRY_ASSIGN(name, b.string("name", 1, storage::kMaxName, true));
+  TRY_ASSIGN(set, b.string("object_set", 1, storage::kMaxName));
+  TRY_ASSIGN(seed, b.integer("seed", 0, std::numeric_limits<std::int64_t>::max()));
+  storage::NewEnvironment ne;
+  ne.name = *name;
+  if (set) ne.object_set = *set;
+  ne.seed = seed.value_or(0);
+  ne.created_at_ms = ctx.now_ms();
+  TRY_ASSIGN(e, ctx.db().environments().create(ne));
+  ctx.app.environments.add(e.id);
+  ctx.app.dispatch_queue(ctx.db());
+  return json_reply(201, {{"environment", environment_json(e)}});
+}
+
+HttpResponse get_environment(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(e, ctx.db().environments().get(id));
+  return json_reply(200, {{"environment", environment_json(e)}});
+}
+
+// ---- slots and bookings -----------------------------------------------------------
+
+HttpResponse create_slots(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"start_ms", "duration_s", "count", "interval_s",
+                                               "capacity", "environment_id"}));
+  TRY_ASSIGN(start, b.integer("start_ms", 0, kMaxTimeMs, true));
+  TRY_ASSIGN(duration, b.integer("duration_s", 60, storage::kMaxSlotLengthMs / 1000, true));
+  TRY_ASSIGN(count, b.integer("count", 1, kMaxSlotsPerRequest));
+  TRY_ASSIGN(interval, b.integer("interval_s", 60, 366LL * 24 * 3600));
+  TRY_ASSIGN(capacity, b.integer("capacity", 1, storage::kMaxSlotCapacity));
+  TRY_ASSIGN(env, b.integer("environment_id", 1, std::numeric_limits<std::int64_t>::max()));
+  const std::int64_t n = count.value_or(1);
+  if (n > 1 && !interval)
+    return error_reply(400, "missing_field", "interval_s is required when count > 1", "interval_s");
+  if (n > 1 && *interval < *duration)
+    return error_reply(422, "out_of_range",
+                       "interval_s must be >= duration_s (slots may not overlap)", "interval_s");
+  if (*start + (n - 1) * interval.value_or(0) * 1000 + *duration * 1000 > kMaxTimeMs)
+    return error_reply(422, "out_of_range", "the last slot ends after year 3000", "count");
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  if (env) {
+    TRY_ASSIGN(e, db.environments().get(*env));
+    (void)e;
+  }
+  std::vector<storage::Slot> made;
+  auto st = db.transaction([&]() -> Status {
+    for (std::int64_t i = 0; i < n; ++i) {
+      storage::NewSlot s;
+      s.study_id = study.id;
+      s.environment_id = env;
+      s.start_ms = *start + i * interval.value_or(0) * 1000;
+      s.end_ms = s.start_ms + *duration * 1000;
+      s.capacity = capacity.value_or(1);
+      auto r = db.schedule().create_slot(s);
+      if (!r) return r.error();
+      made.push_back(*r);
+    }
+    return ok_status();
+  });
+  TRY_STATUS(st);
+  json arr = json::array();
+  for (const auto& s : made) arr.push_back(slot_json(s));
+  return json_reply(201, {{"slots", arr}});
+}
+
+HttpResponse list_slots(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(from, query_int(ctx.req, "from_ms", 0, 0, kMaxTimeMs));
+  TRY_ASSIGN(to, query_int(ctx.req, "to_ms", kMaxTimeMs, 0, kMaxTimeMs));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(slots, ctx.db().schedule().list_slots(study.id, from, to));
+  json arr = json::array();
+  for (const auto& s : slots) {
+    json j = slot_json(s);
+    json bookings = json::array();
+    TRY_ASSIGN(apps, ctx.db().schedule().appointments_of_slot(s.id));
+    for (const auto& a : apps)
+      bookings.push_back(
+          {{"appointment_id", a.id}, {"user_id", a.user_id}, {"booked_at_ms", a.booked_at_ms}});
+    j["bookings"] = bookings;
+    arr.push_back(j);
+  }
+  return json_reply(200, {{"slots", arr}});
+}
+
+HttpResponse delete_slot(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(s, ctx.db().schedule().get_slot(id));
+  TRY_STATUS(ctx.db().schedule().delete_slot(s.id));
+  HttpResponse r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+Status require_active(const storage::Study& s) {
+  if (s.status != storage::StudyStatus::active)
+    return make_error("conflict", "study " + std::to_string(s.id) + " is not active", "study_id");
+  return ok_status();
+}
+
+HttpResponse open_slots(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  TRY_STATUS(require_active(study));
+  TRY_ASSIGN(slots, ctx.db().schedule().list_slots(study.id, ctx.now_ms(), kMaxTimeMs));
+  json arr = json::array();
+  for (const auto& s : slots) {
+    if (s.booked >= s.capacity || s.end_ms <= ctx.now_ms()) continue;
+    json j = slot_json(s);
+    j.erase("booked");
+    j["free"] = s.capacity - s.booked;
+    arr.push_back(j);
+  }
+  return json_reply(200, {{"slots", arr}});
+}
+
+HttpResponse book_slot(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
+  (void)b;
+  auto& db = ctx.db();
+  TRY_ASSIGN(slot, db.schedule().get_slot(id));
+  TRY_ASSIGN(study, db.studies().get_study(slot.study_id));
+  TRY_STATUS(require_active(study));
+  const std::int64_t now = ctx.now_ms();
+  if (slot.end_ms <= now)
+    return error_reply(409, "conflict", "slot " + std::to_string(slot.id) + " is over", "slot_id");
+  const std::int64_t uid = ctx.who->user.id;
+  if (!study.repeatable) {
+    TRY_ASSIGN(done, db.sessions().count_by_user_in_study(uid, study.id));
+    if (done > 0)
+      return error_reply(409, "conflict", "this study can be taken part in only once", "study_id");
+  }
+  // atomic in storage: of concurrent bookers exactly `capacity` win
+  auto appt = db.schedule().book_slot(slot.id, uid, now);
+  if (!appt) {
+    if (appt.error().code == "conflict")
+      return error_reply(409, "conflict",
+                         "slot " + std::to_string(slot.id) + " is full or already booked by you",
+                         "slot_id");
+    return error_reply(appt.error());
+  }
+  // the condition is assigned (balanced) and recorded at the first booking
+  TRY_ASSIGN(asg, db.studies().assign_condition_balanced(study.id, uid, now));
+  (void)asg;
+  return json_reply(201, {{"appointment",
+                           {{"id", appt->id},
+                            {"slot_id", appt->slot_id},
+                            {"booked_at_ms", appt->booked_at_ms},
+                            {"start_ms", slot.start_ms},
+                            {"end_ms", slot.end_ms}}}});
+}
+
+HttpResponse my_appointments(RequestContext& ctx) {
+  TRY_ASSIGN(list, ctx.db().schedule().appointments_of_user(ctx.who->user.id));
+  json arr = json::array();
+  for (const auto& a : list) {
+    json j = {{"id", a.id}, {"slot_id", a.slot_id}, {"booked_at_ms", a.booked_at_ms}};
+    if (auto s = ctx.db().schedule().get_slot(a.slot_id); s.ok()) {
+      j["study_id"] = s->study_id;
+      j["start_ms"] = s->start_ms;
+      j["end_ms"] = s->end_ms;
+    }
+    arr.push_back(j);
+  }
+  return json_reply(200, {{"appointments", arr}});
+}
+
+HttpResponse cancel_appointment(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(list, ctx.db().schedule().appointments_of_user(ctx.who->user.id));
+  const auto it = std::find_if(list.begin(), list.end(), [&](const auto& a) { return a.id == id; });
+  // someone else's appointment looks like a missing one
+  if (it == list.end())
+    return error_reply(404, "not_found", "appointment " + std::to_string(id) + " does not exist",
+                       "id");
+  TRY_STATUS(ctx.db().schedule().cancel_appointment(id));
+  HttpResponse r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+// ---- the session window -----------------------------------------------------------
+
+// The active session of the user in the study, if any.
+std::optional<storage::ParticipantSession> active_session(storage::Store& db, std::int64_t uid,
+                                                          std::int64_t study_id) {
+  auto list = db.sessions().list_by_user(uid);
+  if (!list) return std::nullopt;
+  for (const auto& s : *list)
+    if (s.study_id == study_id && s.status == storage::SessionStatus::active) return s;
+  return std::nullopt;
+}
+
+std::optional<storage::ParticipantSession> last_ended_session(storage::Store& db, std::int64_t uid,
+                                                              std::int64_t study_id) {
+  auto list = db.sessions().list_by_user(uid);
+  if (!list) return std::nullopt;
+  std::optional<storage::ParticipantSession> out;
+  for (const auto& s : *list)
+    if (s.study_id == study_id && s.status != storage::SessionStatus::active &&
+        (!out || s.id > out->id))
+      out = s;
+  return out;
+}
+
+// When a session must end: its slot's end, else start + session length.
+std::int64_t session_deadline(storage::Store& db, const storage::ParticipantSession& s,
+                              const storage::Study& study) {
+  if (s.slot_id) {
+    if (auto slot = db.schedule().get_slot(*s.slot_id); slot.ok()) return slot->end_ms;
+  }
+  return s.started_at_ms + study.session_length_s * 1000;
+}
+
+// Ends a session with a completion code; frees its environment.
+Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Store& db,
+                                                   const storage::ParticipantSession& s,
+                                                   std::int64_t now, storage::SessionStatus how) {
+  const std::string code = random_code(10);
+  if (auto st = db.sessions().end(s.id, now, how, code); !st) {
+    if (st.error().code != "conflict") return st.error();  // ended meanwhile: keep its code
+  } else if (s.link_id) {
+    (void)db.schedule().set_link_completion_code(*s.link_id, code);
+  }
+  app.release_environment(db, s.environment_id);
+  return db.sessions().get(s.id);
+}
+
+HttpResponse my_session(RequestContext& ctx) {
+  TRY_ASSIGN(sid_q, query_int(ctx.req, "study_id", 0, 1, std::numeric_limits<std::int64_t>::max()));
+  if (sid_q == 0) return error_reply(400, "missing_field", "study_id is required", "study_id");
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(sid_q));
+  const std::int64_t now = ctx.now_ms();
+  const std::int64_t uid = ctx.who->user.id;
+
+  // an active session: still inside its window, or ended now by the rule
+  if (auto s = active_session(db, uid, study.id)) {
+    const std::int64_t deadline = session_deadline(db, *s, study);
+    if (now < deadline) {
+      return json_reply(200, {{"state", "active"},
+                              {"session", session_json(*s)},
+                              {"seconds_remaining", (deadline - now + 999) / 1000}});
+    }
+    TRY_ASSIGN(ended, finish_session(ctx.app, db, *s, now, storage::SessionStatus::completed));
+    return json_reply(200, {{"state", "ended"},
+                            {"session", session_json(ended)},
+                            {"completion_code", opt_json(ended.completion_code)}});
+  }
+  if (auto env = ctx.app.environments.reserved_for(uid)) {
+    return json_reply(200, {{"state", "enter"}, {"environment_id", *env}, {"via", "queue"}});
+  }
+  TRY_ASSIGN(apps, db.schedule().appointments_of_user(uid));
+  std::optional<storage::Slot> current, next, past;
+  for (const auto& a : apps) {
+    auto slot = db.schedule().get_slot(a.slot_id);
+    if (!slot || slot->study_id != study.id) continue;
+    if (slot->start_ms <= now && now < slot->end_ms)
+      current = *slot;
+    else if (slot->start_ms > now && (!next || slot->start_ms < next->start_ms))
+      next = *slot;
+    else if (slot->end_ms <= now && (!past || slot->end_ms > past->end_ms))
+      past = *slot;
+  }
+  if (current) {
+    // a slot whose session already ended stays ended
+    auto last = last_ended_session(db, uid, study.id);
+    if (!(last && last->slot_id && *last->slot_id == current->id))
+      return json_reply(200, {{"state", "enter"},
+                              {"slot", slot_json(*current)},
+                              {"via", "slot"},
+                              {"seconds_remaining", (current->end_ms - now + 999) / 1000}});
+  }
+  if (next)
+    return json_reply(200, {{"state", "wait"},
+                            {"slot", slot_json(*next)},
+                            {"seconds_until_start", (next->start_ms - now + 999) / 1000}});
+  if (current || past) {
+    auto last = last_ended_session(db, uid, study.id);
+    json j = {{"state", "ended"}};
+    if (last) {
+      j["session"] = session_json(*last);
+      j["completion_code"] = opt_json(last->completion_code);
+    }
+    return json_reply(200, j);
+  }
+  return json_reply(200, {{"state", "none"}});
+}
+
+HttpResponse enter_study(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
+  (void)b;
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  TRY_STATUS(require_active(study));
+  const std::int64_t now = ctx.now_ms();
+  const std::int64_t uid = ctx.who->user.id;
+
+  if (auto s = active_session(db, uid, study.id)) {
+    const std::int64_t deadline = session_deadline(db, *s, study);
+    if (now < deadline)
+      return json_reply(200, {{"session", session_json(*s)},
+                              {"seconds_remaining", (deadline - now + 999) / 1000}});
+    TRY_ASSIGN(ended, finish_session(ctx.app, db, *s, now, storage::SessionStatus::completed));
+    (void)ended;
+  }
+  if (!study.repeatable) {
+    TRY_ASSIGN(done, db.sessions().count_by_user_in_study(uid, study.id));
+    if (done > 0)
+      return error_reply(409, "conflict", "this study can be taken part in only once", "study_id");
+  }
+
+  // the way in: the current slot, or an environment handed over by the queue
+  std::optional<std::int64_t> env, slot_id;
+  std::int64_t deadline = now + study.session_length_s * 1000;
+  auto cur = db.schedule().current_appointment(study.id, uid, now);
+  if (cur.ok()) {
+    const storage::Slot& slot = cur->second;
+    slot_id = slot.id;
+    deadline = slot.end_ms;
+    if (slot.environment_id) {
+      env = slot.environment_id;
+    } else {
+      env = ctx.app.environments.first_free();
+    }
+    if (env && !ctx.app.environments.reserve(*env, uid, now) &&
+        ctx.app.environments.reserved_for(uid) != env)
+      env.reset();
+    if (!env)
+      return error_reply(409, "conflict", "no free environment right now; try again shortly",
+                         "environment_id");
+  } else if (cur.error().code != "not_found") {
+    return error_reply(cur.error());
+  } else if (auto r = ctx.app.environments.reserved_for(uid)) {
+    env = r;
+  } else {
+    // outside any slot: say how long to wait
+    TRY_ASSIGN(apps, db.schedule().appointments_of_user(uid));
+    std::optional<std::int64_t> next_start;
+    for (const auto& a : apps) {
+      auto s = db.schedule().get_slot(a.slot_id);
+      if (s.ok() && s->study_id == study.id && s->start_ms > now &&
+          (!next_start || s->start_ms < *next_start))
+        next_start = s->start_ms;
+    }
+    json err = {{"code", "outside_slot"},
+                {"message", next_start ? "your slot has not started yet"
+                                       : "you have no slot now; book one or join the queue"},
+                {"field", "study_id"}};
+    json body = {{"error", err}};
+    if (next_start) body["seconds_until_start"] = (*next_start - now + 999) / 1000;
+    return json_reply(403, body);
+  }
+
+  // the condition, balanced and recorded at assignment (idempotent)
+  auto asg = db.studies().assign_condition_balanced(study.id, uid, now);
+  if (!asg) {
+    ctx.app.environments.release(*env);
+    return error_reply(asg.error());
+  }
+  storage::NewParticipantSession ns;
+  ns.user_id = uid;
+  ns.study_id = study.id;
+  ns.condition_id = asg->condition_id;
+  ns.environment_id = *env;
+  ns.slot_id = slot_id;
+  ns.started_at_ms = now;
+  if (ctx.who->user.anonymous) {
+    if (auto links = db.schedule().list_links(study.id); links.ok())
+      for (const auto& l : *links)
+        if (l.user_id && *l.user_id == uid) ns.link_id = l.id;
+  }
+  auto s = db.sessions().start(ns);
+  if (!s) {
+    ctx.app.environments.release(*env);
+    return error_reply(s.error());
+  }
+  ctx.app.environments.acquire(*env, s->id, uid);
+  TRY_ASSIGN(cond, db.studies().get_condition(asg->condition_id));
+  return json_reply(201, {{"session", session_json(*s)},
+                          {"condition", condition_json(cond)},
+                          {"seconds_remaining", (deadline - now + 999) / 1000}});
+}
+
+HttpResponse finish_my_session(RequestContext& ctx) {
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"study_id"}));
+  TRY_ASSIGN(sid, b.integer("study_id", 1, std::numeric_limits<std::int64_t>::max(), true));
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(*sid));
+  const std::int64_t uid = ctx.who->user.id;
+  if (auto s = active_session(db, uid, study.id)) {
+    TRY_ASSIGN(ended,
+               finish_session(ctx.app, db, *s, ctx.now_ms(), storage::SessionStatus::completed));
+    return json_reply(200, {{"session", session_json(ended)},
+                            {"completion_code", opt_json(ended.completion_code)}});
+  }
+  if (auto last = last_ended_session(db, uid, study.id))
+    return json_reply(200, {{"session", session_json(*last)},
+                            {"completion_code", opt_json(last->completion_code)}});
+  return error_reply(404, "not_found", "you have no session in this study", "study_id");
+}
+
+HttpResponse end_session_by_researcher(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
+  (void)b;
+  auto& db = ctx.db();
+  TRY_ASSIGN(s, db.sessions().get(id));
+  if (s.status != storage::SessionStatus::active)
+    return error_reply(409, "conflict", "session " + std::to_string(id) + " already ended", "id");
+  TRY_ASSIGN(ended, finish_session(ctx.app, db, s, ctx.now_ms(), storage::SessionStatus::aborted));
+  return json_reply(200, {{"session", session_json(ended)}});
+}
+
+// ---- walk-in queue ----------------------------------------------------------------
+
+json queue_status(RequestContext& ctx, const storage::QueueEntry& e, const storage::Study& study) {
+  json j = {{"entry_id", e.id},
+            {"study_id", e.study_id},
+            {"status", std::string(storage::to_string(e.status))},
+            {"joined_at_ms", e.joined_at_ms}};
+  if (e.status == storage::QueueStatus::waiting) {
+    auto pos = ctx.db().schedule().queue_position(e.id);
+    const std::int64_t ahead = pos.ok() ? *pos : 0;
+    const std::int64_t envs =
+        std::max<std::int64_t>(1, static_cast<std::int64_t>(ctx.app.environments.size()));
+    j["position"] = ahead + 1;  // 1 = next
+    // a session length per round of environments
+    j["estimated_wait_s"] = study.session_length_s * (ahead + 1) / envs;
+  } else if (e.status == storage::QueueStatus::assigned) {
+    j["environment_id"] = e.environment_id ? json(*e.environment_id) : json(nullptr);
+    j["position"] = 0;
+    j["estimated_wait_s"] = 0;
+  }
+  return j;
+}
+
+HttpResponse join_queue(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
+  (void)b;
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  TRY_STATUS(require_active(study));
+  const std::int64_t uid = ctx.who->user.id;
+  if (!study.repeatable) {
+    TRY_ASSIGN(done, db.sessions().count_by_user_in_study(uid, study.id));
+    if (done > 0)
+      return error_reply(409, "conflict", "this study can be taken part in only once", "study_id");
+  }
+  auto e = db.schedule().join_queue(study.id, uid, ctx.now_ms());
+  if (!e) {
+    if (e.error().code == "conflict")
+      return error_reply(409, "conflict", "you are already waiting in this study's queue",
+                         "study_id");
+    return error_reply(e.error());
+  }
+  TRY_ASSIGN(asg, db.studies().assign_condition_balanced(study.id, uid, ctx.now_ms()));
+  (void)asg;
+  ctx.app.dispatch_queue(db);
+  TRY_ASSIGN(fresh, db.schedule().get_queue_entry(e->id));
+  return json_reply(201, {{"queue", queue_status(ctx, fresh, study)}});
+}
+
+Result<storage::QueueEntry> own_entry(RequestContext& ctx) {
+  auto id = ctx.id("id");
+  if (!id) return id.error();
+  auto e = ctx.db().schedule().get_queue_entry(*id);
+  if (!e || e->user_id != ctx.who->user.id)
+    return make_error("not_found", "queue entry " + std::to_string(*id) + " does not exist", "id");
+  return e;
+}
+
+HttpResponse get_queue_entry(RequestContext& ctx) {
+  ctx.app.dispatch_queue(ctx.db());
+  TRY_ASSIGN(e, own_entry(ctx));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(e.study_id));
+  return json_reply(200, {{"queue", queue_status(ctx, e, study)}});
+}
+
+HttpResponse leave_queue(RequestContext& ctx) {
+  TRY_ASSIGN(e, own_entry(ctx));
+  TRY_STATUS(ctx.db().schedule().leave_queue(e.id, ctx.now_ms()));
+  // a handed-over environment not yet entered goes to the next in line
+  if (e.status == storage::QueueStatus::assigned && e.environment_id &&
+      ctx.app.environments.reserved_for(ctx.who->user.id) == e.environment_id) {
+    ctx.app.environments.release(*e.environment_id);
+    ctx.app.dispatch_queue(ctx.db());
+  }
+  HttpResponse r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+HttpResponse study_queue(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(list, ctx.db().schedule().waiting_entries(study.id));
+  json arr = json::array();
+  std::int64_t pos = 0;
+  for (const auto& e : list)
+    arr.push_back({{"entry_id", e.id},
+                   {"user_id", e.user_id},
+                   {"joined_at_ms", e.joined_at_ms},
+                   {"position", ++pos}});
+  return json_reply(200, {{"waiting", arr},
+                          {"environments", ctx.app.environments.size()},
+                          {"environments_free", ctx.app.environments.free_count()}});
+}
+
+// ---- one-time participant links ---------------------------------------------------
+
+HttpResponse create_links(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"count", "expires_in_s"}));
+  TRY_ASSIGN(count, b.integer("count", 1, kMaxLinksPerRequest, true));
+  TRY_ASSIGN(ttl, b.integer("expires_in_s", 60, 366LL * 24 * 3600));
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  if (!study.anonymous_allowed)
+    return error_reply(409, "conflict", "study does not allow anonymous participants",
+                       "anonymous_allowed");
+  const std::int64_t now = ctx.now_ms();
+  std::optional<std::int64_t> expires;
+  if (ttl) expires = now + *ttl * 1000;
+  json arr = json::array();
+  // tokens are shown once, here; only their digests are stored
+  auto st = db.transaction([&]() -> Status {
+    for (std::int64_t i = 0; i < *count; ++i) {
+      const std::string token = random_token(32);
+      auto l = db.schedule().create_link(study.id, token_digest(token), now, expires);
+      if (!l) return l.error();
+      arr.push_back({{"link_id", l->id}, {"token", token}, {"path", "/p/" + token}});
+    }
+    return ok_status();
+  });
+  TRY_STATUS(st);
+  return json_reply(201,
+                    {{"links", arr}, {"expires_at_ms", expires ? json(*expires) : json(nullptr)}});
+}
+
+HttpResponse list_links(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(list, ctx.db().schedule().list_links(study.id));
+  json arr = json::array();
+  for (const auto& l : list)
+    arr.push_back({{"link_id", l.id},
+                   {"created_at_ms", l.created_at_ms},
+                   {"expires_at_ms", l.expires_at_ms ? json(*l.expires_at_ms) : json(nullptr)},
+                   {"used_at_ms", l.used_at_ms ? json(*l.used_at_ms) : json(nullptr)},
+                   {"user_id", l.user_id ? json(*l.user_id) : json(nullptr)},
+                   {"completion_code", opt_json(l.completion_code)}});
+  return json_reply(200, {{"links", arr}});
+}
+
+// Claims a link (atomic, single use), creates the anonymous participant and
+// signs them in. On success returns the reply with the session cookie.
+HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& token, bool redirect) {
+  if (token.empty() || token.size() > 128)
+    return error_reply(404, "not_found", "participant link unknown or expired", "token");
+  auto& db = ctx.db();
+  const std::int64_t now = ctx.now_ms();
+  auto link = db.schedule().claim_link(token_digest(token), std::nullopt, now);
+  if (!link) {
+    if (link.error().code == "not_found")
+      return error_reply(404, "not_found", "participant link unknown or expired", "token");
+    if (link.error().code == "conflict")
+      return error_reply(409, "conflict", "participant link was already used", "token");
+    return error_reply(link.error());
+  }
+  TRY_ASSIGN(study, db.studies().get_study(link->study_id));
+  if (!study.anonymous_allowed || study.status != storage::StudyStatus::active)
+    return error_reply(409, "conflict", "study is not open to anonymous participants", "token");
+  storage::NewUser nu;
+  nu.username = "anon-" + random_code(12);
+  nu.role = Role::participant;
+  nu.anonymous = true;
+  nu.created_at_ms = now;
+  TRY_ASSIGN(u, db.users().create(nu));
+  TRY_STATUS(db.schedule().set_link_user(link->id, u.id));
+  TRY_ASSIGN(asg, db.studies().assign_condition_balanced(study.id, u.id, now));
+  (void)asg;
+
+  const std::string session_token = random_token(32);
+  const std::string csrf = csrf_token_for(session_token);
+  storage::AuthSession s;
+  s.token_hash = token_digest(session_token);
+  s.user_id = u.id;
+  s.created_at_ms = now;
+  s.expires_at_ms = now + ctx.app.config.session_ttl_s * 1000;
+  s.csrf_secret = token_digest(csrf);
+  TRY_STATUS(db.auth().create_session(s));
+  HttpResponse res;
+  if (redirect) {
+    res.status = 303;
+    res.content_type.clear();
+    res.set_header("Location", "/participant.html?study_id=" + std::to_string(study.id));
+    res.set_header("Cache-Control", "no-store");
+    res.set_header("Referrer-Policy", "no-referrer");
+  } else {
+    res = json_reply(201, {{"user", user_json(u)},
+                           {"csrf_token", csrf},
+                           {"study_id", study.id},
+                           {"expires_at_ms", s.expires_at_ms}});
+  }
+  res.headers.emplace_back(
+      "Set-Cookie",
+      ctx.app.session_cookie(session_token, ctx.app.config.session_ttl_s, ctx.req.tls));
+  return res;
+}
+
+HttpResponse open_link(RequestContext& ctx) {
+  return claim_link_and_sign_in(ctx, ctx.params.at("token"), true);
+}
+
+HttpResponse enter_with_token(RequestContext& ctx) {
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"token"}));
+  TRY_ASSIGN(token, b.string("token", 1, 128, true));
+  return claim_link_and_sign_in(ctx, *token, false);
+}
+
+// ---- exports ------------------------------------------------------------------------
+
+HttpResponse download(std::string body, std::string type, const std::string& filename) {
+  HttpResponse r;
+  r.content_type = std::move(type);
+  r.body = std::move(body);
+  r.set_header("Content-Disposition", "attachment; filename=\"" + filename + "\"");
+  r.set_header("Cache-Control", "no-store");
+  return r;
+}
+
+HttpResponse export_study(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  std::ostringstream out;
+  TRY_STATUS(storage::export_study_archive(ctx.db(), study.id, out));
+  return download(out.str(), "application/gzip", "study_" + std::to_string(id) + ".tar.gz");
+}
+
+HttpResponse export_events(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  std::ostringstream out;
+  TRY_STATUS(storage::export_events_csv(ctx.db(), study.id, out));
+  return download(out.str(), "text/csv; charset=utf-8",
+                  "study_" + std::to_string(id) + "_events.csv");
+}
+
+HttpResponse export_metrics(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  std::ostringstream out;
+  TRY_STATUS(storage::export_participant_metrics_csv(ctx.db(), study.id, out));
+  return download(out.str(), "text/csv; charset=utf-8",
+                  "study_" + std::to_string(id) + "_metrics.csv");
+}
+
+HttpResponse list_demonstrations(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(after, query_int(ctx.req, "after_id", 0, 0, std::numeric_limits<std::int64_t>::max()));
+  TRY_ASSIGN(limit, query_int(ctx.req, "limit", 100, 1, 1000));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  storage::DemonstrationFilter f;
+  f.study_id = study.id;
+  f.after_id = after;
+  f.limit = limit;
+  TRY_ASSIGN(list, ctx.db().demonstrations().list(f));
+  json arr = json::array();
+  for (const auto& d : list)
+    arr.push_back({{"id", d.id},
+                   {"session_id", d.session_id},
+                   {"user_id", d.user_id},
+                   {"condition_id", d.condition_id},
+                   {"environment_id", d.environment_id},
+                   {"time_ms", d.time_ms},
+                   {"label", opt_json(d.label)},
+                   {"arm", std::string(storage::to_string(d.arm))},
+                   {"point_count", d.point_count},
+                   {"image_bytes", d.image_bytes}});
+  return json_reply(200, {{"demonstrations", arr}});
+}
+
+HttpResponse get_demonstration(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(d, ctx.db().demonstrations().get(id));
+  auto truth = ctx.db().demonstrations().ground_truth(id);
+  HttpResponse r;
+  r.body = storage::demonstration_metadata_json(d, truth.ok() ? &truth.value() : nullptr);
+  r.set_header("Cache-Control", "no-store");
+  return r;
+}
+
+HttpResponse demonstration_pcd(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  std::error_code ec;
+  const fs::path dir = fs::temp_directory_path(ec) / ("grasplab_export_" + random_token(12));
+  if (ec) return error_reply(500, "internal", "no temporary directory");
+  auto st = storage::export_demonstration(ctx.db(), id, dir);
+  HttpResponse r;
+  if (!st) {
+    r = error_reply(st.error());
+  } else {
+    std::ifstream in(dir / ("demonstration_" + std::to_string(id) + ".pcd"), std::ios::binary);
+    std::ostringstream body;
+    body << in.rdbuf();
+    r = download(body.str(), "application/octet-stream",
+                 "demonstration_" + std::to_string(id) + ".pcd");
+  }
+  fs::remove_all(dir, ec);
+  return r;
+}
+
+}  // namespace
+
+// ---- queue hand-off ------------------------------------------------------------------
+
+void App::Impl::release_environment(storage::Store& db, std::int64_t environment_id) {
+  environments.release(environment_id);
+  dispatch_queue(db);
+}
+
+void App::Impl::dispatch_queue(storage::Store& db) {
+  std::lock_guard lock(queue_mu);
+  const std::int64_t now = clock->now_ms();
+  environments.expire_reservations(now, kReservationTimeoutMs);
+  auto studies = db.studies().list_studies();
+  if (!studies) return;
+  for (;;) {
+    const auto env = environments.first_free();
+    if (!env) return;
+    // the study whose oldest waiting participant waited longest goes first
+    std::optional<std::pair<std::int64_t, std::int64_t>> best;  // (joined_at, study)
+    for (const auto& s : *studies) {
+      if (s.status != storage::StudyStatus::active) continue;
+      auto w = db.schedule().waiting_entries(s.id);
+      if (!w || w->empty()) continue;
+      if (!best || w->front().joined_at_ms < best->first) best = {w->front().joined_at_ms, s.id};
+    }
+    if (!best) return;
+    auto e = db.schedule().assign_next(best->second, *env, now);
+    if (!e) return;
+    environments.reserve(*env, e->user_id, now);
+  }
+}
+
+void register_study_routes(App::Impl& app) {
+  auto& r = app.router;
+  using A = Access;
+  r.add("GET", "/api/studies", A::researcher, "list studies", list_studies);
+  r.add("POST", "/api/studies", A::researcher, "create a study (with the three paper conditions)",
+        create_study);
+  r.add("GET", "/api/studies/{id}", A::researcher, "a study with its conditions", get_study);
+  r.add("PATCH", "/api/studies/{id}", A::researcher, "edit a study", patch_study);
+  r.add("GET", "/api/studies/{id}/conditions", A::researcher, "conditions of a study",
+        list_conditions);
+  r.add("POST", "/api/studies/{id}/conditions", A::researcher, "add a condition", create_condition);
+  r.add("PATCH", "/api/conditions/{id}", A::researcher, "edit a condition", patch_condition);
+  r.add("GET", "/api/studies/{id}/assignments", A::researcher,
+        "participants per condition (balanced assignment)", assignment_counts);
+  r.add("GET", "/api/studies/{id}/sessions", A::researcher, "participant sessions of a study",
+        list_sessions);
+  r.add("POST", "/api/sessions/{id}/end", A::researcher, "end a live session (aborted)",
+        end_session_by_researcher);
+  r.add("GET", "/api/studies/{id}/leaderboard", A::authenticated, "best scores of the study",
+        leaderboard);
+  r.add("GET", "/api/environments", A::researcher, "environments and whether they are busy",
+        list_environments);
+  r.add("POST", "/api/environments", A::researcher, "add an environment (simulated scene)",
+        create_environment);
+  r.add("GET", "/api/environments/{id}", A::researcher, "one environment", get_environment);
+  r.add("POST", "/api/studies/{id}/slots", A::researcher, "create one or recurring slots",
+        create_slots);
+  r.add("GET", "/api/studies/{id}/slots", A::researcher, "slots with their bookings", list_slots);
+  r.add("DELETE", "/api/slots/{id}", A::researcher, "delete a slot without bookings", delete_slot);
+  r.add("GET", "/api/studies/{id}/open-slots", A::participant, "slots a participant can book",
+        open_slots);
+  r.add("POST", "/api/slots/{id}/book", A::participant, "book a slot (atomic)", book_slot);
+  r.add("GET", "/api/me/appointments", A::participant, "my bookings", my_appointments);
+  r.add("DELETE", "/api/appointments/{id}", A::participant, "cancel my booking",
+        cancel_appointment);
+  r.add("GET", "/api/me/session", A::participant,
+        "may I enter? state none|wait|enter|active|ended (?study_id=)", my_session);
+  r.add("POST", "/api/studies/{id}/enter", A::participant,
+        "start my session (inside my slot or after a queue hand-off)", enter_study);
+  r.add("POST", "/api/me/finish", A::participant, "end my session; returns the completion code",
+        finish_my_session);
+  r.add("POST", "/api/studies/{id}/queue", A::participant, "join the walk-in queue", join_queue);
+  r.add("GET", "/api/queue/{id}", A::participant, "my queue position and estimated wait",
+        get_queue_entry);
+  r.add("DELETE", "/api/queue/{id}", A::participant, "leave the queue", leave_queue);
+  r.add("GET", "/api/studies/{id}/queue", A::researcher, "who waits in the queue", study_queue);
+  r.add("POST", "/api/studies/{id}/links", A::researcher, "generate one-time participant links",
+        create_links);
+  r.add("GET", "/api/studies/{id}/links", A::researcher, "participant links and their use",
+        list_links);
+  r.add("GET", "/p/{token}", A::public_, "open a one-time participant link (redirects)", open_link);
+  r.add("POST", "/api/participant/enter", A::public_, "claim a one-time participant link (JSON)",
+        enter_with_token);
+  r.add("GET", "/api/studies/{id}/export", A::researcher, "the whole study as .tar.gz",
+        export_study);
+  r.add("GET", "/api/studies/{id}/events.csv", A::researcher, "event log as CSV", export_events);
+  r.add("GET", "/api/studies/{id}/metrics.csv", A::researcher, "per-participant measures as CSV",
+        export_metrics);
+  r.add("GET", "/api/studies/{id}/demonstrations", A::researcher, "demonstrations of a study",
+        list_demonstrations);
+  r.add("GET", "/api/demonstrations/{id}", A::researcher, "a demonstration's metadata (JSON)",
+        get_demonstration);
+  r.add("GET", "/api/demonstrations/{id}/pcd", A::researcher, "a demonstration's cloud as PCD",
+        demonstration_pcd);
+}
+
+}  // namespace grasplab::server

@@ -1,0 +1,271 @@
+#include "cli_serve.hpp"
+
+#include <signal.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <string>
+
+#include "config.hpp"
+#include "grasplab/server/app.hpp"
+#include "grasplab/server/http_server.hpp"
+
+namespace grasplab::cli {
+
+using namespace grasplab::server;
+
+namespace {
+
+void serve_usage(std::FILE* out) {
+  std::fprintf(out,
+               "usage: grasplab serve [options]\n"
+               "\n"
+               "Runs the HTTP server (JSON API, web pages, accounts, studies).\n"
+               "\n"
+               "options (flags override the config file):\n"
+               "  --config FILE          JSON configuration (keys: see docs/api.md)\n"
+               "  --db FILE              SQLite database (created and migrated if missing)\n"
+               "  --listen ADDR:PORT     address to bind (default 127.0.0.1:8080; port 0 = any)\n"
+               "  --web-root DIR         static files to serve (the web pages)\n"
+               "  --tls-cert FILE        PEM certificate chain: serve HTTPS\n"
+               "  --tls-key FILE         PEM private key of the certificate\n"
+               "  --io-threads N         I/O threads (default 2)\n"
+               "  --handler-threads N    request handler threads (default 4)\n"
+               "  --allowed-origin URL   origin allowed on state-changing requests (repeatable;\n"
+               "                         default: the request's own Host)\n"
+               "  --kdf LEVEL            password hashing cost: interactive (default) | moderate\n"
+               "  --secure-cookies       mark cookies Secure (behind a TLS proxy)\n"
+               "  --no-registration      disable self-registration\n"
+               "  -h, --help             this text\n");
+}
+
+void admin_usage(std::FILE* out) {
+  std::fprintf(out,
+               "usage: grasplab admin create-user --db FILE --email EMAIL [--username NAME]\n"
+               "                                  [--role participant|researcher|admin]\n"
+               "\n"
+               "Creates an account directly in the database (e.g. the first admin).\n"
+               "The password is read from standard input (one line), or prompted for\n"
+               "twice without echo when standard input is a terminal. There is no\n"
+               "default password.\n");
+}
+
+// Value of a flag that takes one argument, or nullptr with a message.
+const char* flag_value(int& i, int argc, char** argv) {
+  if (i + 1 >= argc) {
+    std::fprintf(stderr, "grasplab: %s needs a value\n", argv[i]);
+    return nullptr;
+  }
+  return argv[++i];
+}
+
+bool parse_int(const char* s, int lo, int hi, int& out) {
+  try {
+    std::size_t pos = 0;
+    const long v = std::stol(s, &pos);
+    if (s[pos] != '\0' || v < lo || v > hi) return false;
+    out = static_cast<int>(v);
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+std::string read_password(bool& ok) {
+  ok = false;
+  std::string pw;
+  if (isatty(STDIN_FILENO)) {
+    termios old{};
+    tcgetattr(STDIN_FILENO, &old);
+    termios quiet = old;
+    quiet.c_lflag &= ~static_cast<tcflag_t>(ECHO);
+    auto ask = [&](const char* prompt) {
+      std::fprintf(stderr, "%s", prompt);
+      std::fflush(stderr);
+      tcsetattr(STDIN_FILENO, TCSANOW, &quiet);
+      std::string s;
+      std::getline(std::cin, s);
+      tcsetattr(STDIN_FILENO, TCSANOW, &old);
+      std::fprintf(stderr, "\n");
+      return s;
+    };
+    pw = ask("password: ");
+    if (ask("repeat password: ") != pw) {
+      std::fprintf(stderr, "grasplab: passwords do not match\n");
+      return {};
+    }
+  } else {
+    if (!std::getline(std::cin, pw)) {
+      std::fprintf(stderr, "grasplab: no password on standard input\n");
+      return {};
+    }
+  }
+  if (!pw.empty() && pw.back() == '\r') pw.pop_back();
+  ok = true;
+  return pw;
+}
+
+}  // namespace
+
+int run_serve_command(int argc, char** argv) {
+  ServeConfig cfg;
+  cfg.http.port = 8080;
+  cfg.http.handler_threads = 4;
+  std::string config_file;
+  // the config file first, so that flags override it
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "-h") == 0 || std::strcmp(argv[i], "--help") == 0) {
+      serve_usage(stdout);
+      return 0;
+    }
+    if (std::strcmp(argv[i], "--config") == 0 && i + 1 < argc) config_file = argv[i + 1];
+  }
+  if (!config_file.empty()) {
+    if (auto st = load_config_file(config_file, cfg); !st) {
+      std::fprintf(stderr, "grasplab serve: %s\n", st.error().to_string().c_str());
+      return 2;
+    }
+  }
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const char* v = nullptr;
+    auto need = [&]() { return (v = flag_value(i, argc, argv)) != nullptr; };
+    if (a == "--config") {
+      if (!need()) return 2;
+    } else if (a == "--db") {
+      if (!need()) return 2;
+      cfg.app.db_path = v;
+    } else if (a == "--listen") {
+      if (!need()) return 2;
+      if (auto st = parse_listen(v, cfg.http); !st) {
+        std::fprintf(stderr, "grasplab serve: %s\n", st.error().to_string().c_str());
+        return 2;
+      }
+    } else if (a == "--web-root") {
+      if (!need()) return 2;
+      cfg.app.web_root = v;
+    } else if (a == "--tls-cert") {
+      if (!need()) return 2;
+      cfg.http.tls_cert_file = v;
+    } else if (a == "--tls-key") {
+      if (!need()) return 2;
+      cfg.http.tls_key_file = v;
+    } else if (a == "--io-threads" || a == "--handler-threads") {
+      if (!need()) return 2;
+      int& dst = a == "--io-threads" ? cfg.http.io_threads : cfg.http.handler_threads;
+      if (!parse_int(v, 1, a == "--io-threads" ? 64 : 256, dst)) {
+        std::fprintf(stderr, "grasplab serve: %s must be a positive integer\n", a.c_str());
+        return 2;
+      }
+    } else if (a == "--allowed-origin") {
+      if (!need()) return 2;
+      cfg.app.allowed_origins.push_back(v);
+    } else if (a == "--kdf") {
+      if (!need()) return 2;
+      auto k = parse_kdf_strength(v);
+      if (!k) {
+        std::fprintf(stderr, "grasplab serve: %s\n", k.error().to_string().c_str());
+        return 2;
+      }
+      cfg.app.kdf = *k;
+    } else if (a == "--secure-cookies") {
+      cfg.app.secure_cookies = true;
+    } else if (a == "--no-registration") {
+      cfg.app.registration_open = false;
+    } else {
+      std::fprintf(stderr, "grasplab serve: unknown option '%s'\n\n", a.c_str());
+      serve_usage(stderr);
+      return 2;
+    }
+  }
+  if (cfg.app.db_path.empty()) {
+    std::fprintf(stderr, "grasplab serve: --db FILE is required\n");
+    return 2;
+  }
+  cfg.app.db_connections = std::max(cfg.app.db_connections, cfg.http.handler_threads);
+  if (cfg.app.db_connections > 64) cfg.app.db_connections = 64;
+
+  // block the stop signals in every thread; the main thread waits for them
+  sigset_t sigs;
+  sigemptyset(&sigs);
+  sigaddset(&sigs, SIGINT);
+  sigaddset(&sigs, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+
+  auto app = App::create(cfg.app);
+  if (!app) {
+    std::fprintf(stderr, "grasplab serve: %s\n", app.error().to_string().c_str());
+    return 1;
+  }
+  App* raw = app->get();
+  HttpServer server(
+      cfg.http, [raw](const HttpRequest& r) { return raw->handle(r); }, &raw->metrics());
+  auto port = server.start();
+  if (!port) {
+    std::fprintf(stderr, "grasplab serve: %s\n", port.error().to_string().c_str());
+    return 1;
+  }
+  std::printf("grasplab: listening on %s://%s:%u\n", server.tls() ? "https" : "http",
+              cfg.http.address.c_str(), static_cast<unsigned>(*port));
+  std::fflush(stdout);
+  int sig = 0;
+  sigwait(&sigs, &sig);
+  std::fprintf(stderr, "grasplab: signal %d, stopping\n", sig);
+  server.stop();
+  return 0;
+}
+
+int run_admin_command(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "-h") == 0 || std::strcmp(argv[1], "--help") == 0) {
+    admin_usage(argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  if (std::strcmp(argv[1], "create-user") != 0) {
+    std::fprintf(stderr, "grasplab admin: unknown task '%s'\n\n", argv[1]);
+    admin_usage(stderr);
+    return 2;
+  }
+  std::string db, email, username, role = "participant";
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      admin_usage(stdout);
+      return 0;
+    }
+    const char* v = flag_value(i, argc, argv);
+    if (!v) return 2;
+    if (a == "--db")
+      db = v;
+    else if (a == "--email")
+      email = v;
+    else if (a == "--username")
+      username = v;
+    else if (a == "--role")
+      role = v;
+    else {
+      std::fprintf(stderr, "grasplab admin create-user: unknown option '%s'\n", a.c_str());
+      return 2;
+    }
+  }
+  if (db.empty() || email.empty()) {
+    std::fprintf(stderr, "grasplab admin create-user: --db and --email are required\n");
+    return 2;
+  }
+  if (username.empty()) username = email;
+  bool ok = false;
+  const std::string password = read_password(ok);
+  if (!ok) return 2;
+  auto id = create_user_in_db(db, username, email, role, password, KdfStrength::interactive);
+  if (!id) {
+    std::fprintf(stderr, "grasplab admin create-user: %s\n", id.error().to_string().c_str());
+    return 1;
+  }
+  std::printf("created user %lld (%s, %s)\n", static_cast<long long>(*id), username.c_str(),
+              role.c_str());
+  return 0;
+}
+
+}  // namespace grasplab::cli
