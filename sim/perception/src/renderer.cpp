@@ -280,7 +280,7 @@ Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> item
   Eigen::Matrix4d proj = Eigen::Matrix4d::Zero();
   proj(0, 0) = 2.0 * k.fx / w;
   proj(0, 2) = 1.0 - 2.0 * (k.cx + 0.5) / w;
-  proj(1, 1) = -2.0 * k.fy / h;
+  proj(1, 1) = 2.0 * k.fy / h;
   proj(1, 2) = 2.0 * (k.cy + 0.5) / h - 1.0;
   proj(2, 2) = -(f + n) / (f - n);
   proj(2, 3) = -2.0 * f * n / (f - n);
