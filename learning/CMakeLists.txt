@@ -8,6 +8,9 @@ add_library(grasplab_learning STATIC
   src/metrics.cpp
   src/synthetic.cpp
   src/decision_tree.cpp
+  src/model_builder.cpp
+  src/grasp_learning.cpp
+  src/recognition.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning

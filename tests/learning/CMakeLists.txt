@@ -3,4 +3,6 @@ grasplab_add_test(learning_tests
     registration_test.cpp
     metrics_test.cpp
     decision_tree_test.cpp
+    model_builder_test.cpp
+    grasp_learning_test.cpp
   LIBS grasplab_learning)

@@ -1,0 +1,81 @@
+// Object recognition against a model database (paper §5.3).
+//
+// The query (base) is registered with each candidate model (target), so
+// the transform found is the model's pose in the scene (model frame ->
+// base_link). Error (eq. 8):
+//   s_err = alpha * norm(dErr) + (1 - alpha) * norm(cErr)
+//   norm(dErr) = min(dErr / distance_scale, 1), distance_scale = 1 cm (2 delta)
+//   norm(cErr) = min(cErr / colour_scale, 1),   colour_scale = 100 (RGB distance
+//                of a clearly different colour; 441.7 is the maximum)
+// where dErr and cErr are the merge metrics of the query against the
+// registered model. Lowest s_err wins; above unknown_threshold the answer
+// is "unknown".
+//
+// Candidates are pre-filtered by pre-computable attributes through an
+// index: a uniform grid over mean colour (cell = colour_radius) finds
+// models of similar mean colour in O(1) cells, then size checks (a partial
+// view is not larger than its model) and a ranking by attribute distance
+// keep at most max_candidates models to register. Registration cost is
+// therefore bounded by max_candidates, not the number of models.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/learning/metrics.hpp"
+#include "grasplab/learning/object_model.hpp"
+
+namespace grasplab::learning {
+
+struct RecognitionParams {
+  double alpha = 0.5;
+  double distance_scale = 0.01;    // m
+  double colour_scale = 100.0;     // RGB distance
+  double unknown_threshold = 0.3;  // s_err above -> unknown
+  double delta = kDefaultDelta;
+  double colour_radius = 90.0;  // index: max mean-colour distance of candidates
+  double size_slack = 1.3;      // query extent may exceed model extent by this factor + 2 cm
+  std::size_t max_candidates = 5;
+  PrepareParams prepare;
+  RegistrationParams registration;
+};
+
+struct Recognition {
+  bool known = false;
+  std::string label = "unknown";
+  std::int64_t model_id = -1;
+  Eigen::Isometry3d model_to_scene = Eigen::Isometry3d::Identity();  // model frame -> base_link
+  std::vector<ModelGrasp> grasps;  // pose_in_model holds the pose in base_link (scene)
+  double error = 1.0;              // s_err of the winner
+  MergeMetrics metrics;            // of the winner
+  std::size_t candidates = 0;      // models registered
+};
+
+class Recognizer {
+ public:
+  explicit Recognizer(RecognitionParams params = {});
+  ~Recognizer();
+  Recognizer(Recognizer&&) noexcept;
+  Recognizer& operator=(Recognizer&&) noexcept;
+
+  // Adds a model (prepared here when not yet). Errors: preparation fails.
+  Status add_model(ObjectModel model);
+  std::size_t size() const;
+  const RecognitionParams& params() const;
+
+  // Errors: invalid cloud (empty, NaN, too large, too few points).
+  Result<Recognition> recognise(const PointCloud& query) const;
+  Result<Recognition> recognise(const PreparedCloud& query) const;
+  // Model indices the index proposes for a query (for tests/diagnostics).
+  std::vector<std::size_t> candidates(const PreparedCloud& query) const;
+  const ObjectModel& model(std::size_t i) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace grasplab::learning

@@ -1,0 +1,130 @@
+// Recognition with an attribute index.
+#include "grasplab/learning/recognition.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+namespace grasplab::learning {
+namespace {
+
+std::int64_t cell_key(int x, int y, int z) {
+  return (static_cast<std::int64_t>(x) << 42) ^ (static_cast<std::int64_t>(y) << 21) ^ z;
+}
+
+}  // namespace
+
+struct Recognizer::Impl {
+  RecognitionParams params;
+  std::vector<ObjectModel> models;
+  std::unordered_map<std::int64_t, std::vector<std::size_t>> grid;
+
+  std::array<int, 3> cell(const Eigen::Vector3d& c) const {
+    return {static_cast<int>(std::floor(c.x() / params.colour_radius)),
+            static_cast<int>(std::floor(c.y() / params.colour_radius)),
+            static_cast<int>(std::floor(c.z() / params.colour_radius))};
+  }
+};
+
+Recognizer::Recognizer(RecognitionParams params) : impl_(std::make_unique<Impl>()) {
+  impl_->params = std::move(params);
+  if (!(impl_->params.colour_radius > 1)) impl_->params.colour_radius = 90;
+}
+Recognizer::~Recognizer() = default;
+Recognizer::Recognizer(Recognizer&&) noexcept = default;
+Recognizer& Recognizer::operator=(Recognizer&&) noexcept = default;
+
+std::size_t Recognizer::size() const {
+  return impl_->models.size();
+}
+const RecognitionParams& Recognizer::params() const {
+  return impl_->params;
+}
+const ObjectModel& Recognizer::model(std::size_t i) const {
+  return impl_->models.at(i);
+}
+
+Status Recognizer::add_model(ObjectModel model) {
+  if (!model.prepared.valid()) {
+    auto p = prepare_cloud(model.cloud, impl_->params.prepare);
+    if (!p.ok()) return p.error();
+    model.prepared = std::move(*p);
+  }
+  const auto c = impl_->cell(model.prepared.colour_mean());
+  impl_->grid[cell_key(c[0], c[1], c[2])].push_back(impl_->models.size());
+  impl_->models.push_back(std::move(model));
+  return ok_status();
+}
+
+std::vector<std::size_t> Recognizer::candidates(const PreparedCloud& q) const {
+  const auto& p = impl_->params;
+  const Eigen::Vector3d qc = q.colour_mean();
+  const auto c = impl_->cell(qc);
+  std::vector<std::pair<double, std::size_t>> scored;
+  for (int dx = -1; dx <= 1; ++dx)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dz = -1; dz <= 1; ++dz) {
+        auto it = impl_->grid.find(cell_key(c[0] + dx, c[1] + dy, c[2] + dz));
+        if (it == impl_->grid.end()) continue;
+        for (std::size_t i : it->second) {
+          const PreparedCloud& m = impl_->models[i].prepared;
+          const double cd = (m.colour_mean() - qc).norm();
+          if (cd > p.colour_radius) continue;
+          // a partial view is not larger than the whole object
+          if (q.extent_sorted()[0] > p.size_slack * m.extent_sorted()[0] + 0.02) continue;
+          if (q.spread() > p.size_slack * m.spread() + 0.02) continue;
+          const double sd = (q.extent_sorted() - m.extent_sorted()).cwiseMax(0.0).norm() / 0.05;
+          scored.emplace_back(cd / p.colour_radius + sd, i);
+        }
+      }
+  std::sort(scored.begin(), scored.end());
+  std::vector<std::size_t> out;
+  for (std::size_t k = 0; k < scored.size() && k < p.max_candidates; ++k)
+    out.push_back(scored[k].second);
+  return out;
+}
+
+Result<Recognition> Recognizer::recognise(const PointCloud& query) const {
+  auto q = prepare_cloud(query, impl_->params.prepare);
+  if (!q.ok()) return q.error();
+  return recognise(*q);
+}
+
+Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
+  if (!q.valid()) return make_error("invalid_argument", "query cloud is not prepared", "query");
+  const auto& p = impl_->params;
+  Recognition best;
+  const auto cands = candidates(q);
+  best.candidates = cands.size();
+  double best_err = 2.0;
+  std::size_t best_i = 0;
+  for (std::size_t i : cands) {
+    const ObjectModel& m = impl_->models[i];
+    auto reg = register_clouds(q, m.prepared, p.registration);
+    if (!reg.ok()) return reg.error();
+    if (!reg->ok) continue;
+    const MergeMetrics mm = compute_merge_metrics(q, m.prepared, reg->target_to_base, p.delta);
+    const double err = p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
+                       (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
+    if (err < best_err) {
+      best_err = err;
+      best_i = i;
+      best.metrics = mm;
+      best.model_to_scene = reg->target_to_base;
+    }
+  }
+  if (best_err > 1.0) return best;  // nothing registered
+  best.error = best_err;
+  best.model_id = impl_->models[best_i].id;
+  if (best_err <= p.unknown_threshold) {
+    best.known = true;
+    best.label = impl_->models[best_i].label;
+    for (ModelGrasp g : impl_->models[best_i].grasps) {
+      g.pose_in_model = best.model_to_scene * g.pose_in_model;
+      best.grasps.push_back(std::move(g));
+    }
+  }
+  return best;
+}
+
+}  // namespace grasplab::learning
