@@ -133,6 +133,7 @@ class StudyRules {
   std::int64_t last_activity_ms_ = 0;
   int idle_stage_ = 0;  // 0 none yet, 1 after 20 s, 2 after 30 s
   bool off_table_ = false;
+  bool rested_before_label_ = false;
 };
 
 }  // namespace grasplab::live
