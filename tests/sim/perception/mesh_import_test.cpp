@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 
 #include "grasplab/sim/jpeg.hpp"
+#include "grasplab/sim/renderer.hpp"
 
 namespace grasplab::sim {
 namespace {
@@ -219,6 +220,48 @@ TEST_F(MeshImport, TexturedQuadWithJpegTexture) {
   EXPECT_NEAR(m->texture->rgb[0], 250, 8);
 }
 
+TEST_F(MeshImport, ImportedTextureRendersTheRightWayUp) {
+  write_png(dir_ / "tex.png", 16, 8, two_colour_texture(16, 8));
+  write("quad.mtl", "newmtl tex\nKd 1 1 1\nmap_Kd tex.png\n");
+  auto m = load_mesh(write("quad.obj", kQuadObj), MeshImportOptions{});
+  ASSERT_TRUE(m.ok()) << m.error().to_string();
+  auto r = Renderer::create(320, 240);
+  ASSERT_TRUE(r.ok());
+  const int id = (*r)->add_mesh(*m);
+  ASSERT_GE(id, 0);
+  // looking down at the unit quad (z = 0) with image up = +y: the texture's
+  // top row (v = 1, at y = 1) must be at the top of the image
+  RenderRequest req;
+  req.intrinsics = CameraIntrinsics::from_fov(320, 240, 1.0, 0.8, 0.1, 10);
+  req.world_from_camera = look_at({0.5, 0.5, 1.0}, {0.5, 0.5, 0.0}, {0, 1, 0});
+  req.lighting.ambient = 1;
+  req.lighting.diffuse = 0;
+  const DrawItem item{id, Eigen::Isometry3d::Identity(), 1};
+  RenderedView view;
+  ASSERT_TRUE((*r)->render(req, {&item, 1}, view).ok());
+  auto at = [&](double x, double y) {
+    auto p = project_world(req.intrinsics, req.world_from_camera, {x, y, 0});
+    return &view.rgb[(static_cast<std::size_t>(std::lround(p->y())) * 320 + std::lround(p->x())) *
+                     3];
+  };
+  const std::uint8_t* top = at(0.5, 0.8);
+  const std::uint8_t* bottom = at(0.5, 0.2);
+  EXPECT_NEAR(top[0], 250, 3);
+  EXPECT_NEAR(top[1], 140, 3);
+  EXPECT_NEAR(bottom[0], 20, 3);
+  EXPECT_NEAR(bottom[2], 160, 3);
+}
+
+TEST_F(MeshImport, OversizeTextureIsOutOfRange) {
+  write_png(dir_ / "tex.png", kMaxTextureSide + 1, 1,
+            std::vector<std::uint8_t>(static_cast<std::size_t>(kMaxTextureSide + 1) * 3, 128));
+  write("quad.mtl", "newmtl tex\nKd 1 1 1\nmap_Kd tex.png\n");
+  auto m = load_mesh(write("quad.obj", kQuadObj), MeshImportOptions{});
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().code, "out_of_range");
+  EXPECT_NE(m.error().message.find("tex.png"), std::string::npos);
+}
+
 TEST_F(MeshImport, MissingTextureIsAnErrorNamingIt) {
   write("quad.mtl", "newmtl tex\nKd 1 1 1\nmap_Kd nothere.png\n");
   auto m = load_mesh(write("quad.obj", kQuadObj), MeshImportOptions{});
@@ -409,6 +452,31 @@ TEST_F(SharedAssets, DuckStandsUpWithItsTextureAndRealSize) {
   EXPECT_NEAR(b.size().y(), 0.057, 0.003);
   EXPECT_GE(s->parts[0].shapes.size(), 1u);
   for (const auto& sh : s->parts[0].shapes) EXPECT_LE(sh.hull_points.size(), kMaxHullPoints);
+
+  // rendered from the front, the duck is yellow (its texture), not grey
+  auto r = Renderer::create(320, 240);
+  ASSERT_TRUE(r.ok());
+  const int id = (*r)->add_mesh(m);
+  ASSERT_GE(id, 0);
+  RenderRequest req;
+  req.intrinsics = CameraIntrinsics::from_fov(320, 240, 0.5, 0.38, 0.05, 5);
+  req.world_from_camera = look_at({0.4, 0, 0.04}, {0, 0, 0.035});
+  req.want_labels = true;
+  const DrawItem item{id, Eigen::Isometry3d::Identity(), 3};
+  RenderedView view;
+  ASSERT_TRUE((*r)->render(req, {&item, 1}, view).ok());
+  double rs = 0, gs = 0, bs = 0;
+  int n = 0;
+  for (std::size_t i = 0; i < view.labels.size(); ++i)
+    if (view.labels[i] == 3) {
+      rs += view.rgb[3 * i];
+      gs += view.rgb[3 * i + 1];
+      bs += view.rgb[3 * i + 2];
+      ++n;
+    }
+  ASSERT_GT(n, 2000);
+  EXPECT_GT(rs / n, 1.5 * bs / n);
+  EXPECT_GT(gs / n, 1.2 * bs / n);
 }
 
 TEST_F(SharedAssets, MugAndOrangeHaveTheirRealSizes) {
