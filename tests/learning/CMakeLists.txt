@@ -5,4 +5,5 @@ grasplab_add_test(learning_tests
     decision_tree_test.cpp
     model_builder_test.cpp
     grasp_learning_test.cpp
+    recognition_test.cpp
   LIBS grasplab_learning)
