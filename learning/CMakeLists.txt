@@ -11,6 +11,7 @@ add_library(grasplab_learning STATIC
   src/model_builder.cpp
   src/grasp_learning.cpp
   src/recognition.cpp
+  src/baseline_planner.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning

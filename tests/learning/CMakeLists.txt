@@ -6,4 +6,5 @@ grasplab_add_test(learning_tests
     model_builder_test.cpp
     grasp_learning_test.cpp
     recognition_test.cpp
+    baseline_planner_test.cpp
   LIBS grasplab_learning)
