@@ -34,6 +34,10 @@ TEST(DbWriterTest, DemonstrationIsReadableByAnotherConnectionWhenAcknowledged) {
     EXPECT_EQ(*got->summary.label, "object_" + std::to_string(i));
   }
   EXPECT_EQ(w.stats().jobs_ok, 20u);
+  // The deducing form of submit.
+  auto n = w.submit([&](Store& s) { return s.demonstrations().count({}); }).get();
+  ASSERT_TRUE(n.ok());
+  EXPECT_EQ(*n, 20);
 }
 
 TEST(DbWriterTest, FailingJobRollsBackOnlyItselfWithinABatch) {

@@ -12,6 +12,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <random>
 #include <sstream>
@@ -127,6 +129,15 @@ TEST(DurabilityTest, SigkillNeverLosesAnAcknowledgedDemonstration) {
       EXPECT_EQ(d->head_image_jpeg, expect.head_image_jpeg);
       EXPECT_TRUE(s->demonstrations().ground_truth(id).ok());
     }
+  }
+  // The sqlite3 shell agrees, when installed (deploy/install-deps.sh installs it).
+  if (std::system("command -v sqlite3 >/dev/null 2>&1") == 0) {
+    FILE* p = popen(("sqlite3 '" + db + "' 'PRAGMA integrity_check'").c_str(), "r");
+    ASSERT_NE(p, nullptr);
+    char out[256] = {};
+    const std::size_t n = fread(out, 1, sizeof out - 1, p);
+    pclose(p);
+    EXPECT_EQ(std::string(out, n), "ok\n");
   }
   // The test means something only if the child got work acknowledged.
   EXPECT_GT(all_acked.size(), 20u);

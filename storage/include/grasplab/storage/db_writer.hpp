@@ -28,6 +28,7 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <type_traits>
 
 #include "grasplab/core/result.hpp"
 #include "grasplab/storage/store.hpp"
@@ -37,6 +38,14 @@ namespace grasplab::storage {
 struct DbWriterOptions {
   std::size_t queue_capacity = 1024;  // 1..1'000'000 jobs
   std::size_t max_batch = 64;         // jobs per transaction, >= 1
+};
+
+// result_value<Result<T>>::type is T (used to deduce submit's result).
+template <class R>
+struct result_value {};
+template <class T>
+struct result_value<Result<T>> {
+  using type = T;
 };
 
 class DbWriter {
@@ -75,6 +84,14 @@ class DbWriter {
     };
     if (Status st = enqueue(std::move(job)); !st.ok()) promise->set_value(Result<T>(st.error()));
     return future;
+  }
+
+  // Deducing form: fn is any callable Store& -> Result<T>;
+  //   auto f = writer.submit([](Store& s) { return s.events().append(e); });
+  template <class F, class R = std::invoke_result_t<F&, Store&>,
+            class T = typename result_value<R>::type>
+  std::future<Result<T>> submit(F fn) {
+    return submit<T>(std::function<Result<T>(Store&)>(std::move(fn)));
   }
 
   // As submit, but calls callback(result) on the writer thread after COMMIT
