@@ -137,10 +137,10 @@ int main(int argc, char** argv) {
       storage::NewEnvironment ne;
       ne.name = "env";
       const auto env = s.environments().create(ne)->id;
-      (void)s.transaction([&]() -> Status {
+      auto seeded = s.transaction([&]() -> Status {
         for (int i = 0; i < 200; ++i) {
           storage::NewUser nu;
-          nu.username = "p" + std::to_string(i);
+          nu.username = "participant" + std::to_string(i);
           nu.role = storage::Role::participant;
           auto u = s.users().create(nu);
           if (!u) return u.error();
@@ -154,6 +154,10 @@ int main(int argc, char** argv) {
         }
         return ok_status();
       });
+      if (!seeded) {
+        std::fprintf(stderr, "seeding: %s\n", seeded.error().to_string().c_str());
+        return 1;
+      }
     }
     AppConfig cfg;
     cfg.db_path = dbk;
@@ -207,7 +211,14 @@ int main(int argc, char** argv) {
             },
             [&](HttpClient& c, int, const std::string&) {
               auto r = c.request("GET", list_path);
-              return r.ok() && r->status == 200 && r->body.size() > 1000;
+              const bool ok = r.ok() && r->status == 200 && r->body.size() > 1000;
+              static std::atomic<bool> reported{false};
+              if (!ok && !reported.exchange(true))
+                std::fprintf(
+                    stderr, "list sessions failed: %s\n",
+                    r.ok() ? (std::to_string(r->status) + " " + r->body.substr(0, 200)).c_str()
+                           : r.error().to_string().c_str());
+              return ok;
             });
         std::printf("%-22s %-12s %4d %9zu %9.1f %9.2f %9.2f %7zu\n", "list sessions (100)", "-", n,
                     list.requests, list.requests / list.seconds, list.p50_ms, list.p95_ms,

@@ -198,16 +198,47 @@ TEST(ServerOptions, HandlerExceptionBecomes500AndServerGoesOn) {
   EXPECT_EQ(r->body, "fine");
 }
 
-// TLS: a self-signed certificate made by the openssl CLI.
+// Writes a new RSA key (PEM) and, when cert_path is not empty, a self-signed
+// certificate for CN=localhost valid for one day. True on success.
+bool make_key_and_cert(const fs::path& key_path, const fs::path& cert_path) {
+  EVP_PKEY* pkey = EVP_RSA_gen(2048);
+  if (!pkey) return false;
+  bool ok = true;
+  if (FILE* f = std::fopen(key_path.c_str(), "wb")) {
+    ok = PEM_write_PrivateKey(f, pkey, nullptr, nullptr, 0, nullptr, nullptr) == 1;
+    std::fclose(f);
+  } else {
+    ok = false;
+  }
+  if (ok && !cert_path.empty()) {
+    X509* x = X509_new();
+    ASN1_INTEGER_set(X509_get_serialNumber(x), 1);
+    X509_gmtime_adj(X509_getm_notBefore(x), 0);
+    X509_gmtime_adj(X509_getm_notAfter(x), 24 * 3600);
+    X509_set_pubkey(x, pkey);
+    X509_NAME* name = X509_get_subject_name(x);
+    X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_ASC,
+                               reinterpret_cast<const unsigned char*>("localhost"), -1, -1, 0);
+    X509_set_issuer_name(x, name);
+    ok = X509_sign(x, pkey, EVP_sha256()) > 0;
+    if (FILE* f = std::fopen(cert_path.c_str(), "wb")) {
+      ok = ok && PEM_write_X509(f, x) == 1;
+      std::fclose(f);
+    } else {
+      ok = false;
+    }
+    X509_free(x);
+  }
+  EVP_PKEY_free(pkey);
+  return ok;
+}
+
+// TLS: a self-signed certificate made with the OpenSSL API.
 TEST(Tls, ServesHttpsWithSecureCookies) {
   TestServer srv;
   const auto cert = srv.dir / "cert.pem";
   const auto key = srv.dir / "key.pem";
-  const std::string cmd =
-      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost -keyout '" +
-      key.string() + "' -out '" + cert.string() + "' >/dev/null 2>&1";
-  if (std::system(cmd.c_str()) != 0 || !fs::exists(cert))
-    GTEST_SKIP() << "openssl CLI not available";
+  ASSERT_TRUE(make_key_and_cert(key, cert));
   HttpServerOptions o;
   o.tls_cert_file = cert.string();
   o.tls_key_file = key.string();
