@@ -1,1 +1,3 @@
 # Benchmarks of learning/ (programs that print figures).
+add_executable(bench_registration bench_registration.cpp)
+target_link_libraries(bench_registration PRIVATE grasplab_learning)

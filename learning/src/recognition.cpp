@@ -98,20 +98,34 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
   best.candidates = cands.size();
   double best_err = 2.0;
   std::size_t best_i = 0;
-  for (std::size_t i : cands) {
-    const ObjectModel& m = impl_->models[i];
-    auto reg = register_clouds(q, m.prepared, p.registration);
-    if (!reg.ok()) return reg.error();
-    if (!reg->ok) continue;
-    const MergeMetrics mm = compute_merge_metrics(q, m.prepared, reg->target_to_base, p.delta);
-    const double err = p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
-                       (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
-    if (err < best_err) {
-      best_err = err;
-      best_i = i;
-      best.metrics = mm;
-      best.model_to_scene = reg->target_to_base;
+  // gravity-aligned (4-DOF) pass first; the 6-DOF search only runs when no
+  // candidate is recognised that way (objects lying on another face)
+  auto pass = [&](DofMode mode) -> Status {
+    RegistrationParams rp = p.registration;
+    rp.mode = mode;
+    for (std::size_t i : cands) {
+      const ObjectModel& m = impl_->models[i];
+      auto reg = register_clouds(q, m.prepared, rp);
+      if (!reg.ok()) return reg.error();
+      if (!reg->ok) continue;
+      const MergeMetrics mm = compute_merge_metrics(q, m.prepared, reg->target_to_base, p.delta);
+      const double err = p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
+                         (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
+      if (err < best_err) {
+        best_err = err;
+        best_i = i;
+        best.metrics = mm;
+        best.model_to_scene = reg->target_to_base;
+      }
     }
+    return ok_status();
+  };
+  if (auto s = pass(p.registration.mode == DofMode::kFull6Dof ? DofMode::kFull6Dof
+                                                              : DofMode::kGravity4Dof);
+      !s)
+    return s.error();
+  if (p.registration.mode == DofMode::kAuto && best_err > p.unknown_threshold) {
+    if (auto s = pass(DofMode::kFull6Dof); !s) return s.error();
   }
   if (best_err > 1.0) return best;  // nothing registered
   best.error = best_err;
