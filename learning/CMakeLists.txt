@@ -12,6 +12,7 @@ add_library(grasplab_learning STATIC
   src/grasp_learning.cpp
   src/recognition.cpp
   src/baseline_planner.cpp
+  src/evaluation.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning

@@ -7,4 +7,5 @@ grasplab_add_test(learning_tests
     grasp_learning_test.cpp
     recognition_test.cpp
     baseline_planner_test.cpp
+    evaluation_test.cpp
   LIBS grasplab_learning)

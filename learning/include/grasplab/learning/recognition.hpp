@@ -34,7 +34,7 @@ struct RecognitionParams {
   double alpha = 0.5;
   double distance_scale = 0.01;    // m
   double colour_scale = 100.0;     // RGB distance
-  double unknown_threshold = 0.3;  // s_err above -> unknown
+  double unknown_threshold = 0.4;  // s_err above -> unknown
   double delta = kDefaultDelta;
   double colour_radius = 90.0;  // index: max mean-colour distance of candidates
   double size_slack = 1.3;      // query extent may exceed model extent by this factor + 2 cm
