@@ -2,6 +2,7 @@
 // owns the repositories.
 #include "grasplab/storage/sqlite_store.hpp"
 
+#include <filesystem>
 #include <string>
 
 #include "migrations.hpp"
@@ -142,6 +143,9 @@ Status migrate_to_version(const std::string& path, int version) {
 }
 
 Result<int> read_schema_version(const std::string& path) {
+  // A missing file is version 0; do not create it just by asking.
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return 0;
   Db db;
   GL_TRY(db.open(path, 5000));
   return detail::current_version(db);

@@ -43,6 +43,7 @@ TEST(MigrationsTest, EmptyFileGetsEveryMigrationOnce) {
   TempDir dir;
   const std::string path = dir.file("m.db");
   EXPECT_EQ(read_schema_version(path).value(), 0);
+  EXPECT_FALSE(std::filesystem::exists(path));  // asking does not create the file
   {
     auto s = open_or_die(path);
     ASSERT_NE(s, nullptr);
