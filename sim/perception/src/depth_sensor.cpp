@@ -105,13 +105,16 @@ void apply_depth_noise(std::vector<float>& depth_m, int width, int height,
       // one hash per pixel: bits 0-15 noise, 16-39 edge dropout, 40-63 random dropout
       const std::uint64_t h = mix(seed_mix ^ (i * 0xd6e8feb86659fd93ull));
 
-      // edges: a neighbour without surface or on another surface
+      // edges: a neighbour without surface, or a neighbour on a nearer
+      // surface (this pixel is the far side of an occluding edge, where the
+      // Kinect's projector shadow and mixed pixels are; the near side, e.g.
+      // a cup's rim, stays)
       const float jump = jump0 + 0.01f * z;
       const float l = row[u - 1], r = row[u + 1], a = up[u], b = down[u];
       const float dl = std::abs(z - l), dr = std::abs(r - z), da = std::abs(z - a),
                   db = std::abs(b - z);
-      const bool edge =
-          l <= 0 || r <= 0 || a <= 0 || b <= 0 || dl > jump || dr > jump || da > jump || db > jump;
+      const bool edge = l <= 0 || r <= 0 || a <= 0 || b <= 0 || z - l > jump || z - r > jump ||
+                        z - a > jump || z - b > jump;
       if (edge && ((h >> 16) & 0xffffff) < edge_t) {
         out_row[u] = 0;
         continue;

@@ -135,12 +135,22 @@ TEST(DepthNoise, EdgesOfObjectsLosePixels) {
   for (int v = 200; v < 280; ++v)
     for (int u = 280; u < 360; ++u) d[v * kW + u] = 1.0f;  // an object in front of a wall
   apply_depth_noise(d, kW, kH, m, 4);
-  // border pixels on both sides of the jump are invalid, interiors are not
+  // the wall pixels beside the object (far side of the jump) are invalid;
+  // the object's own border (near side) and interiors are not
   EXPECT_EQ(d[240 * kW + 279], 0.0f);
-  EXPECT_EQ(d[240 * kW + 280], 0.0f);
+  EXPECT_EQ(d[240 * kW + 360], 0.0f);
   EXPECT_EQ(d[199 * kW + 320], 0.0f);
+  EXPECT_EQ(d[280 * kW + 320], 0.0f);
+  EXPECT_GT(d[240 * kW + 280], 0.9f);
+  EXPECT_GT(d[240 * kW + 359], 0.9f);
   EXPECT_GT(d[240 * kW + 320], 0.9f);
   EXPECT_GT(d[240 * kW + 100], 1.9f);
+  // pixels next to no surface at all (depth 0) are edges too
+  std::vector<float> hole = flat(1.5f);
+  hole[240 * kW + 320] = 0;
+  apply_depth_noise(hole, kW, kH, m, 4);
+  EXPECT_EQ(hole[240 * kW + 321], 0.0f);
+  EXPECT_GT(hole[240 * kW + 323], 1.4f);
 }
 
 TEST(DepthNoise, SameSeedSameImageOtherSeedOtherImage) {

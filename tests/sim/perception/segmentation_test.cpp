@@ -75,6 +75,38 @@ TEST(Segmentation, LabelsNeverInfluenceTheClusters) {
   }
 }
 
+TEST(Segmentation, ThinPhoneSizedObjectIsFoundOnNoisyDepth) {
+  auto r = Renderer::create(640, 480);
+  ASSERT_TRUE(r.ok());
+  const int table = (*r)->add_mesh(testing::make_box(0.4, 0.75, 0.02, 140, 100, 60));
+  const int phone = (*r)->add_mesh(testing::make_box(0.069, 0.0335, 0.006, 20, 20, 25));
+  Eigen::Isometry3d phone_pose = testing::translation(0.8, 0.1, testing::kTableTopZ + 0.006);
+  phone_pose.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const DrawItem items[] = {{table, testing::translation(0.9, 0, testing::kTableTopZ - 0.02), 0},
+                            {phone, phone_pose, 6}};
+  RenderRequest req;
+  req.intrinsics = kinect_intrinsics();
+  req.world_from_camera = look_at({0.05, 0.0, 1.45}, {0.9, 0.0, testing::kTableTopZ});
+  req.want_labels = true;
+  int found = 0;
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    RenderedView view;
+    ASSERT_TRUE((*r)->render(req, items, view).ok());
+    apply_depth_noise(view.depth_m, req.intrinsics, DepthNoiseModel{}, seed);
+    std::vector<std::uint16_t> labels;
+    const PointCloud cloud =
+        depth_to_cloud(view, req.intrinsics, req.world_from_camera, 2, &labels);
+    auto objects = segment_tabletop(cloud, labels, SegmentationParams{});
+    ASSERT_TRUE(objects.ok());
+    // the phone and nothing else: table noise makes no clusters
+    ASSERT_EQ(objects->size(), 1u) << "seed " << seed;
+    EXPECT_EQ((*objects)[0].truth_label, 6);
+    EXPECT_GE((*objects)[0].truth_fraction, 0.95);
+    found += (*objects)[0].truth_label == 6;
+  }
+  EXPECT_EQ(found, 3);
+}
+
 TEST(Segmentation, HashGridAndPclKdTreeClusteringAgree) {
   const Captured c = capture(10, 21, true);
   SegmentationParams grid, kdtree;

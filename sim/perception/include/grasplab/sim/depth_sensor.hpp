@@ -7,8 +7,9 @@
 //                 quant_coeff * z^2 metres (Khoshelham & Elberink 2012:
 //                 ~2.85e-3 z^2)
 //   invalid (0)   outside [min_range_m, max_range_m]; surfaces seen at more
-//                 than max_incidence_rad from the view ray; pixels next to a
-//                 depth jump (object edges, with probability edge_dropout);
+//                 than max_incidence_rad from the view ray; pixels on the far
+//                 side of a depth jump or next to no surface (object edges,
+//                 with probability edge_dropout);
 //                 random dropouts with probability random_dropout.
 #pragma once
 
@@ -28,10 +29,10 @@ struct DepthNoiseModel {
   double max_range_m = 4.5;
   double max_incidence_rad = 1.3963;  // 80 degrees between view ray and surface normal
   double focal_px = 525.0;            // focal length used to judge incidence from the image
-  double edge_jump_m = 0.02;      // a neighbour this much farther/closer (+ 1 % of z) is an edge
-  double edge_dropout = 0.6;      // probability an edge pixel is invalid, 0..1
-  double random_dropout = 0.003;  // probability any pixel is invalid, 0..1
-  bool enable_noise = true;       // false: only invalidation and quantisation
+  double edge_jump_m = 0.02;          // a neighbour this much nearer (+ 1 % of z) makes an edge
+  double edge_dropout = 0.6;          // probability an edge pixel is invalid, 0..1
+  double random_dropout = 0.003;      // probability any pixel is invalid, 0..1
+  bool enable_noise = true;           // false: only invalidation and quantisation
 
   double sigma_at(double z_m) const {
     const double d = z_m - sigma_offset_m;

@@ -30,7 +30,7 @@ struct SegmentationParams {
   double plane_threshold_m = 0.01;     // RANSAC inlier distance, 0.001 .. 0.1
   double plane_max_tilt_rad = 0.17;    // plane normal within this of +z
   int plane_max_iterations = 200;      // 1 .. 10000
-  double min_height_m = 0.012;         // above the plane; below = table
+  double min_height_m = 0.008;         // above the plane; below = table (a phone is 1.2 cm thick)
   double max_height_m = 0.5;           // above the plane; above = ignored
   double cluster_tolerance_m = 0.015;  // Euclidean clustering distance, 0.001 .. 0.2
   int min_cluster_points = 30;         // after voxelisation
