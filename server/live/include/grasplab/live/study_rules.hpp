@@ -63,15 +63,15 @@ std::string_view to_string(StudyEventType t);  // protocol event type, e.g. "pla
 
 struct StudyEvent {
   StudyEventType type = StudyEventType::kScore;
-  std::string object;       // object name where relevant
-  std::string arm;          // "left" | "right" for pickup events
-  int section = -1;         // placement target / rest section, -1 off the table
-  std::int64_t score = 0;   // kScore: total after the change
-  int delta = 0;            // kScore: change
-  std::string text;         // kFeedback
-  std::string kind;         // kFeedback
-  std::int64_t idle_ms = 0; // kIdle
-  bool active = false;      // kOffTableWarning
+  std::string object;        // object name where relevant
+  std::string arm;           // "left" | "right" for pickup events
+  int section = -1;          // placement target / rest section, -1 off the table
+  std::int64_t score = 0;    // kScore: total after the change
+  int delta = 0;             // kScore: change
+  std::string text;          // kFeedback
+  std::string kind;          // kFeedback
+  std::int64_t idle_ms = 0;  // kIdle
+  bool active = false;       // kOffTableWarning
 };
 
 // Paper Fig. 9 measures, kept in every condition.

@@ -1,0 +1,578 @@
+// The environment worker and sessions end to end: a real Environment
+// (Bullet + OSMesa) on the worker thread, a real SQLite file, commands only
+// through the protocol's text messages.
+#include "grasplab/live/environment_worker.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdlib>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "grasplab/core/eigen.hpp"
+#include "grasplab/live/binary_frames.hpp"
+#include "grasplab/live/session.hpp"
+#include "grasplab/sim/grasp_executor.hpp"
+#include "grasplab/sim/jpeg.hpp"
+#include "grasplab/storage/sqlite_store.hpp"
+
+namespace grasplab::live {
+namespace {
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+
+constexpr std::uint64_t kSeed = 7;  // the sim tests pick the ball of this scene
+
+// Collects every text message a session receives.
+class Inbox {
+ public:
+  void push(const std::string& s) {
+    std::lock_guard lock(m_);
+    msgs_.push_back(json::parse(s));
+    cv_.notify_all();
+  }
+  void push_all(const std::vector<std::string>& v) {
+    for (const std::string& s : v) push(s);
+  }
+  // Waits for the first message (from index `from`) matching pred.
+  std::optional<json> wait(const std::function<bool(const json&)>& pred,
+                           std::chrono::milliseconds timeout = 120s, std::size_t from = 0) {
+    std::unique_lock lock(m_);
+    std::optional<json> found;
+    cv_.wait_for(lock, timeout, [&] {
+      for (std::size_t i = from; i < msgs_.size(); ++i)
+        if (pred(msgs_[i])) {
+          found = msgs_[i];
+          return true;
+        }
+      return false;
+    });
+    return found;
+  }
+  std::optional<json> wait_type(const std::string& type, std::size_t from = 0,
+                                std::chrono::milliseconds timeout = 120s) {
+    return wait([&](const json& j) { return j["type"] == type; }, timeout, from);
+  }
+  std::optional<json> wait_reply(std::int64_t id) {
+    return wait([&](const json& j) {
+      return (j["type"] == "ack" || j["type"] == "error") && j.contains("id") && j["id"] == id;
+    });
+  }
+  std::vector<json> all(const std::string& type) {
+    std::lock_guard lock(m_);
+    std::vector<json> out;
+    for (const json& j : msgs_)
+      if (j["type"] == type) out.push_back(j);
+    return out;
+  }
+  std::size_t size() {
+    std::lock_guard lock(m_);
+    return msgs_.size();
+  }
+
+ private:
+  std::mutex m_;
+  std::condition_variable cv_;
+  std::vector<json> msgs_;
+};
+
+json pose_json(const Eigen::Isometry3d& t) {
+  const Pose p = to_pose(t);
+  return {{"position", {{"x", p.position.x}, {"y", p.position.y}, {"z", p.position.z}}},
+          {"orientation",
+           {{"w", p.orientation.w},
+            {"x", p.orientation.x},
+            {"y", p.orientation.y},
+            {"z", p.orientation.z}}},
+          {"frame", "base_link"}};
+}
+
+struct Database {
+  std::filesystem::path dir;
+  std::string path;
+  std::int64_t user_id = 0, study_id = 0, condition_id = 0, environment_id = 0, session_id = 0;
+  std::unique_ptr<storage::DbWriter> writer;
+
+  explicit Database(FeedbackLevel level) {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "grasplab_live_XXXXXX").string();
+    dir = mkdtemp(tmpl.data());
+    path = (dir / "lab.db").string();
+    auto store = storage::open_sqlite_store(path);
+    EXPECT_TRUE(store.ok());
+    storage::Store& s = **store;
+    user_id = s.users()
+                  .create({std::nullopt, "participant1", storage::Role::participant, {}, false, 0})
+                  ->id;
+    study_id = s.studies().create_study({.name = "live test"})->id;
+    condition_id = s.studies().create_condition({study_id, "c", level, "default"})->id;
+    environment_id = s.environments().create({"env1", "default", 7, 0})->id;
+    storage::NewParticipantSession ps{user_id, study_id, condition_id, environment_id,
+                                      {},      {},       1000};
+    session_id = s.sessions().start(ps)->id;
+    writer = std::make_unique<storage::DbWriter>(std::move(*store));
+  }
+  ~Database() {
+    writer.reset();
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+  std::unique_ptr<storage::Store> reader() {
+    writer->flush();
+    auto s = storage::open_sqlite_store(path);
+    EXPECT_TRUE(s.ok());
+    return std::move(*s);
+  }
+};
+
+WorkerOptions options(storage::DbWriter* writer, const Clock* clock, std::int64_t env_id) {
+  WorkerOptions o;
+  o.environment.seed = kSeed;
+  o.environment_id = env_id;
+  o.speed = 0;  // as fast as the CPU allows
+  o.writer = writer;
+  o.clock = clock;
+  return o;
+}
+
+class LiveFixture {
+ public:
+  LiveFixture(FeedbackLevel level, std::uint64_t rules_seed, const Clock* clock,
+              std::int64_t ends_at_ms = 0)
+      : db(level) {
+    auto w = EnvironmentWorker::start(options(db.writer.get(), clock, db.environment_id));
+    EXPECT_TRUE(w.ok()) << (w.ok() ? "" : w.error().to_string());
+    worker = std::move(*w);
+    SessionOptions so;
+    so.clock = clock;
+    session =
+        std::make_unique<Session>(*worker, so, [this](const std::string& s) { inbox.push(s); });
+    SessionInfo info;
+    info.session_id = db.session_id;
+    info.user_id = db.user_id;
+    info.condition_id = db.condition_id;
+    info.feedback = level;
+    info.rules_seed = rules_seed;
+    info.ends_at_ms = ends_at_ms;
+    info.completion_code = "DONE-123";
+    worker->begin_session(info);
+    EXPECT_TRUE(inbox.wait_type("session_start").has_value());
+  }
+
+  // Sends one command and waits for its reply.
+  json send(json cmd) {
+    cmd["id"] = ++next_id;
+    inbox.push_all(session->handle_text(cmd.dump()));
+    std::optional<json> r = inbox.wait_reply(next_id);
+    EXPECT_TRUE(r.has_value()) << cmd.dump();
+    return r.value_or(json::object());
+  }
+
+  // Waits until the arm reached its target (and 0.2 s more), like the
+  // grasp executor does.
+  void settle(sim::Arm arm, double extra = 0.2) {
+    worker->drain();
+    const double t0 = worker->snapshot().sim_time;
+    const int a = static_cast<int>(arm);
+    for (int i = 0; i < 20000; ++i) {
+      WorkerSnapshot s = worker->snapshot();
+      if (s.sim_time > t0 + 0.1 && !s.arm_moving[a]) break;
+      if (s.sim_time > t0 + 4.0) break;
+      std::this_thread::sleep_for(1ms);
+    }
+    wait_sim(extra);
+  }
+  void wait_sim(double seconds) {
+    const double t0 = worker->snapshot().sim_time;
+    while (worker->snapshot().sim_time < t0 + seconds) std::this_thread::sleep_for(1ms);
+  }
+
+  json move(sim::Arm arm, const Eigen::Isometry3d& pose) {
+    json c = pose_json(pose);
+    c["type"] = "set_gripper_target";
+    c["arm"] = std::string(sim::arm_name(arm));
+    json r = send(c);
+    EXPECT_EQ(r["type"], "ack") << r.dump();
+    settle(arm);
+    return r;
+  }
+
+  Database db;
+  std::unique_ptr<EnvironmentWorker> worker;
+  Inbox inbox;
+  std::unique_ptr<Session> session;
+  std::int64_t next_id = 0;
+};
+
+// A rules seed whose first placement target is `section`.
+std::uint64_t seed_for_first_target(FeedbackLevel level, int section) {
+  ManualClock c;
+  for (std::uint64_t seed = 1; seed < 1000; ++seed) {
+    StudyRules r(level, c, seed);
+    sim::SimEvent e;
+    e.type = sim::SimEventType::kPickupSucceeded;
+    e.object = "ball";
+    (void)r.on_sim_event(e);
+    (void)r.on_label("x");
+    if (r.placement_target() == section) return seed;
+  }
+  return 1;
+}
+
+TEST(EnvironmentWorker, HeadCameraFramesDecodeAndChangeAfterAGripperMove) {
+  SystemClock clock;
+  LiveFixture f(FeedbackLevel::score, 1, &clock);
+  json r = f.send({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}, {"quality", 80}});
+  ASSERT_EQ(r["type"], "ack") << r.dump();
+  PublishedFrame first;
+  for (int i = 0; i < 20000 && !first.bytes; ++i) {
+    first = f.session->next_camera_frame(0);
+    std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_TRUE(first.bytes);
+  Result<FrameHeader> h = decode_frame_header(*first.bytes);
+  ASSERT_TRUE(h.ok());
+  EXPECT_EQ(h->camera, 0);
+  Result<std::span<const std::uint8_t>> jpeg = decode_camera_frame(*first.bytes);
+  ASSERT_TRUE(jpeg.ok());
+  Result<sim::DecodedImage> img0 = sim::decode_jpeg(*jpeg);
+  ASSERT_TRUE(img0.ok()) << img0.error().to_string();
+  EXPECT_EQ(img0->width, 640);
+  EXPECT_EQ(img0->height, 480);
+  // the scene at rest renders nothing new
+  f.wait_sim(0.5);
+  const std::uint64_t rendered = f.worker->snapshot().frames_rendered;
+  f.wait_sim(0.5);
+  EXPECT_EQ(f.worker->snapshot().frames_rendered, rendered);
+
+  // move the right gripper over the table in front of the camera
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  t.translation() = Eigen::Vector3d(0.55, -0.15, 0.95);
+  json ack = f.move(sim::Arm::kRight, t);
+  EXPECT_TRUE(ack.contains("reachable"));
+  EXPECT_TRUE(f.inbox.wait_type("reachability").has_value());
+  PublishedFrame later = f.session->next_camera_frame(first.sequence);
+  ASSERT_TRUE(later.bytes);
+  EXPECT_GT(later.sequence, first.sequence);
+  Result<sim::DecodedImage> img1 = sim::decode_jpeg(*decode_camera_frame(*later.bytes));
+  ASSERT_TRUE(img1.ok());
+  EXPECT_LT(sim::psnr_rgb(img0->rgb, img1->rgb), 40.0);  // visibly different
+  // the object clouds were published at session start
+  PublishedFrame clouds = f.session->next_clouds(0);
+  ASSERT_TRUE(clouds.bytes);
+  Result<std::vector<FrameObject>> objs = decode_cloud_frame(*clouds.bytes);
+  ASSERT_TRUE(objs.ok());
+  EXPECT_GE(objs->size(), 5u);
+}
+
+TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
+  // the plan comes from ground truth in a twin scene of the same seed
+  sim::EnvironmentConfig cfg;
+  cfg.seed = kSeed;
+  auto twin = sim::Environment::create(cfg);
+  ASSERT_TRUE(twin.ok());
+  Result<sim::GraspPlan> plan = sim::top_down_grasp_for(**twin, "ball");
+  ASSERT_TRUE(plan.ok());
+  const sim::Arm arm = plan->arm;
+  const int target = arm == sim::Arm::kRight ? 0 : 2;  // near row, the arm's own side
+  const sim::TableGeometry table = (*twin)->config().table;
+  twin->reset();
+
+  SystemClock clock;
+  LiveFixture f(FeedbackLevel::score, seed_for_first_target(FeedbackLevel::score, target), &clock);
+  json r =
+      f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
+  ASSERT_EQ(r["type"], "ack");
+  f.wait_sim(0.4);
+  Eigen::Isometry3d pre = plan->grasp;
+  pre.translation() -= plan->grasp.linear().col(0) * plan->approach_distance;
+  Eigen::Isometry3d high = pre;
+  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
+  f.move(arm, high);
+  f.move(arm, pre);
+  f.move(arm, plan->grasp);
+  r = f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "close"}});
+  ASSERT_EQ(r["type"], "ack");
+  f.wait_sim(1.0);
+  Eigen::Isometry3d up = plan->grasp;
+  up.translation().z() += plan->lift_height;
+  f.move(arm, up);
+
+  std::optional<json> pickup = f.inbox.wait_type("pickup_succeeded");
+  ASSERT_TRUE(pickup.has_value());
+  EXPECT_EQ((*pickup)["object"], "ball");
+  ASSERT_TRUE((*pickup)["demonstration_id"].is_number_integer()) << pickup->dump();
+  const std::int64_t demo_id = (*pickup)["demonstration_id"];
+  std::optional<json> score = f.inbox.wait_type("score");
+  ASSERT_TRUE(score.has_value());
+  // the first score event is the session-start 0; find the +100
+  std::optional<json> plus =
+      f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 100; });
+  ASSERT_TRUE(plus.has_value());
+  EXPECT_EQ((*plus)["score"], 100);
+  EXPECT_TRUE(f.inbox.wait_type("label_requested").has_value());
+  EXPECT_TRUE(f.inbox.all("feedback").empty());  // score condition: no phrases
+
+  // the stored demonstration: committed before we were told
+  {
+    auto store = f.db.reader();
+    Result<storage::Demonstration> d = store->demonstrations().get(demo_id);
+    ASSERT_TRUE(d.ok()) << d.error().to_string();
+    EXPECT_GT(d->cloud.points.size(), 50u);
+    EXPECT_EQ(d->summary.gripper_pose.frame, "base_link");
+    EXPECT_EQ(d->summary.session_id, f.db.session_id);
+    EXPECT_EQ(d->summary.condition_id, f.db.condition_id);
+    EXPECT_EQ(d->left_finger.rows, 5);
+    EXPECT_EQ(d->left_finger.cols, 3);
+    float pressure = 0;
+    for (float v : d->left_finger.values) pressure += v;
+    for (float v : d->right_finger.values) pressure += v;
+    EXPECT_GT(pressure, 0.0f);
+    Result<sim::DecodedImage> img = sim::decode_jpeg(d->head_image_jpeg);
+    EXPECT_TRUE(img.ok());
+    Result<storage::GroundTruth> gt = store->demonstrations().ground_truth(demo_id);
+    ASSERT_TRUE(gt.ok());
+    EXPECT_EQ(gt->object_name, "ball");
+    // the cloud is the ball's: its centroid lies near the true pose
+    double cx = 0, cy = 0;
+    for (const ColoredPoint& p : d->cloud.points) {
+      cx += p.x;
+      cy += p.y;
+    }
+    cx /= static_cast<double>(d->cloud.points.size());
+    cy /= static_cast<double>(d->cloud.points.size());
+    EXPECT_NEAR(cx, gt->object_pose.position.x, 0.05);
+    EXPECT_NEAR(cy, gt->object_pose.position.y, 0.05);
+    EXPECT_FALSE(d->summary.label.has_value());
+  }
+
+  // label -> placement target
+  const std::size_t mark = f.inbox.size();
+  r = f.send({{"type", "label"}, {"text", "hacky sack"}});
+  ASSERT_EQ(r["type"], "ack") << r.dump();
+  std::optional<json> tgt = f.inbox.wait_type("placement_target", mark);
+  ASSERT_TRUE(tgt.has_value());
+  ASSERT_EQ((*tgt)["section"], target);
+
+  // carry it over the target section and let go
+  Eigen::Vector2d lo, hi;
+  table.section_bounds(target, lo, hi);
+  Eigen::Isometry3d over = plan->grasp;
+  over.translation() =
+      Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), table.top_z + 0.05);
+  f.move(arm, over);
+  f.wait_sim(2.0);
+  r = f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
+  ASSERT_EQ(r["type"], "ack");
+  std::optional<json> placed = f.inbox.wait(
+      [](const json& j) {
+        return j["type"] == "placement_succeeded" || j["type"] == "placement_failed";
+      },
+      120s, mark);
+  ASSERT_TRUE(placed.has_value());
+  EXPECT_EQ((*placed)["type"], "placement_succeeded") << placed->dump();
+  std::optional<json> fifty =
+      f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 50; });
+  ASSERT_TRUE(fifty.has_value());
+  EXPECT_EQ((*fifty)["score"], 150);
+  f.worker->drain();
+  EXPECT_EQ(f.worker->snapshot().score, 150);
+
+  auto store = f.db.reader();
+  Result<storage::Demonstration> d = store->demonstrations().get(demo_id);
+  ASSERT_TRUE(d.ok());
+  ASSERT_TRUE(d->summary.label.has_value());
+  EXPECT_EQ(*d->summary.label, "hacky sack");
+  Result<storage::ParticipantSession> s = store->sessions().get(f.db.session_id);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->score, 150);
+  EXPECT_EQ(s->measures.successful_pickups, 1);
+  EXPECT_EQ(s->measures.successful_placements, 1);
+  Result<std::vector<storage::Event>> log = store->events().list_session(f.db.session_id, 0, 1000);
+  ASSERT_TRUE(log.ok());
+  std::set<std::string> types;
+  for (const storage::Event& e : *log) types.insert(e.type);
+  for (const char* t : {"session_start", "command.set_gripper_target", "command.gripper",
+                        "sim.pickup_succeeded", "pickup_succeeded", "score", "label_requested",
+                        "command.label", "placement_target", "placement_succeeded"})
+    EXPECT_TRUE(types.count(t)) << t;
+}
+
+TEST(EnvironmentWorker, SlowConsumerKeepsOneFramePerCameraAndCommandsStillAnswer) {
+  SystemClock clock;
+  LiveFixture f(FeedbackLevel::none, 1, &clock);
+  ASSERT_EQ(f.send({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}})["type"], "ack");
+  // hold on to the first frame, then never read again while the robot moves
+  PublishedFrame first;
+  for (int i = 0; i < 20000 && !first.bytes; ++i) {
+    first = f.worker->latest_frame(sim::CameraId::kHead);
+    std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_TRUE(first.bytes);
+  for (int k = 0; k < 6; ++k) {
+    json r = f.send({{"type", "head"}, {"pan_steps", k % 2 ? 2 : -2}, {"tilt_steps", 0}});
+    EXPECT_EQ(r["type"], "ack");
+    f.wait_sim(0.3);
+  }
+  const WorkerSnapshot s = f.worker->snapshot();
+  EXPECT_GE(s.frames_rendered, 3u);
+  PublishedFrame now = f.worker->latest_frame(sim::CameraId::kHead);
+  EXPECT_GT(now.sequence, first.sequence);
+  // the worker no longer holds the old frame: only we do
+  EXPECT_EQ(first.bytes.use_count(), 1);
+  // and the slot holds exactly the latest one
+  EXPECT_EQ(now.sequence, f.worker->latest_frame(sim::CameraId::kHead).sequence);
+  // unsubscribed cameras are never rendered
+  EXPECT_FALSE(f.worker->latest_frame(sim::CameraId::kLeftForearm).bytes);
+}
+
+TEST(EnvironmentWorker, AFullCommandQueueAnswersBusyAndEveryAcceptedCommandIsAnswered) {
+  SystemClock clock;
+  WorkerOptions o = options(nullptr, &clock, 0);
+  o.queue_capacity = 2;
+  o.speed = 0.05;  // slow turns: the queue fills
+  o.chunk_seconds = 0.05;
+  auto w = EnvironmentWorker::start(o);
+  ASSERT_TRUE(w.ok());
+  Inbox inbox;
+  SessionOptions so;
+  so.clock = &clock;
+  Session s(**w, so, [&](const std::string& m) { inbox.push(m); });
+  SessionInfo info;
+  info.feedback = FeedbackLevel::score;
+  (*w)->begin_session(info);
+  ASSERT_TRUE(inbox.wait_type("session_start").has_value());
+  int busy = 0, accepted = 0;
+  for (int i = 1; i <= 20; ++i) {
+    std::vector<std::string> now = s.handle_text(json{{"type", "heartbeat"}, {"id", i}}.dump());
+    if (now.empty()) {
+      ++accepted;
+      continue;
+    }
+    json e = json::parse(now[0]);
+    EXPECT_EQ(e["code"], "busy");
+    EXPECT_EQ(e["op"], "heartbeat");
+    EXPECT_EQ(e["id"], i);
+    ++busy;
+  }
+  EXPECT_GT(busy, 0);
+  EXPECT_GE(accepted, 2);
+  (*w)->drain();
+  for (int i = 1; i <= 20; ++i) {
+    (void)i;
+  }
+  EXPECT_EQ(static_cast<int>(inbox.all("ack").size()), accepted);
+  EXPECT_EQ((*w)->snapshot().commands_busy, static_cast<std::uint64_t>(busy));
+}
+
+TEST(Session, SpectatorsCannotCommandAndFloodsAreRateLimited) {
+  ManualClock clock;
+  WorkerOptions o = options(nullptr, &clock, 0);
+  auto w = EnvironmentWorker::start(o);
+  ASSERT_TRUE(w.ok());
+  Inbox pin, sin;
+  SessionOptions po;
+  po.clock = &clock;
+  Session participant(**w, po, [&](const std::string& m) { pin.push(m); });
+  SessionOptions so = po;
+  so.role = SessionRole::kSpectator;
+  Session spectator(**w, so, [&](const std::string& m) { sin.push(m); });
+  SessionInfo info;
+  info.feedback = FeedbackLevel::full;
+  (*w)->begin_session(info);
+  ASSERT_TRUE(sin.wait_type("session_start").has_value());  // spectators see events
+
+  std::vector<std::string> r =
+      spectator.handle_text(R"({"type":"gripper","id":5,"arm":"left","action":"close"})");
+  ASSERT_EQ(r.size(), 1u);
+  json e = json::parse(r[0]);
+  EXPECT_EQ(e["code"], "read_only");
+  EXPECT_EQ(e["op"], "gripper");
+  EXPECT_EQ(e["id"], 5);
+  EXPECT_TRUE(spectator.handle_text(R"({"type":"heartbeat","id":6})").empty());
+  EXPECT_TRUE(sin.wait_reply(6).has_value());
+
+  // bad input does not end anything
+  r = participant.handle_text(
+      R"({"type":"set_gripper_target","id":8,"arm":"left",)"
+      R"("position":{"x":5,"y":0,"z":1},"orientation":{"w":1,"x":0,"y":0,"z":0}})");
+  EXPECT_TRUE(r.empty());  // valid syntax: the environment judges the workspace
+  std::optional<json> ws = pin.wait_reply(8);
+  ASSERT_TRUE(ws.has_value());
+  EXPECT_EQ((*ws)["type"], "error");
+  EXPECT_EQ((*ws)["field"], "position.x");
+  r = participant.handle_text("{oops");
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(json::parse(r[0])["code"], "bad_json");
+
+  // a flood at one instant: the burst passes, the rest is rate limited
+  int limited = 0;
+  for (int i = 100; i < 400; ++i) {
+    std::vector<std::string> out = participant.handle_text(
+        json{{"type", "instructions"}, {"id", i}, {"visible", true}}.dump());
+    for (const std::string& m : out) {
+      json j = json::parse(m);
+      if (j["code"] == "rate_limited") {
+        ++limited;
+        EXPECT_EQ(j["id"], i);
+      }
+    }
+  }
+  EXPECT_GT(limited, 100);
+  clock.advance_ms(2000);
+  EXPECT_TRUE(participant.handle_text(R"({"type":"heartbeat","id":999})").empty());
+  EXPECT_TRUE(pin.wait_reply(999).has_value());
+}
+
+TEST(EnvironmentWorker, IdlePhrasesAndSlotEndWithTheManualClock) {
+  ManualClock clock;
+  LiveFixture f(FeedbackLevel::full, 1, &clock, clock.now_ms() + 60'000);
+  EXPECT_TRUE(f.inbox.wait_type("time_remaining").has_value());
+  clock.advance_ms(20'000);
+  std::optional<json> idle = f.inbox.wait_type("idle");
+  ASSERT_TRUE(idle.has_value());
+  EXPECT_EQ((*idle)["idle_ms"], 20'000);
+  std::optional<json> fb = f.inbox.wait_type("feedback");
+  ASSERT_TRUE(fb.has_value());
+  const std::string text = (*fb)["text"];
+  EXPECT_TRUE(text == kIdleFirstPhrases[0] || text == kIdleFirstPhrases[1]) << text;
+  clock.advance_ms(10'000);
+  ASSERT_TRUE(f.inbox
+                  .wait([](const json& j) {
+                    return j["type"] == "feedback" && j["text"] == kIdleSecondPhrase;
+                  })
+                  .has_value());
+  // the slot ends: final message, session closed in the database, scene saved
+  clock.advance_ms(30'001);
+  std::optional<json> end = f.inbox.wait_type("session_end");
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ((*end)["reason"], "slot_ended");
+  EXPECT_EQ((*end)["score"], 0);
+  EXPECT_EQ((*end)["completion_code"], "DONE-123");
+  EXPECT_TRUE(f.session->ended());
+  f.worker->drain();
+  // commands after the end are refused with an error, not a crash
+  json r = f.send({{"type", "gripper"}, {"arm", "left"}, {"action", "close"}});
+  EXPECT_EQ(r["type"], "error");
+  EXPECT_EQ(r["code"], "invalid_state");
+  auto store = f.db.reader();
+  Result<storage::ParticipantSession> s = store->sessions().get(f.db.session_id);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->status, storage::SessionStatus::completed);
+  ASSERT_TRUE(s->completion_code.has_value());
+  EXPECT_EQ(*s->completion_code, "DONE-123");
+  Result<storage::Environment> env = store->environments().get(f.db.environment_id);
+  ASSERT_TRUE(env.ok());
+  EXPECT_EQ(env->scene_version, 1);
+  ASSERT_TRUE(env->scene_state_json.has_value());
+  EXPECT_NE(env->scene_state_json->find("ball"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace grasplab::live
