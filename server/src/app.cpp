@@ -286,6 +286,30 @@ HttpResponse App::handle(const HttpRequest& req) {
   return res;
 }
 
+Result<App::UpgradeIdentity> App::authenticate_upgrade(const HttpRequest& req) {
+  if (!origin_ok(*impl_, req))
+    return make_error("bad_origin",
+                      "Origin '" + req.header("origin").substr(0, 200) + "' is not allowed",
+                      "origin");
+  std::optional<std::string> token = req.cookie(kSessionCookie);
+  const std::string auth = req.header("authorization");
+  if (!token && auth.rfind("Bearer ", 0) == 0) token = auth.substr(7);
+  if (!token || token->empty() || token->size() > 128)
+    return make_error("unauthenticated", "sign in before opening a live session", "");
+  auto lease = impl_->stores.acquire();
+  auto s = lease->auth().find_session(token_digest(*token), impl_->clock->now_ms());
+  if (!s) {
+    if (s.error().code == "not_found")
+      return make_error("unauthenticated", "session unknown or expired", "");
+    return s.error();
+  }
+  auto u = lease->users().get(s->user_id);
+  if (!u) return u.error();
+  if (u->disabled) return make_error("unauthenticated", "account is disabled", "");
+  return UpgradeIdentity{u->id, u->username, std::string(storage::to_string(u->role)),
+                         u->anonymous};
+}
+
 // ---- construction ---------------------------------------------------------------------
 
 App::App(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -245,3 +245,45 @@ TEST(AdminCli, CreateUserRequiresAValidPassword) {
 
 }  // namespace
 }  // namespace grasplab::server::testing
+
+namespace grasplab::server::testing {
+namespace {
+
+TEST_F(ServerTest, WebSocketUpgradeIsAuthenticatedAndOriginChecked) {
+  auto c = srv.signed_in("wendy", "participant");
+  const std::string token = c->http.cookies().at("grasplab_session");
+  HttpRequest req;
+  req.method = "GET";
+  req.path = "/ws";
+  req.headers = {{"host", "lab.example.org"}, {"cookie", "grasplab_session=" + token}};
+  auto who = srv.app->authenticate_upgrade(req);
+  ASSERT_TRUE(who.ok()) << who.error().to_string();
+  EXPECT_EQ(who->username, "wendy");
+  EXPECT_EQ(who->role, "participant");
+  // bearer token for scripts
+  HttpRequest bearer = req;
+  bearer.headers = {{"authorization", "Bearer " + token}};
+  EXPECT_TRUE(srv.app->authenticate_upgrade(bearer).ok());
+  // a foreign page
+  HttpRequest foreign = req;
+  foreign.headers.emplace_back("origin", "https://evil.example");
+  auto bad = srv.app->authenticate_upgrade(foreign);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, "bad_origin");
+  // the lab's own page
+  HttpRequest own = req;
+  own.headers.emplace_back("origin", "https://lab.example.org");
+  EXPECT_TRUE(srv.app->authenticate_upgrade(own).ok());
+  // no or a forged session
+  HttpRequest none;
+  EXPECT_EQ(srv.app->authenticate_upgrade(none).error().code, "unauthenticated");
+  HttpRequest forged = req;
+  forged.headers = {{"cookie", "grasplab_session=forged"}};
+  EXPECT_EQ(srv.app->authenticate_upgrade(forged).error().code, "unauthenticated");
+  // after logout the session no longer opens a live session
+  ASSERT_EQ(c->post("/api/auth/logout").status, 200);
+  EXPECT_FALSE(srv.app->authenticate_upgrade(req).ok());
+}
+
+}  // namespace
+}  // namespace grasplab::server::testing

@@ -161,6 +161,36 @@ TEST_F(ServerTest, KeepAliveServesManyRequestsOnOneConnection) {
   EXPECT_NE(m.body.find("route=\"/healthz\",status=\"200\"} 50"), std::string::npos);
 }
 
+TEST(ServerOptions, ConnectionsOverTheLimitAreClosedAndCounted) {
+  Metrics metrics;
+  HttpServerOptions o;
+  o.max_connections = 2;
+  o.log = [](const std::string&) {};
+  HttpServer s(
+      o,
+      [](const HttpRequest&) {
+        return HttpResponse{200, {}, "text/plain", "ok", {}};
+      },
+      &metrics);
+  auto p = s.start();
+  ASSERT_TRUE(p.ok());
+  HttpClient a("127.0.0.1", *p), b("127.0.0.1", *p);
+  ASSERT_EQ(a.request("GET", "/").value().status, 200);  // both stay open (keep-alive)
+  ASSERT_EQ(b.request("GET", "/").value().status, 200);
+  HttpClient c("127.0.0.1", *p, ClientOptions{false, 2000, 1 << 20});
+  EXPECT_FALSE(c.request("GET", "/").ok());
+  EXPECT_GE(metrics.value("grasplab_http_connections_rejected_total"), 1.0);
+  // a freed connection makes room again
+  a.close();
+  bool served = false;
+  for (int i = 0; i < 50 && !served; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    auto r = c.request("GET", "/");
+    served = r.ok() && r->status == 200;
+  }
+  EXPECT_TRUE(served);
+}
+
 TEST(ServerOptions, BadAddressAndTakenPortAreErrors) {
   HttpServerOptions bad_opt;
   bad_opt.address = "not-an-ip";

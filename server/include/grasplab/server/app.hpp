@@ -62,6 +62,18 @@ class App {
   // Thread-safe; never throws (a handler exception becomes a 500 JSON error).
   HttpResponse handle(const HttpRequest& req);
 
+  // For the WebSocket upgrade of /ws (issue 4): who is connecting. Accepts
+  // the session cookie or `Authorization: Bearer <session token>`; refuses
+  // a disallowed Origin. Errors: unauthenticated (401), bad_origin (403),
+  // busy/io_error (503).
+  struct UpgradeIdentity {
+    std::int64_t user_id = 0;
+    std::string username;
+    std::string role;  // participant | researcher | admin
+    bool anonymous = false;
+  };
+  Result<UpgradeIdentity> authenticate_upgrade(const HttpRequest& req);
+
   // The route table: every route with its declared access rule.
   std::vector<RouteInfo> routes() const;
   Metrics& metrics();
