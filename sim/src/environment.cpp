@@ -25,6 +25,10 @@ constexpr double kRestSeconds = 0.5;          // s still before "at rest"
 constexpr double kSettleSeconds = 0.15;       // s the fingers must be still to finish a motion
 constexpr std::uint16_t kRobotLabel = 0xffff; // label of robot pixels (self-filtered)
 constexpr int kStateVersion = 1;
+// m between object footprints when placed: more than the segmentation's
+// cluster distance, so neighbours never merge into one cluster
+constexpr double kPlacementGap = 0.045;
+constexpr double kDefaultHeadTilt = 1.05;     // rad: the head looks down at the table
 
 using Iso = Eigen::Isometry3d;
 
@@ -141,7 +145,7 @@ struct Environment::Impl {
   Pr2Kinematics kin;
   std::unique_ptr<PhysicsWorld> world;
   std::array<ArmState, 2> arms;
-  double head_pan = 0, head_tilt = 0.95;
+  double head_pan = 0, head_tilt = kDefaultHeadTilt;
   std::vector<SimEvent> events;
   std::uint64_t version = 1;
   int resets = 0;
@@ -265,7 +269,7 @@ struct Environment::Impl {
   }
 
   // Places the given objects at random free spots (largest first) avoiding
-  // the objects in `keep`. Footprints stay 1.5 cm apart; when no free spot
+  // the objects in `keep`. Footprints stay kPlacementGap apart; when no free spot
   // is found the roomiest candidate is used.
   void place_objects(const std::vector<int>& which, const std::vector<int>& keep,
                      std::uint64_t seed) {
@@ -283,13 +287,15 @@ struct Environment::Impl {
       return footprint_radius(world->object_spec(a)) > footprint_radius(world->object_spec(b));
     });
     // the reachable band of the table (its far part is beyond the arms)
-    const double x_lo = tb.x_near + 0.05, x_hi = std::min(tb.x_far - 0.05, tb.x_near + 0.43);
+    const double x_lo = tb.x_near + 0.05, x_hi = std::min(tb.x_far - 0.05, tb.x_near + 0.50);
     const double y_lo = tb.y_right + 0.05, y_hi = tb.y_left - 0.05;
     std::uniform_real_distribution<double> ux(x_lo, x_hi), uy(y_lo, y_hi), uyaw(-kPi, kPi);
+    const CameraIntrinsics head_k = kinect_intrinsics();
+    const Iso head_pose = kin.head_camera_optical(0.0, kDefaultHeadTilt);
     for (int i : order) {
       const ObjectSpec& s = world->object_spec(i);
       double best_sep = -1e9, bx = 0.5 * (x_lo + x_hi), by = 0, byaw = 0;
-      for (int attempt = 0; attempt < 600; ++attempt) {
+      for (int attempt = 0; attempt < 4000; ++attempt) {
         const double x = ux(rng), y = uy(rng), yaw = uyaw(rng);
         const Footprint f = footprint(s, x, y, yaw);
         // the footprint must lie on the table
@@ -301,8 +307,19 @@ struct Environment::Impl {
                      c.y() > tb.y_right + 0.01 && c.y() < tb.y_left - 0.01;
           }
         if (!inside) continue;
-        // within a comfortable reach of the nearer shoulder (top-down grasps)
-        if (std::hypot(x - 0.05, std::abs(y) - 0.188) > 0.64) continue;
+        // within reach of the nearer shoulder (angled grasps at the far side)
+        if (std::hypot(x - 0.05, std::abs(y) - 0.188) > 0.75) continue;
+        // and seen whole by the head camera in its default pose
+        bool visible = true;
+        for (int cx : {-1, 1})
+          for (int cy : {-1, 1}) {
+            const Eigen::Vector2d c = f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
+            const std::optional<Eigen::Vector2d> px =
+                project_world(head_k, head_pose, Eigen::Vector3d(c.x(), c.y(), tb.top_z));
+            visible = visible && px && px->x() > 4 && px->x() < head_k.width - 4 &&
+                      px->y() > 4 && px->y() < head_k.height - 4;
+          }
+        if (!visible) continue;
         double sep = 1.0;
         for (const Footprint& o : occupied) sep = std::min(sep, separation(f, o));
         if (sep > best_sep) {
@@ -311,7 +328,7 @@ struct Environment::Impl {
           by = y;
           byaw = yaw;
         }
-        if (sep > 0.015) break;
+        if (sep > kPlacementGap) break;
       }
       occupied.push_back(footprint(s, bx, by, byaw));
       world->reset_object(i, rest_pose(s, rng, bx, by, byaw));
@@ -329,7 +346,7 @@ struct Environment::Impl {
       world->place_gripper(a, s.tool, kGripperMaxOpening);
     }
     head_pan = 0;
-    head_tilt = 0.95;
+    head_tilt = kDefaultHeadTilt;
   }
 
   void run_physics_seconds(double seconds) {
@@ -753,7 +770,7 @@ struct Environment::Impl {
     }
     if (j.contains("head") && j["head"].is_object()) {
       head_pan = std::clamp(j["head"].value("pan", 0.0), kHeadPanLimit.lower, kHeadPanLimit.upper);
-      head_tilt = std::clamp(j["head"].value("tilt", 0.95), kHeadTiltLimit.lower, kHeadTiltLimit.upper);
+      head_tilt = std::clamp(j["head"].value("tilt", kDefaultHeadTilt), kHeadTiltLimit.lower, kHeadTiltLimit.upper);
     }
     if (j.contains("sim_time") && j["sim_time"].is_number()) world->set_sim_time(j["sim_time"].get<double>());
     std::fill(rest_since.begin(), rest_since.end(), -1.0);

@@ -117,11 +117,35 @@ Result<GraspPlan> top_down_grasp_for(const Environment& env, std::string_view ob
   g.linear().col(0) = x;
   g.linear().col(1) = y;
   g.linear().col(2) = x.cross(y);
+  // Far objects are out of reach straight from above: tilt the approach
+  // towards the robot (about the closing axis) until the arm reaches the
+  // grasp and its pre-grasp; the nearer arm first.
+  const Arm near_arm = centre.y() >= 0 ? Arm::kLeft : Arm::kRight;
+  const Arm far_arm = near_arm == Arm::kLeft ? Arm::kRight : Arm::kLeft;
   GraspPlan plan;
-  plan.arm = centre.y() >= 0 ? Arm::kLeft : Arm::kRight;
+  plan.arm = near_arm;
   plan.grasp = g;
+  for (double tilt : {0.0, 0.3, 0.6, 0.9})
+    for (Arm arm : {near_arm, far_arm}) {
+      Eigen::Isometry3d t = g;
+      // rotate about world axis perpendicular to the robot->object direction
+      Eigen::Vector3d towards(centre.x(), centre.y(), 0);
+      towards.normalize();
+      const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ().cross(towards).normalized();
+      t.linear() = Eigen::AngleAxisd(-tilt, axis).toRotationMatrix() * g.linear();
+      Eigen::Isometry3d pre = t;
+      pre.translation() -= t.linear().col(0) * plan.approach_distance;
+      const ArmJoints seed = Pr2Kinematics::ready_pose(arm);
+      const IkResult a = solve_ik(env.kinematics(), arm, t, seed);
+      const IkResult b = solve_ik(env.kinematics(), arm, pre, a.joints);
+      if (a.reachable && b.reachable) {
+        plan.arm = arm;
+        plan.grasp = t;
+        return plan;
+      }
+    }
   (void)kPi;
-  return plan;
+  return plan;  // unreachable: execute_grasp reports it
 }
 
 }  // namespace grasplab::sim

@@ -100,18 +100,22 @@ class PartBuilder {
   // A thin-walled open container about z: base disk + `n` wall slabs.
   PartBuilder& shell(double base_r, double rim_r, double height, double wall, Rgb c, int n,
                      double friction = 0.8) {
+    // a solid foot: the inner floor sits 1.6 cm above the table, as on real
+    // bowls and mugs (and above the segmentation's table band); the wall
+    // rises from the foot's rim to the open rim
+    const double foot = 0.016;
     std::vector<std::array<double, 2>> prof;
     for (int i = 0; i <= 8; ++i) {
       const double t = i / 8.0;
-      prof.push_back({base_r + (rim_r - base_r) * std::sqrt(t), height * t});
+      prof.push_back({base_r + (rim_r - base_r) * std::sqrt(t), foot + (height - foot) * t});
     }
     append_revolved(part_.visual, prof, Iso::Identity(), c);
-    append_cylinder(part_.visual, base_r, wall, at(0, 0, wall / 2), c);
+    append_cylinder(part_.visual, base_r, foot, at(0, 0, foot / 2), c);
     CollisionShape base;
     base.kind = ShapeKind::kCylinder;
     base.radius = base_r;
-    base.height = wall;
-    base.local = to_pose(at(0, 0, wall / 2));
+    base.height = foot;
+    base.local = to_pose(at(0, 0, foot / 2));
     base.friction = friction;
     part_.shapes.push_back(base);
     const double mid_r = 0.5 * (base_r + rim_r);
@@ -164,9 +168,9 @@ ObjectSpec bowl() {  // cereal bowl, 16 cm across, 6.5 cm tall
 ObjectSpec cup() {  // mug-sized cup, 8 cm across, 10 cm tall, with a handle
   PartBuilder p("cup", 0.2);
   p.shell(0.036, 0.04, 0.10, 0.005, {35, 45, 110}, 12);
-  p.box({0.006, 0.006, 0.035}, at(0.062, 0, 0.05), {35, 45, 110});
-  p.box({0.012, 0.006, 0.005}, at(0.049, 0, 0.082), {35, 45, 110});
-  p.box({0.012, 0.006, 0.005}, at(0.049, 0, 0.018), {35, 45, 110});
+  p.box({0.006, 0.008, 0.035}, at(0.060, 0, 0.05), {35, 45, 110});
+  p.box({0.012, 0.008, 0.006}, at(0.047, 0, 0.082), {35, 45, 110});
+  p.box({0.012, 0.008, 0.006}, at(0.047, 0, 0.021), {35, 45, 110});
   return make_object("cup", "cup", {p.take()});
 }
 

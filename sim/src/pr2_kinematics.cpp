@@ -12,9 +12,10 @@ constexpr double kPi = 3.14159265358979323846;
 const Eigen::Vector3d kTorsoOrigin(-0.05, 0.0, 0.739675);    // base -> torso_lift_link at lift 0
 const Eigen::Vector3d kHeadPanOrigin(-0.01707, 0.0, 0.38145);  // torso -> head_pan_link
 const Eigen::Vector3d kHeadTiltOrigin(0.068, 0.0, 0.0);       // head_pan -> head_tilt_link
-// The head Kinect sits on the head plate (head_plate_frame is 0.0232, 0,
-// 0.0645 above the tilt link); the sensor's optical centre a little forward.
-const Eigen::Vector3d kKinectOrigin(0.10, 0.0, 0.12);         // in head_tilt_link
+// The head Kinect is mounted on top of the head, above the head plate
+// (head_plate_frame is 0.0232, 0, 0.0645 from the tilt link), as on the
+// PR2 of the paper's study; the optical centre in head_tilt_link:
+const Eigen::Vector3d kKinectOrigin(0.05, 0.0, 0.20);
 constexpr double kShoulderY = 0.188;                          // torso -> shoulder_pan
 constexpr double kShoulderLiftX = 0.1;                        // pan -> lift
 constexpr double kUpperArm = 0.4;                             // upper_arm -> elbow
@@ -170,9 +171,10 @@ Eigen::Matrix<double, 6, kArmJoints> Pr2Kinematics::jacobian(Arm arm, const ArmJ
 }
 
 ArmJoints Pr2Kinematics::ready_pose(Arm arm) {
-  // Elbow bent, gripper pointing forward at about table height + 0.2 m.
+  // Arms raised out to the sides, grippers beside the head: out of the head
+  // camera's view of the table, clear of the objects.
   const double s = arm == Arm::kLeft ? 1.0 : -1.0;
-  return {s * 0.3, 0.5, s * 0.0, -1.6, 0.0, -0.6, 0.0};
+  return {s * 1.2, -0.2, 0.0, -1.9, 0.0, -1.0, 0.0};
 }
 
 IkResult solve_ik(const Pr2Kinematics& kin, Arm arm, const Eigen::Isometry3d& target,
@@ -182,7 +184,7 @@ IkResult solve_ik(const Pr2Kinematics& kin, Arm arm, const Eigen::Isometry3d& ta
   // Starts: the seed, then configurations spread over the workspace.
   std::vector<ArmJoints> starts = {seed};
   const std::array<ArmJoints, 8> spread = {{
-      Pr2Kinematics::ready_pose(arm),
+      {s * 0.3, 0.5, s * 0.0, -1.6, 0.0, -0.6, 0.0},
       {s * 0.0, 0.3, s * -1.5, -1.2, 1.5, -1.0, 0.0},
       {s * 0.5, 0.8, s * 0.0, -1.0, 0.0, -1.2, 0.0},
       {s * -0.3, 0.2, s * 0.5, -0.5, -1.0, -0.5, 1.0},

@@ -12,13 +12,23 @@
 namespace grasplab::sim {
 namespace {
 
+// A scene with just `object`, resting upright in easy reach of the right
+// arm with a yaw that varies with the seed.
 std::unique_ptr<Environment> make_env(std::uint64_t seed, const char* object) {
   EnvironmentConfig c;
   c.seed = seed;
   c.objects = {generated_object(object).value()};
   Result<std::unique_ptr<Environment>> env = Environment::create(c);
   EXPECT_TRUE(env.ok());
-  return env.ok() ? std::move(env.value()) : nullptr;
+  if (!env.ok()) return nullptr;
+  nlohmann::json state = nlohmann::json::parse((*env)->save_state());
+  const double yaw = 0.9 * static_cast<double>(seed);
+  state["objects"][0]["pose"] = {{"p", {0.55, -0.25, 0.7005}},
+                                 {"q", {std::cos(yaw / 2), 0, 0, std::sin(yaw / 2)}}};
+  state["objects"][0].erase("parts");
+  EXPECT_TRUE((*env)->restore_state(state.dump()).ok());
+  (*env)->step(0.5);
+  return std::move(env.value());
 }
 
 // A horizontal grasp from the robot's side: approach along +x, close along y.
@@ -67,7 +77,8 @@ TEST(PropertyObjects, HammerSlipsWhenHeldFarFromItsBalancePoint) {
     ASSERT_TRUE(env);
     // offsets along the long axis are measured from the footprint centre;
     // the long axis' sign in the world is that of the object's x axis
-    Result<GraspPlan> at_com = top_down_grasp_for(*env, "hammer", com_x - centre_x);
+    // just on the handle side of the balance point (the head is too wide to straddle)
+    Result<GraspPlan> at_com = top_down_grasp_for(*env, "hammer", com_x - 0.025 - centre_x);
     ASSERT_TRUE(at_com.ok());
     near += execute_grasp(*env, *at_com).succeeded;
     env = make_env(s, "hammer");
@@ -112,7 +123,7 @@ TEST(PropertyObjects, FlowerBreaksWhenSqueezedButThePotLifts) {
 TEST(PropertyObjects, TruckWheelsTurnFreely) {
   auto env = make_env(2, "truck");
   ASSERT_TRUE(env);
-  // stand the truck at a known spot facing +y, with room to roll
+  // turn the truck to face +y, with room to roll
   nlohmann::json state = nlohmann::json::parse(env->save_state());
   const double s = std::sqrt(0.5);
   state["objects"][0]["pose"] = {{"p", {0.55, -0.25, 0.7005}}, {"q", {s, 0, 0, s}}};

@@ -54,9 +54,25 @@ struct EnvironmentConfig {
   double head_pan_tilt_step = 0.1;     // rad per head step command (arrow key)
   int image_width = 640;               // camera images, pixels
   int image_height = 480;
-  DepthNoiseModel depth_noise;
-  SegmentationParams segmentation;
-  int cloud_stride = 1;                // pixel stride for depth -> cloud (1..8)
+  // Kinect-like depth noise; edge pixels drop out with probability 0.35
+  // (thin rims and handles keep enough points to stay one cluster).
+  DepthNoiseModel depth_noise = [] {
+    DepthNoiseModel m;
+    m.edge_dropout = 0.35;
+    return m;
+  }();
+  // Table-top segmentation; clusters join points within 3.5 cm so a bowl's
+  // rim and its far wall, parted by what the rim hides, stay one object
+  // (objects are placed at least 4.5 cm apart).
+  SegmentationParams segmentation = [] {
+    SegmentationParams p;
+    p.cluster_tolerance_m = 0.035;
+    return p;
+  }();
+  // Pixel stride for depth -> cloud (1..8). Stride 2 segments ~3x faster,
+  // but thin rims then split more often (16 of 20 seeds clean vs 19 of 20);
+  // segmentation runs only when the scene settled, so quality wins.
+  int cloud_stride = 1;
 };
 
 // Reply to a gripper target: where the arm will go.

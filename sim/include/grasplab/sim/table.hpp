@@ -8,8 +8,8 @@
 namespace grasplab::sim {
 
 struct TableGeometry {
-  double x_near = 0.35;   // m, edge facing the robot
-  double x_far = 0.85;    // m
+  double x_near = 0.30;   // m, edge facing the robot (over the front of the base)
+  double x_far = 0.90;    // m
   double y_right = -0.55; // m
   double y_left = 0.55;   // m
   double top_z = 0.70;    // m, height of the table top surface
