@@ -295,7 +295,7 @@ std::string ack_message(std::string_view op, std::int64_t id, const nlohmann::js
   j["type"] = "ack";
   j["op"] = op;
   j["id"] = id;
-  return j.dump();
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 std::string error_message(const ProtocolError& e) {
