@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -274,7 +275,8 @@ TEST(EnvironmentWorker, HeadCameraFramesDecodeAndChangeAfterAGripperMove) {
   EXPECT_GE(objs->size(), 5u);
 }
 
-TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
+// Grasp, label and place through commands only, in one condition.
+void grasp_label_place(FeedbackLevel level) {
   // the plan comes from ground truth in a twin scene of the same seed
   sim::EnvironmentConfig cfg;
   cfg.seed = kSeed;
@@ -288,7 +290,7 @@ TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
   twin->reset();
 
   SystemClock clock;
-  LiveFixture f(FeedbackLevel::score, seed_for_first_target(FeedbackLevel::score, target), &clock);
+  LiveFixture f(level, seed_for_first_target(level, target), &clock);
   json r =
       f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
   ASSERT_EQ(r["type"], "ack");
@@ -312,15 +314,25 @@ TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
   EXPECT_EQ((*pickup)["object"], "ball");
   ASSERT_TRUE((*pickup)["demonstration_id"].is_number_integer()) << pickup->dump();
   const std::int64_t demo_id = (*pickup)["demonstration_id"];
-  std::optional<json> score = f.inbox.wait_type("score");
-  ASSERT_TRUE(score.has_value());
-  // the first score event is the session-start 0; find the +100
-  std::optional<json> plus =
-      f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 100; });
-  ASSERT_TRUE(plus.has_value());
-  EXPECT_EQ((*plus)["score"], 100);
+  const bool scored = level != FeedbackLevel::none;
+  if (scored) {
+    // the first score event is the session-start 0; find the +100
+    std::optional<json> plus =
+        f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 100; });
+    ASSERT_TRUE(plus.has_value());
+    EXPECT_EQ((*plus)["score"], 100);
+  }
   EXPECT_TRUE(f.inbox.wait_type("label_requested").has_value());
-  EXPECT_TRUE(f.inbox.all("feedback").empty());  // score condition: no phrases
+  if (level == FeedbackLevel::full) {
+    std::optional<json> fb = f.inbox.wait_type("feedback");
+    ASSERT_TRUE(fb.has_value());
+    const std::string text = (*fb)["text"];
+    EXPECT_NE(std::find(kSuccessPhrases.begin(), kSuccessPhrases.end(), text),
+              kSuccessPhrases.end())
+        << text;
+  } else {
+    EXPECT_TRUE(f.inbox.all("feedback").empty());  // no phrases without full feedback
+  }
 
   // the stored demonstration: committed before we were told
   {
@@ -381,12 +393,16 @@ TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
       120s, mark);
   ASSERT_TRUE(placed.has_value());
   EXPECT_EQ((*placed)["type"], "placement_succeeded") << placed->dump();
-  std::optional<json> fifty =
-      f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 50; });
-  ASSERT_TRUE(fifty.has_value());
-  EXPECT_EQ((*fifty)["score"], 150);
+  const std::int64_t expected = scored ? 150 : 0;
+  if (scored) {
+    std::optional<json> fifty =
+        f.inbox.wait([](const json& j) { return j["type"] == "score" && j["delta"] == 50; });
+    ASSERT_TRUE(fifty.has_value());
+    EXPECT_EQ((*fifty)["score"], 150);
+  }
   f.worker->drain();
-  EXPECT_EQ(f.worker->snapshot().score, 150);
+  EXPECT_EQ(f.worker->snapshot().score, expected);
+  if (!scored) EXPECT_TRUE(f.inbox.all("score").empty());
 
   auto store = f.db.reader();
   Result<storage::Demonstration> d = store->demonstrations().get(demo_id);
@@ -395,7 +411,7 @@ TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
   EXPECT_EQ(*d->summary.label, "hacky sack");
   Result<storage::ParticipantSession> s = store->sessions().get(f.db.session_id);
   ASSERT_TRUE(s.ok());
-  EXPECT_EQ(s->score, 150);
+  EXPECT_EQ(s->score, expected);
   EXPECT_EQ(s->measures.successful_pickups, 1);
   EXPECT_EQ(s->measures.successful_placements, 1);
   Result<std::vector<storage::Event>> log = store->events().list_session(f.db.session_id, 0, 1000);
@@ -403,9 +419,20 @@ TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
   std::set<std::string> types;
   for (const storage::Event& e : *log) types.insert(e.type);
   for (const char* t : {"session_start", "command.set_gripper_target", "command.gripper",
-                        "sim.pickup_succeeded", "pickup_succeeded", "score", "label_requested",
+                        "sim.pickup_succeeded", "pickup_succeeded", "label_requested",
                         "command.label", "placement_target", "placement_succeeded"})
     EXPECT_TRUE(types.count(t)) << t;
+  EXPECT_EQ(types.count("score"), scored ? 1u : 0u);
+}
+
+TEST(EnvironmentWorker, ScriptedGraspStoresADemonstrationScoresAndPlaces) {
+  grasp_label_place(FeedbackLevel::score);
+}
+TEST(EnvironmentWorker, ScriptedGraspWithFullFeedbackAddsPhrases) {
+  grasp_label_place(FeedbackLevel::full);
+}
+TEST(EnvironmentWorker, ScriptedGraspWithoutFeedbackHasNoScore) {
+  grasp_label_place(FeedbackLevel::none);
 }
 
 TEST(EnvironmentWorker, SlowConsumerKeepsOneFramePerCameraAndCommandsStillAnswer) {
