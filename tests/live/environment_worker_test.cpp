@@ -206,8 +206,8 @@ class LiveFixture {
   }
 
   Database db;
+  Inbox inbox;  // outlives the worker (late replies land here)
   std::unique_ptr<EnvironmentWorker> worker;
-  Inbox inbox;
   std::unique_ptr<Session> session;
   std::int64_t next_id = 0;
 };
