@@ -402,7 +402,9 @@ void grasp_label_place(FeedbackLevel level) {
   }
   f.worker->drain();
   EXPECT_EQ(f.worker->snapshot().score, expected);
-  if (!scored) EXPECT_TRUE(f.inbox.all("score").empty());
+  if (!scored) {
+    EXPECT_TRUE(f.inbox.all("score").empty());
+  }
 
   auto store = f.db.reader();
   Result<storage::Demonstration> d = store->demonstrations().get(demo_id);
