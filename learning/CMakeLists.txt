@@ -13,6 +13,7 @@ add_library(grasplab_learning STATIC
   src/recognition.cpp
   src/baseline_planner.cpp
   src/evaluation.cpp
+  src/dataset.cpp
 )
 target_include_directories(grasplab_learning PUBLIC include)
 target_link_libraries(grasplab_learning

@@ -8,4 +8,5 @@ grasplab_add_test(learning_tests
     recognition_test.cpp
     baseline_planner_test.cpp
     evaluation_test.cpp
+    dataset_test.cpp
   LIBS grasplab_learning)
