@@ -491,8 +491,12 @@ struct EnvironmentWorker::Impl {
         logged["demonstration_id"] = task_demo_id ? json(*task_demo_id) : json(nullptr);
         if (task_demo_id && opt.writer) {
           const std::int64_t id = *task_demo_id;
-          const std::string text =
-              c.text.size() > storage::kMaxLabel ? c.text.substr(0, storage::kMaxLabel) : c.text;
+          // storage keeps <= kMaxLabel bytes: cut at a UTF-8 character boundary
+          std::size_t n = std::min(c.text.size(), storage::kMaxLabel);
+          while (n < c.text.size() && n > 0 &&
+                 (static_cast<unsigned char>(c.text[n]) & 0xC0) == 0x80)
+            --n;
+          const std::string text = c.text.substr(0, n);
           Status st = opt.writer->submit_with_callback(
               [id, text](storage::Store& s) { return s.demonstrations().set_label(id, text); },
               [](const Status&) {});
