@@ -18,12 +18,13 @@ echo "== tests =="
 (cd build && ctest --output-on-failure -j "$jobs" --timeout 900)
 
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
-  echo "== sanitizer build (ASan + UBSan), sim and core tests =="
+  echo "== sanitizer build (ASan + UBSan): core, sim, perception and storage tests =="
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
-  cmake --build build-asan -j "$jobs" --target core_tests sim_tests
+  cmake --build build-asan -j "$jobs" --target core_tests core_pcd_tests sim_tests \
+    sim_perception_tests storage_tests
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|sim|sim_perception)\.')
+  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|core_pcd|sim|sim_perception|storage)\.')
 fi
 echo "== all tests passed =="
