@@ -588,11 +588,14 @@ struct PhysicsWorld::Impl {
           const Eigen::Vector3d local = eig(fb->getWorldTransform().inverse() * on_finger);
           const double pad_x0 = gripper_geom.palm_front_x + gripper_geom.finger_length -
                                 gripper_geom.pad_length;
-          const double u = (local.x() - pad_x0) / gripper_geom.pad_length;
-          const double v = (local.z() + gripper_geom.finger_height / 2) / gripper_geom.finger_height;
-          if (u >= 0 && u <= 1 && v >= 0 && v <= 1) {
-            const int row = std::min(kPadRows - 1, int(u * kPadRows));
-            const int col = std::min(kPadColumns - 1, int(v * kPadColumns));
+          // contacts a hair beyond the pad's border (margins, the tip's
+          // edge) belong to the border cells
+          const double u = std::clamp((local.x() - pad_x0) / gripper_geom.pad_length, -0.2, 1.2);
+          const double v = std::clamp(
+              (local.z() + gripper_geom.finger_height / 2) / gripper_geom.finger_height, -0.2, 1.2);
+          if (u >= -0.15 && u <= 1.15 && v >= -0.15 && v <= 1.15) {
+            const int row = std::clamp(int(u * kPadRows), 0, kPadRows - 1);
+            const int col = std::clamp(int(v * kPadColumns), 0, kPadColumns - 1);
             grippers[b->arm].state.pads[b->finger][row * kPadColumns + col] += float(f);
           }
           grippers[b->arm].state.pad_force[b->finger] += f;

@@ -166,6 +166,13 @@ TEST(Environment, ScriptedGraspLiftsTheBallAndTheCup) {
     EXPECT_TRUE(has(t.events, SimEventType::kGripperClosed));
     EXPECT_TRUE(has(t.events, SimEventType::kPickupSucceeded));
     EXPECT_FALSE(has(t.events, SimEventType::kPickupFailed));
+    // both finger pads feel the object
+    const GripperReading g = env->gripper(plan->arm);
+    for (int f = 0; f < 2; ++f) {
+      float total = 0;
+      for (float cell : g.pads[f]) total += cell;
+      EXPECT_GT(total, 5.f) << name << " finger " << f;
+    }
   }
 }
 
