@@ -48,6 +48,26 @@ if(GRASPLAB_WITH_SERVER)
     add_subdirectory(server/live)
   endif()
   add_subdirectory(server)
+  # the live lab (environment workers behind the /ws endpoint), simulator
+  # grasp trials for the learning core, scripted participants
+  foreach(dir server/lab trials bots)
+    if(EXISTS ${PROJECT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+      add_subdirectory(${dir})
+    endif()
+  endforeach()
+
+  # one executable, subcommands (server/src/main.cpp)
+  add_executable(grasplab server/src/main.cpp server/src/cli_sim.cpp server/src/cli_learn.cpp
+                          server/src/cli_bot.cpp)
+  set_target_properties(grasplab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/server)
+  target_include_directories(grasplab PRIVATE server/src)
+  target_link_libraries(grasplab PRIVATE grasplab_server grasplab_sim grasplab_learning
+                                         nlohmann_json::nlohmann_json)
+  foreach(lib grasplab_lab grasplab_trials grasplab_bots)
+    if(TARGET ${lib})
+      target_link_libraries(grasplab PRIVATE ${lib})
+    endif()
+  endforeach()
 endif()
 
 if(GRASPLAB_BUILD_TESTS)

@@ -20,6 +20,7 @@ add_library(grasplab_server STATIC
   src/app.cpp
   src/app_accounts.cpp
   src/app_studies.cpp
+  src/app_research.cpp
   src/cli_serve.cpp
 )
 target_include_directories(grasplab_server PUBLIC include PRIVATE src)
@@ -34,5 +35,5 @@ target_link_libraries(grasplab_server
   PRIVATE nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto
           PkgConfig::SODIUM Threads::Threads)
 
-add_executable(grasplab src/main.cpp src/cli_sim.cpp)
-target_link_libraries(grasplab PRIVATE grasplab_server grasplab_sim grasplab_learning)
+# The `grasplab` executable is defined in the top-level CMakeLists, after
+# the libraries it wires together (server/lab, trials, bots).

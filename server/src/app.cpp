@@ -417,6 +417,7 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
   });
   register_account_routes(*impl);
   register_study_routes(*impl);
+  register_research_routes(*impl);
   r.add("GET", "/api/admin/routes", Access::admin, "the route table with access rules",
         [raw](RequestContext&) {
           json arr = json::array();

@@ -93,6 +93,7 @@ struct App::Impl {
 
 void register_account_routes(App::Impl& app);
 void register_study_routes(App::Impl& app);
+void register_research_routes(App::Impl& app);  // app_research.cpp
 
 // JSON views of records (no secrets: never password hashes or token hashes).
 json user_json(const storage::User& u);

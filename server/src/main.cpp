@@ -3,6 +3,8 @@
 #include <cstring>
 #include <string>
 
+#include "cli_bot.hpp"
+#include "cli_learn.hpp"
 #include "cli_serve.hpp"
 #include "cli_sim.hpp"
 
@@ -16,6 +18,11 @@ void print_usage(std::FILE* out) {
                "  serve     run the lab server (HTTP API, web pages, accounts, studies)\n"
                "  admin     admin tasks: 'grasplab admin create-user --db FILE --email ...'\n"
                "  sim       look at the simulated lab (snapshot, grasp) without a server\n"
+               "  learn     learning core on a database: models, merge tree, recognition,\n"
+               "            grasp training, evaluation reports\n"
+               "  bot       scripted participants against a running server\n"
+               "  crowd     a whole simulated user study through a server\n"
+               "  loadtest  concurrent bots, slow and hostile clients; prints a load table\n"
                "  help      this text; 'grasplab <command> --help' for a command\n");
 }
 
@@ -31,6 +38,10 @@ int main(int argc, char** argv) {
   if (command == "serve") return grasplab::cli::run_serve_command(argc - 1, argv + 1);
   if (command == "admin") return grasplab::cli::run_admin_command(argc - 1, argv + 1);
   if (command == "sim") return grasplab::cli::run_sim_command(argc - 1, argv + 1);
+  if (command == "learn") return grasplab::cli::run_learn_command(argc - 1, argv + 1);
+  if (command == "bot") return grasplab::cli::run_bot_command(argc - 1, argv + 1);
+  if (command == "crowd") return grasplab::cli::run_crowd_command(argc - 1, argv + 1);
+  if (command == "loadtest") return grasplab::cli::run_loadtest_command(argc - 1, argv + 1);
   std::fprintf(stderr, "grasplab: unknown command '%s'\n\n", command.c_str());
   print_usage(stderr);
   return 2;
