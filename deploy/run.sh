@@ -25,6 +25,8 @@ echo "== build ($build) =="
 cmake -S . -B "$build" -G Ninja >/dev/null
 cmake --build "$build" -j "$(nproc)" --target grasplab
 bin=$build/server/grasplab
+echo "== web pages (web/dist) =="
+deploy/build-web.sh
 
 mkdir -p "$data"
 chmod 700 "$data"
@@ -39,7 +41,7 @@ if [[ ! -f "$db" ]]; then
     "$bin" admin create-user --db "$db" --email admin@localhost --username admin --role admin
 fi
 
-"$bin" serve --db "$db" --listen "127.0.0.1:${port}" --web-root web &
+"$bin" serve --db "$db" --listen "127.0.0.1:${port}" --web-root web/dist &
 server=$!
 trap 'kill $server 2>/dev/null; wait $server 2>/dev/null' EXIT INT TERM
 for _ in $(seq 1 100); do
@@ -70,7 +72,7 @@ echo
 echo "grasplab is running at $base/"
 echo "  health:           $base/healthz"
 echo "  metrics:          $base/metrics"
-echo "  researcher login: admin / $(cat "$data/admin-password.txt")  (POST $base/api/auth/login)"
+echo "  researcher pages: $base/researcher.html  (admin / $(cat "$data/admin-password.txt"))"
 if [[ -f "$data/demo-links.txt" ]]; then
   echo "  one-time participant links of the demo study:"
   sed "s|^|    $base|" "$data/demo-links.txt"

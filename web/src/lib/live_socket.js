@@ -1,0 +1,121 @@
+// The grasplab.v1 WebSocket client (docs/protocol.md): request ids, a
+// heartbeat, automatic reconnection with backoff while `shouldReconnect()`
+// says the slot is still on, and the close codes 4000 (session over) and
+// 4001 (replaced by a newer connection of the same participant).
+// Text frames are parsed and handed to onMessage; binary frames go to
+// onBinary as ArrayBuffers (decoding happens in the frame worker).
+
+export const CLOSE_SESSION_ENDED = 4000;
+export const CLOSE_REPLACED = 4001;
+
+// Backoff before reconnection attempt `n` (0-based): 0.5 s doubling, at most 5 s.
+export function backoffMs(n) {
+  return Math.min(5000, 500 * 2 ** Math.min(n, 4));
+}
+
+export class LiveSocket {
+  // url: ws URL; handlers: {onOpen, onMessage, onBinary, onStatus(status, detail)}
+  // status: 'connecting' | 'open' | 'reconnecting' | 'ended' | 'replaced' | 'failed'
+  constructor(url, handlers, { shouldReconnect = () => true, heartbeatMs = 10000, WebSocketImpl } = {}) {
+    this.url = url;
+    this.h = handlers;
+    this.shouldReconnect = shouldReconnect;
+    this.heartbeatMs = heartbeatMs;
+    this.WS = WebSocketImpl || globalThis.WebSocket;
+    this.nextId = 1;
+    this.attempt = 0;
+    this.ws = null;
+    this.closedByUs = false;
+    this.timer = null;
+    this.heartbeat = null;
+    this.sent = 0;
+  }
+
+  connect() {
+    this.closedByUs = false;
+    this.h.onStatus?.(this.attempt === 0 ? 'connecting' : 'reconnecting', { attempt: this.attempt });
+    let ws;
+    try {
+      ws = new this.WS(this.url);
+    } catch (e) {
+      this.scheduleReconnect();
+      return;
+    }
+    ws.binaryType = 'arraybuffer';
+    this.ws = ws;
+    ws.onopen = () => {
+      this.attempt = 0;
+      this.h.onStatus?.('open', {});
+      this.h.onOpen?.();
+      clearInterval(this.heartbeat);
+      this.heartbeat = setInterval(() => this.send('heartbeat', {}), this.heartbeatMs);
+    };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === 'string') {
+        let msg;
+        try {
+          msg = JSON.parse(ev.data);
+        } catch {
+          return;
+        }
+        this.h.onMessage?.(msg);
+      } else {
+        this.h.onBinary?.(ev.data);
+      }
+    };
+    ws.onclose = (ev) => {
+      clearInterval(this.heartbeat);
+      if (this.ws !== ws) return;
+      this.ws = null;
+      if (this.closedByUs) return;
+      if (ev.code === CLOSE_SESSION_ENDED) {
+        this.h.onStatus?.('ended', { code: ev.code, reason: ev.reason });
+        return;
+      }
+      if (ev.code === CLOSE_REPLACED) {
+        this.h.onStatus?.('replaced', { code: ev.code, reason: ev.reason });
+        return;
+      }
+      this.scheduleReconnect();
+    };
+    ws.onerror = () => {};
+  }
+
+  scheduleReconnect() {
+    if (!this.shouldReconnect()) {
+      this.h.onStatus?.('failed', {});
+      return;
+    }
+    const delay = backoffMs(this.attempt++);
+    this.h.onStatus?.('reconnecting', { attempt: this.attempt, delayMs: delay });
+    clearTimeout(this.timer);
+    this.timer = setTimeout(() => this.connect(), delay);
+  }
+
+  // Sends a command; returns its id (null when not connected).
+  send(type, fields) {
+    if (!this.ws || this.ws.readyState !== 1) return null;
+    const id = this.nextId++;
+    this.ws.send(JSON.stringify({ type, id, ...fields }));
+    this.sent++;
+    return id;
+  }
+
+  isOpen() {
+    return !!this.ws && this.ws.readyState === 1;
+  }
+
+  close() {
+    this.closedByUs = true;
+    clearTimeout(this.timer);
+    clearInterval(this.heartbeat);
+    if (this.ws) this.ws.close(1000, 'bye');
+    this.ws = null;
+  }
+}
+
+// ws:// or wss:// URL of `path` on the page's own host.
+export function wsUrl(path, loc = globalThis.location) {
+  const proto = loc.protocol === 'https:' ? 'wss:' : 'ws:';
+  return `${proto}//${loc.host}${path}`;
+}

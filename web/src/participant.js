@@ -1,0 +1,369 @@
+// The participant page (paper Fig. 3): enter the study, then drive the robot
+// over the grasplab.v1 WebSocket. Camera frames are decoded in a worker
+// (createImageBitmap) and drawn with transferFromImageBitmap, newest frame
+// only; DOM text is written only when it changes.
+import { get, post, setCsrf, ApiError } from './lib/api.js';
+import { LiveSocket, wsUrl } from './lib/live_socket.js';
+import { initialState, applyMessage, remainingAt, formatRemaining, instructions } from './lib/participant_state.js';
+import { ControlScene } from './lib/scene3d.js';
+
+const $ = (id) => document.getElementById(id);
+const params = new URLSearchParams(location.search);
+const studyId = Number(params.get('study_id'));
+
+let state = initialState();
+let socket = null;
+let scene = null;
+let camera = 'head';
+let skewMs = 0;
+let endedShown = false;
+
+// counters the browser tests read (window.grasplab)
+const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, decodeErrors: 0, lastFrameAt: 0, messages: [] };
+
+function setText(el, text) {
+  if (el.textContent !== text) el.textContent = text;
+}
+function show(el, visible) {
+  if (el.hidden === visible) el.hidden = !visible;
+}
+
+// ---- camera frames: worker decode, latest-wins ----------------------------------
+const worker = new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' });
+const cameraCanvas = $('camera');
+const bitmapCtx = cameraCanvas.getContext('bitmaprenderer');
+let workerBusy = false;
+let pendingFrame = null;
+let frameSeq = 0;
+
+function submitFrame(buffer) {
+  if (workerBusy) {
+    // keep only the newest camera frame; never drop a cloud frame for a camera frame
+    if (!pendingFrame || new Uint8Array(buffer, 5, 1)[0] === 2 || new Uint8Array(pendingFrame, 5, 1)[0] !== 2)
+      pendingFrame = buffer;
+    return;
+  }
+  workerBusy = true;
+  worker.postMessage({ seq: ++frameSeq, buffer }, [buffer]);
+}
+
+worker.onmessage = (ev) => {
+  const m = ev.data;
+  workerBusy = false;
+  if (m.kind === 'camera') {
+    if (m.header.camera === camera) {
+      if (cameraCanvas.width !== m.bitmap.width) cameraCanvas.width = m.bitmap.width;
+      if (cameraCanvas.height !== m.bitmap.height) cameraCanvas.height = m.bitmap.height;
+      bitmapCtx.transferFromImageBitmap(m.bitmap);
+      stats.cameraFrames++;
+      stats.cameraSeq = m.header.sequence;
+      stats.lastFrameAt = performance.now();
+    } else {
+      m.bitmap.close();
+    }
+  } else if (m.kind === 'clouds') {
+    stats.cloudFrames++;
+    scene?.setClouds(m.objects);
+  } else {
+    stats.decodeErrors++;
+  }
+  if (pendingFrame) {
+    const b = pendingFrame;
+    pendingFrame = null;
+    submitFrame(b);
+  }
+};
+
+// ---- rendering of the state ------------------------------------------------------
+let lastFlips = 0;
+let lastFeedbackSeq = 0;
+let feedbackTimer = null;
+
+function render() {
+  const s = state;
+  const scoring = s.feedback === 'score' || s.feedback === 'full';
+  show($('score-box'), scoring);
+  if (scoring) {
+    setText($('score'), String(s.score));
+    if (s.scoreFlips !== lastFlips) {
+      lastFlips = s.scoreFlips;
+      const el = $('score');
+      el.classList.remove('flip');
+      void el.offsetWidth; // restart the animation
+      el.classList.add('flip');
+      el.dataset.flips = String(s.scoreFlips);
+    }
+  }
+  if (s.feedback === 'full' && s.feedbackSeq !== lastFeedbackSeq) {
+    lastFeedbackSeq = s.feedbackSeq;
+    const el = $('feedback');
+    setText(el, s.feedbackText);
+    el.className = `feedback visible ${s.feedbackKind}`;
+    clearTimeout(feedbackTimer);
+    feedbackTimer = setTimeout(() => (el.className = 'feedback'), 6000);
+  }
+  if (s.offTable && s.feedback === 'full') {
+    setText($('feedback'), "You're holding an object off of the table edge");
+    $('feedback').className = 'feedback visible off_table';
+  }
+  // task line
+  let task = '';
+  if (s.placementTarget) task = `Put the ${s.placementTarget.object ? 'object' : 'object'} in the highlighted yellow section of the table.`;
+  else if (s.heldObject) task = 'You are holding an object. Lift it up!';
+  else task = 'Pick up an object from the table.';
+  setText($('task'), task);
+  // label prompt
+  const wantLabel = !!s.labelRequest && !s.ended;
+  if (wantLabel && $('label-prompt').hidden) {
+    show($('label-prompt'), true);
+    $('label-input').value = '';
+    setText($('label-error'), '');
+    $('label-input').focus();
+  } else if (!wantLabel) {
+    show($('label-prompt'), false);
+  }
+  for (const arm of ['left', 'right']) {
+    if (!s.reachable[arm]) {
+      setText($('reach-msg'), `The ${arm} gripper target cannot be reached (shown red). Move it closer.`);
+      break;
+    }
+    setText($('reach-msg'), '');
+  }
+  scene?.update(s);
+  if (s.ended) showEnd();
+}
+
+function tick() {
+  setText($('remaining'), formatRemaining(remainingAt(state, Date.now(), skewMs)));
+}
+setInterval(tick, 500);
+
+function onMessage(msg) {
+  stats.messages.push(msg.type);
+  if (stats.messages.length > 500) stats.messages.splice(0, 250);
+  if (msg.type === 'ack' && msg.op === 'heartbeat' && msg.server_time_ms) skewMs = msg.server_time_ms - Date.now();
+  if (msg.type === 'error' && msg.op === 'label') setText($('label-error'), msg.message || 'Please try another name.');
+  state = applyMessage(state, msg);
+  if (msg.type === 'session_start') socket.send('select_camera', { camera, fps: 30, quality: 75 });
+  render();
+}
+
+// ---- end page ---------------------------------------------------------------------
+async function showEnd() {
+  if (endedShown) return;
+  endedShown = true;
+  socket?.close();
+  const e = state.ended || {};
+  show($('end'), true);
+  show($('instructions'), false);
+  show($('label-prompt'), false);
+  setText($('end-reason'), e.reason === 'slot_ended' || e.reason === 'ended' ? 'Your session is over.' : 'The session has ended.');
+  setText($('end-pickups'), String(e.measures?.successful_pickups ?? state.pickups));
+  if (e.completionCode) {
+    setText($('end-code'), e.completionCode);
+    show($('end-code-line'), true);
+  }
+  if (state.feedback !== 'none' && e.score != null) {
+    setText($('end-score'), String(e.score));
+    show($('end-score-line'), true);
+    try {
+      const lb = await get(`/api/studies/${studyId}/leaderboard?limit=100`);
+      const me = lb.leaderboard.find((r) => r.you);
+      setText($('end-rank'), me ? `#${me.rank} of ${lb.leaderboard.length}` : `not in the top ${lb.leaderboard.length}`);
+      show($('end-rank-line'), true);
+    } catch {
+      /* the leaderboard is optional on the end page */
+    }
+  }
+  if (!e.completionCode) {
+    try {
+      const st = await get(`/api/me/session?study_id=${studyId}`);
+      const code = st.completion_code || st.session?.completion_code;
+      if (code) {
+        setText($('end-code'), code);
+        show($('end-code-line'), true);
+      }
+    } catch {
+      /* keep the page as it is */
+    }
+  }
+}
+
+// ---- controls -----------------------------------------------------------------------
+function sendTarget(arm, pose) {
+  socket?.send('set_gripper_target', { arm, position: pose.position, orientation: pose.orientation, frame: 'base_link' });
+}
+let lastTargetAt = { left: 0, right: 0 };
+function onTarget(arm, pose, final) {
+  const now = performance.now();
+  if (!final && now - lastTargetAt[arm] < 100) return; // 10 Hz while dragging
+  lastTargetAt[arm] = now;
+  sendTarget(arm, pose);
+}
+
+function selectCamera(name) {
+  camera = name;
+  for (const b of document.querySelectorAll('[data-camera]')) b.setAttribute('aria-pressed', String(b.dataset.camera === name));
+  socket?.send('select_camera', { camera: name, fps: 30, quality: 75 });
+}
+
+function setInstructions(visible) {
+  show($('instructions'), visible);
+  $('toggle-instructions').setAttribute('aria-expanded', String(visible));
+  socket?.send('instructions', { visible });
+  if (!visible) $('camera').focus();
+  else $('close-instructions').focus();
+}
+
+function wireControls() {
+  for (const b of document.querySelectorAll('[data-camera]')) b.addEventListener('click', () => selectCamera(b.dataset.camera));
+  for (const b of document.querySelectorAll('[data-action]'))
+    b.addEventListener('click', () => socket?.send('gripper', { arm: b.dataset.arm, action: b.dataset.action }));
+  $('toggle-instructions').addEventListener('click', () => setInstructions($('instructions').hidden));
+  $('close-instructions').addEventListener('click', () => setInstructions(false));
+  $('label-form').addEventListener('submit', (ev) => {
+    ev.preventDefault();
+    const text = $('label-input').value.trim();
+    if (!text) {
+      setText($('label-error'), 'Please type a name.');
+      return;
+    }
+    socket?.send('label', { text });
+  });
+  document.addEventListener('keydown', (ev) => {
+    const t = ev.target;
+    if (t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA')) return;
+    if (!$('instructions').hidden || !$('end').hidden) {
+      if (ev.key === 'Escape' && !$('instructions').hidden) setInstructions(false);
+      return;
+    }
+    const steps = { ArrowLeft: [1, 0], ArrowRight: [-1, 0], ArrowUp: [0, -1], ArrowDown: [0, 1] }[ev.key];
+    if (steps) {
+      ev.preventDefault();
+      socket?.send('head', { pan_steps: steps[0], tilt_steps: steps[1] });
+    }
+  });
+}
+
+// ---- entering the study -------------------------------------------------------------
+function banner(text, kind = 'warn') {
+  const el = $('conn-banner');
+  setText(el, text);
+  el.className = `banner ${kind}`;
+  show(el, !!text);
+}
+
+async function enter() {
+  if (!Number.isInteger(studyId) || studyId <= 0) {
+    showWait('This page needs a study link. Please open the link you were given.');
+    return;
+  }
+  try {
+    const me = await get('/api/auth/me');
+    setCsrf(me.csrf_token);
+  } catch (e) {
+    showWait('You are not signed in. Please open the link you were given again.');
+    return;
+  }
+  for (let i = 0; i < 720; ++i) {
+    let st;
+    try {
+      st = await get(`/api/me/session?study_id=${studyId}`);
+    } catch (e) {
+      showWait(`The study cannot be opened (${e.message}).`);
+      return;
+    }
+    if (st.state === 'ended') {
+      state = { ...state, ended: { reason: 'ended', completionCode: st.completion_code ?? null, score: st.session?.score ?? null } };
+      state.feedback = 'none';
+      showEnd();
+      return;
+    }
+    if (st.state === 'wait') {
+      showWait(`Your slot starts in ${formatRemaining((st.seconds_until_start ?? 0) * 1000)}. This page opens it by itself.`);
+      await new Promise((r) => setTimeout(r, 5000));
+      continue;
+    }
+    break;
+  }
+  let entered;
+  try {
+    entered = await post(`/api/studies/${studyId}/enter`, {});
+  } catch (e) {
+    if (e instanceof ApiError && e.code === 'outside_slot') showWait('Your slot has not started yet, or it is over.');
+    else showWait(`The lab cannot be entered right now (${e.message}). Please try again in a minute.`);
+    return;
+  }
+  show($('wait'), false);
+  state = { ...state, feedback: entered.condition?.feedback ?? state.feedback, sessionId: entered.session?.id ?? null };
+  if (entered.seconds_remaining != null) {
+    state.remainingMs = entered.seconds_remaining * 1000;
+    state.remainingAtMs = Date.now();
+  }
+  $('instructions-text').replaceChildren(
+    ...instructions(state.feedback).map((t) => {
+      const p = document.createElement('p');
+      p.textContent = t;
+      return p;
+    }),
+  );
+  show($('instructions'), true);
+  $('close-instructions').focus();
+  scene = new ControlScene($('scene'), { onTarget });
+  render();
+  connect();
+}
+
+function showWait(text) {
+  setText($('wait-text'), text);
+  show($('wait'), true);
+  show($('instructions'), false);
+}
+
+function connect() {
+  socket = new LiveSocket(
+    wsUrl('/ws'),
+    {
+      onMessage,
+      onBinary: submitFrame,
+      onStatus: (status, d) => {
+        if (status === 'open') banner('');
+        else if (status === 'reconnecting') banner(`The connection to the robot was lost. Reconnecting${d.attempt ? ` (attempt ${d.attempt})` : ''}…`);
+        else if (status === 'replaced') banner('This session was opened in another window or tab. Close this one.', 'error');
+        else if (status === 'ended') {
+          banner('');
+          if (!state.ended) state = applyMessage(state, { type: 'session_end', reason: 'ended' });
+          render();
+        } else if (status === 'failed') {
+          banner('The connection to the robot was lost.', 'error');
+          if (!state.ended) {
+            state = applyMessage(state, { type: 'session_end', reason: 'ended' });
+            render();
+          }
+        }
+      },
+    },
+    { shouldReconnect: () => !state.ended && (remainingAt(state, Date.now(), skewMs) ?? 1) > 0 },
+  );
+  socket.connect();
+}
+
+window.grasplab = {
+  stats,
+  get state() {
+    return state;
+  },
+  get socket() {
+    return socket;
+  },
+  get scene() {
+    return scene;
+  },
+  // test hook: break the connection (as a network drop would)
+  dropConnection() {
+    socket?.ws?.close(4999, 'test drop');
+  },
+};
+
+wireControls();
+enter();

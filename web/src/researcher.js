@@ -1,0 +1,556 @@
+// The researcher pages: one page with hash routes. Every action is a call of
+// the JSON API (docs/api.md); live views are spectator WebSockets
+// (/ws?watch=<session id>, read-only).
+import { api, get, post, patch, del, setCsrf, getBinary, ApiError } from './lib/api.js';
+import { decodeFrameHeader, decodeCameraFrame, decodeCloudFrame, KIND_CAMERA } from './lib/frames.js';
+import { LiveSocket, wsUrl } from './lib/live_socket.js';
+import { initialState, applyMessage } from './lib/participant_state.js';
+import { boxPlotSvg, measuresByCondition } from './lib/box_plot.js';
+import { ControlScene, CloudViewer } from './lib/scene3d.js';
+
+const main = document.getElementById('main');
+const nav = document.getElementById('nav');
+let me = null;
+let cleanups = [];
+
+// ---- DOM helpers ------------------------------------------------------------------
+function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs || {})) {
+    if (v == null || v === false) continue;
+    if (k.startsWith('on')) el.addEventListener(k.slice(2), v);
+    else if (k === 'class') el.className = v;
+    else if (k === 'html') el.innerHTML = v;
+    else el.setAttribute(k, v === true ? '' : v);
+  }
+  for (const c of children.flat()) if (c != null && c !== false) el.append(c instanceof Node ? c : String(c));
+  return el;
+}
+const fmtTime = (ms) => (ms == null ? '—' : new Date(ms).toLocaleString());
+const errorText = (e) => (e instanceof ApiError ? `${e.message}${e.field ? ` (${e.field})` : ''}` : String(e));
+function flash(text, kind = 'ok') {
+  const el = document.getElementById('flash');
+  el.textContent = text;
+  el.className = `flash ${kind}`;
+  el.hidden = !text;
+}
+function table(headers, rows, attrs = {}) {
+  return h('table', attrs, h('thead', {}, h('tr', {}, headers.map((x) => h('th', { scope: 'col' }, x)))), h('tbody', {}, rows));
+}
+function field(label, input) {
+  const id = input.id || `f-${Math.random().toString(36).slice(2, 8)}`;
+  input.id = id;
+  return h('div', { class: 'field' }, h('label', { for: id }, label), input);
+}
+function onCleanup(f) {
+  cleanups.push(f);
+}
+
+// ---- routing ----------------------------------------------------------------------------
+const routes = [
+  [/^#?\/?$/, dashboard],
+  [/^#\/login$/, loginPage],
+  [/^#\/studies$/, studiesPage],
+  [/^#\/studies\/(\d+)$/, studyPage],
+  [/^#\/environments$/, environmentsPage],
+  [/^#\/live\/(\d+)$/, livePage],
+  [/^#\/events\/(\d+)$/, eventsPage],
+  [/^#\/demos$/, demosPage],
+  [/^#\/demos\/(\d+)$/, demoPage],
+  [/^#\/runs$/, runsPage],
+  [/^#\/runs\/(\d+)$/, runPage],
+  [/^#\/merge$/, mergePage],
+];
+
+async function route() {
+  for (const f of cleanups) f();
+  cleanups = [];
+  flash('');
+  const hash = location.hash.split('?')[0] || '#/';
+  if (!me && hash !== '#/login') {
+    try {
+      const r = await get('/api/auth/me');
+      me = r.user;
+      setCsrf(r.csrf_token);
+    } catch {
+      location.hash = '#/login';
+      return;
+    }
+  }
+  renderNav();
+  for (const [re, page] of routes) {
+    const m = hash.match(re);
+    if (m) {
+      main.replaceChildren(h('p', { class: 'muted' }, 'Loading…'));
+      try {
+        await page(...m.slice(1).map(Number));
+      } catch (e) {
+        if (e instanceof ApiError && e.status === 401) {
+          me = null;
+          location.hash = '#/login';
+          return;
+        }
+        main.replaceChildren(h('p', { class: 'error', role: 'alert' }, `Could not load this page: ${errorText(e)}`));
+      }
+      document.title = `grasplab — ${main.querySelector('h2')?.textContent ?? 'researcher'}`;
+      return;
+    }
+  }
+  main.replaceChildren(h('h2', {}, 'Not found'));
+}
+
+function renderNav() {
+  const links = [
+    ['#/', 'Dashboard'], ['#/studies', 'Studies'], ['#/environments', 'Environments'], ['#/demos', 'Demonstrations'],
+    ['#/runs', 'Learning runs'], ['#/merge', 'Merge labels'],
+  ];
+  nav.replaceChildren(
+    ...(me ? links.map(([href, t]) => h('a', { href, 'aria-current': location.hash === href ? 'page' : null }, t)) : []),
+    me ? h('span', { class: 'who' }, `${me.username} (${me.role})`) : null,
+    me ? h('button', { type: 'button', onclick: logout }, 'Sign out') : null,
+  );
+}
+
+async function logout() {
+  try {
+    await post('/api/auth/logout', {});
+  } catch {
+    /* signed out either way */
+  }
+  me = null;
+  location.hash = '#/login';
+}
+
+// ---- login ---------------------------------------------------------------------------------
+async function loginPage() {
+  const user = h('input', { name: 'username', autocomplete: 'username', required: true });
+  const pass = h('input', { name: 'password', type: 'password', autocomplete: 'current-password', required: true });
+  const err = h('p', { class: 'error', role: 'alert' });
+  const form = h('form', { class: 'card narrow', id: 'login-form' }, h('h2', {}, 'Researcher sign-in'), field('User name or email', user), field('Password', pass), err, h('button', { type: 'submit', class: 'primary' }, 'Sign in'));
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    err.textContent = '';
+    try {
+      const r = await post('/api/auth/login', { username: user.value, password: pass.value });
+      if (r.user.role === 'participant') {
+        err.textContent = 'This account is a participant account; researcher pages need a researcher account.';
+        return;
+      }
+      me = r.user;
+      location.hash = '#/';
+    } catch (e) {
+      err.textContent = e.status === 429 ? 'Too many failed sign-ins; try again later.' : e.status === 401 ? 'Wrong user name or password.' : errorText(e);
+    }
+  });
+  main.replaceChildren(form);
+  user.focus();
+}
+
+// ---- dashboard: live sessions with thumbnails, the queue ------------------------------------
+function spectate(sessionId, { onFrame, onMessage, fps = 2, camera = 'head', quality = 50 }) {
+  let busy = false;
+  const sock = new LiveSocket(wsUrl(`/ws?watch=${sessionId}`), {
+    onOpen: () => sock.send('select_camera', { camera, fps, quality }),
+    onMessage: (m) => onMessage?.(m),
+    onBinary: async (buf) => {
+      try {
+        const hdr = decodeFrameHeader(buf);
+        if (hdr.kind === KIND_CAMERA) {
+          if (busy) return; // latest-wins: skip while one decodes
+          busy = true;
+          const { jpeg } = decodeCameraFrame(buf);
+          const bmp = await createImageBitmap(new Blob([jpeg], { type: 'image/jpeg' }));
+          busy = false;
+          onFrame?.(bmp, hdr);
+        } else {
+          onMessage?.({ type: '__clouds', objects: decodeCloudFrame(buf).objects });
+        }
+      } catch {
+        busy = false;
+      }
+    },
+  }, { shouldReconnect: () => false });
+  sock.connect();
+  return sock;
+}
+
+function drawBitmap(canvas, bmp) {
+  if (canvas.width !== bmp.width) canvas.width = bmp.width;
+  if (canvas.height !== bmp.height) canvas.height = bmp.height;
+  canvas.getContext('2d').drawImage(bmp, 0, 0);
+  bmp.close();
+  canvas.dataset.frames = String(Number(canvas.dataset.frames || 0) + 1);
+}
+
+async function dashboard() {
+  const [envs, studies] = await Promise.all([get('/api/environments'), get('/api/studies')]);
+  const live = envs.environments.filter((e) => e.busy && e.session_id);
+  const cards = live.map((e) => {
+    const c = h('canvas', { class: 'thumb', width: 320, height: 240, 'aria-label': `live camera of session ${e.session_id}` });
+    const sock = spectate(e.session_id, { onFrame: (b) => drawBitmap(c, b), fps: 2 });
+    onCleanup(() => sock.close());
+    return h('figure', { class: 'live-card', 'data-session': e.session_id }, c, h('figcaption', {}, `${e.name}: session ${e.session_id} `, h('a', { href: `#/live/${e.session_id}` }, 'watch'), ' · ', h('a', { href: `#/events/${e.session_id}` }, 'events')));
+  });
+  const queues = [];
+  for (const s of studies.studies.filter((x) => x.status === 'active')) {
+    try {
+      const q = await get(`/api/studies/${s.id}/queue`);
+      queues.push(h('li', {}, `${s.name}: ${q.waiting.length} waiting, ${q.environments_free} of ${q.environments} environments free`));
+    } catch {
+      /* a study without queue access is skipped */
+    }
+  }
+  main.replaceChildren(
+    h('h2', {}, 'Dashboard'),
+    h('section', {}, h('h3', {}, `Live sessions (${live.length})`), live.length ? h('div', { class: 'live-grid' }, cards) : h('p', { class: 'muted' }, 'No participant is in the lab right now.')),
+    h('section', {}, h('h3', {}, 'Walk-in queue'), queues.length ? h('ul', {}, queues) : h('p', { class: 'muted' }, 'No active study.')),
+    h('section', {}, h('h3', {}, 'Environments'), table(['id', 'name', 'object set', 'seed', 'busy'], envs.environments.map((e) => h('tr', {}, h('td', {}, e.id), h('td', {}, e.name), h('td', {}, e.object_set), h('td', {}, e.seed), h('td', {}, e.busy ? `session ${e.session_id ?? ''}` : 'free'))))),
+  );
+  const t = setTimeout(() => location.hash === '#/' && route(), 15000);
+  onCleanup(() => clearTimeout(t));
+}
+
+// ---- studies ----------------------------------------------------------------------------------
+async function studiesPage() {
+  const list = await get('/api/studies');
+  const name = h('input', { name: 'name', required: true, maxlength: 200 });
+  const desc = h('textarea', { name: 'description', rows: 2, maxlength: 20000 });
+  const len = h('input', { name: 'session_length_s', type: 'number', min: 60, max: 86400, value: 1200 });
+  const anon = h('input', { name: 'anonymous_allowed', type: 'checkbox', checked: true });
+  const active = h('input', { name: 'active', type: 'checkbox', checked: true });
+  const conds = h('input', { name: 'default_conditions', type: 'checkbox', checked: true });
+  const form = h('form', { class: 'card', id: 'new-study' }, h('h3', {}, 'New study'), field('Name', name), field('Description', desc), field('Session length (s)', len),
+    h('label', { class: 'check' }, anon, ' one-time anonymous links allowed'), h('label', { class: 'check' }, active, ' active'),
+    h('label', { class: 'check' }, conds, ' the three paper conditions (none / score / full)'), h('button', { type: 'submit', class: 'primary' }, 'Create study'));
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      const r = await post('/api/studies', { name: name.value, description: desc.value, session_length_s: Number(len.value), anonymous_allowed: anon.checked, repeatable: true, status: active.checked ? 'active' : 'draft', default_conditions: conds.checked });
+      location.hash = `#/studies/${r.study.id}`;
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  main.replaceChildren(
+    h('h2', {}, 'Studies'),
+    table(['id', 'name', 'status', 'session', 'conditions'], list.studies.map((s) => h('tr', {}, h('td', {}, s.id), h('td', {}, h('a', { href: `#/studies/${s.id}` }, s.name)), h('td', {}, s.status), h('td', {}, `${s.session_length_s} s`), h('td', {}, (s.conditions || []).length || '')))),
+    form,
+  );
+}
+
+function calendar(slots, days = 7) {
+  // a week grid from the first slot's day (or today): one column per day
+  const start = new Date(slots.length ? slots[0].start_ms : Date.now());
+  start.setHours(0, 0, 0, 0);
+  const cols = [];
+  for (let d = 0; d < days; ++d) {
+    const day0 = start.getTime() + d * 86400000;
+    const mine = slots.filter((s) => s.start_ms >= day0 && s.start_ms < day0 + 86400000);
+    cols.push(h('div', { class: 'cal-day' }, h('div', { class: 'cal-head' }, new Date(day0).toLocaleDateString(undefined, { weekday: 'short', month: 'short', day: 'numeric' })),
+      mine.map((s) => h('div', { class: `cal-slot ${s.booked >= s.capacity ? 'full' : ''}`, title: `slot ${s.id}` },
+        `${new Date(s.start_ms).toLocaleTimeString([], { hour: '2-digit', minute: '2-digit' })}–${new Date(s.end_ms).toLocaleTimeString([], { hour: '2-digit', minute: '2-digit' })}`,
+        h('span', { class: 'cal-cap' }, ` ${s.booked ?? 0}/${s.capacity}`)))));
+  }
+  return h('div', { class: 'calendar', role: 'grid', 'aria-label': 'slot calendar' }, cols);
+}
+
+async function studyPage(id) {
+  const [{ study }, slots, links, sessions, assignments] = await Promise.all([
+    get(`/api/studies/${id}`), get(`/api/studies/${id}/slots`), get(`/api/studies/${id}/links`), get(`/api/studies/${id}/sessions?limit=1000`), get(`/api/studies/${id}/assignments`),
+  ]);
+  const conditions = study.conditions || [];
+  const condName = (cid) => conditions.find((c) => c.id === cid)?.name ?? cid;
+  const reload = () => studyPage(id).catch((e) => flash(errorText(e), 'error'));
+
+  // status
+  const status = h('select', { name: 'status' }, ['draft', 'active', 'closed'].map((s) => h('option', { value: s, selected: s === study.status }, s)));
+  status.addEventListener('change', async () => {
+    try {
+      await patch(`/api/studies/${id}`, { status: status.value });
+      flash(`Study is now ${status.value}.`);
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+
+  // conditions
+  const cname = h('input', { name: 'condition_name', required: true, maxlength: 200 });
+  const cfb = h('select', { name: 'feedback' }, ['none', 'score', 'full'].map((f) => h('option', { value: f }, f)));
+  const cform = h('form', { class: 'inline', id: 'new-condition' }, field('Condition name', cname), field('Feedback', cfb), h('button', { type: 'submit' }, 'Add condition'));
+  cform.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      await post(`/api/studies/${id}/conditions`, { name: cname.value, feedback: cfb.value });
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  const counts = Object.fromEntries(assignments.assignments.map((a) => [a.condition_id, a.participants]));
+
+  // slots
+  const now = new Date(Date.now() + 3600000);
+  now.setMinutes(0, 0, 0);
+  const local = new Date(now.getTime() - now.getTimezoneOffset() * 60000).toISOString().slice(0, 16);
+  const sstart = h('input', { name: 'start', type: 'datetime-local', value: local, required: true });
+  const sdur = h('input', { name: 'duration_min', type: 'number', min: 1, max: 1440, value: 20 });
+  const scount = h('input', { name: 'count', type: 'number', min: 1, max: 500, value: 6 });
+  const sint = h('input', { name: 'interval_min', type: 'number', min: 1, max: 10080, value: 30 });
+  const scap = h('input', { name: 'capacity', type: 'number', min: 1, max: 100, value: 1 });
+  const sform = h('form', { class: 'inline', id: 'new-slots' }, field('First slot starts', sstart), field('Length (min)', sdur), field('Count', scount), field('Every (min)', sint), field('Capacity', scap), h('button', { type: 'submit' }, 'Create slots'));
+  sform.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      const count = Number(scount.value);
+      const body = { start_ms: new Date(sstart.value).getTime(), duration_s: Number(sdur.value) * 60, count, capacity: Number(scap.value) };
+      if (count > 1) body.interval_s = Number(sint.value) * 60;
+      const r = await post(`/api/studies/${id}/slots`, body);
+      flash(`${r.slots.length} slots created.`);
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+
+  // links
+  const lcount = h('input', { name: 'link_count', type: 'number', min: 1, max: 1000, value: 5 });
+  const newLinks = h('ul', { id: 'new-links', class: 'links' });
+  const lform = h('form', { class: 'inline', id: 'new-links-form' }, field('How many links', lcount), h('button', { type: 'submit' }, 'Generate links'));
+  lform.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      const r = await post(`/api/studies/${id}/links`, { count: Number(lcount.value) });
+      newLinks.replaceChildren(h('li', { class: 'muted' }, 'Copy these now: a link is shown only once.'), ...r.links.map((l) => h('li', {}, h('code', { class: 'link-url' }, `${location.origin}${l.path}`))));
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+
+  // measures (paper Fig. 9)
+  const m = measuresByCondition(sessions.sessions, conditions);
+  const plots = h('div', { class: 'plots', id: 'measures' },
+    h('figure', { html: boxPlotSvg(m.pickups, { title: 'Successful pickups per participant', yLabel: 'pickups' }) }),
+    h('figure', { html: boxPlotSvg(m.placementRate, { title: 'Correct placement rate', yLabel: 'rate' }) }));
+
+  const exports = h('div', { class: 'downloads' },
+    h('a', { class: 'button', href: `/api/studies/${id}/export`, download: `study_${id}.tar.gz`, id: 'export-study' }, 'Whole study (.tar.gz)'),
+    h('a', { class: 'button', href: `/api/studies/${id}/events.csv`, download: true }, 'Event log (CSV)'),
+    h('a', { class: 'button', href: `/api/studies/${id}/metrics.csv`, download: true }, 'Participant measures (CSV)'));
+
+  main.replaceChildren(
+    h('h2', {}, study.name),
+    h('p', {}, study.description || ''),
+    h('p', {}, h('label', {}, 'Status ', status), ` · session length ${study.session_length_s} s · anonymous links ${study.anonymous_allowed ? 'allowed' : 'off'}`),
+    h('section', {}, h('h3', {}, 'Conditions'), table(['id', 'name', 'feedback', 'participants'], conditions.map((c) => h('tr', {}, h('td', {}, c.id), h('td', {}, c.name), h('td', {}, c.feedback), h('td', {}, counts[c.id] ?? 0))), { id: 'conditions' }), cform),
+    h('section', {}, h('h3', {}, 'Slots'), calendar(slots.slots), sform),
+    h('section', {}, h('h3', {}, 'Participant links'), lform, newLinks,
+      table(['link', 'created', 'expires', 'used', 'participant', 'completion code'], links.links.map((l) => h('tr', {}, h('td', {}, l.link_id), h('td', {}, fmtTime(l.created_at_ms)), h('td', {}, fmtTime(l.expires_at_ms)), h('td', {}, fmtTime(l.used_at_ms)), h('td', {}, l.user_id ?? ''), h('td', {}, l.completion_code ?? ''))))),
+    h('section', {}, h('h3', {}, 'Participants and sessions'),
+      table(['session', 'participant', 'condition', 'started', 'status', 'score', 'pickups', 'placements ok/failed', ''], sessions.sessions.map((s) => h('tr', { 'data-session': s.id }, h('td', {}, s.id), h('td', {}, s.user_id), h('td', {}, condName(s.condition_id)), h('td', {}, fmtTime(s.started_at_ms)), h('td', {}, s.status), h('td', {}, s.score), h('td', {}, s.measures.successful_pickups), h('td', {}, `${s.measures.successful_placements}/${s.measures.failed_placements}`),
+        h('td', {}, s.status === 'active' ? [h('a', { href: `#/live/${s.id}` }, 'watch'), ' · '] : null, h('a', { href: `#/events/${s.id}` }, 'events'), ' · ', h('a', { href: `#/demos?session_id=${s.id}` }, 'demos')))), { id: 'sessions' })),
+    h('section', {}, h('h3', {}, 'Measures per condition'), plots),
+    h('section', {}, h('h3', {}, 'Exports'), exports),
+  );
+}
+
+// ---- environments -------------------------------------------------------------------------------
+async function environmentsPage() {
+  const envs = await get('/api/environments');
+  const name = h('input', { name: 'env_name', required: true, maxlength: 200 });
+  const set = h('input', { name: 'object_set', value: 'default', maxlength: 200 });
+  const seed = h('input', { name: 'seed', type: 'number', min: 0, value: 1 });
+  const form = h('form', { class: 'inline', id: 'new-environment' }, field('Name', name), field('Object set', set), field('Seed', seed), h('button', { type: 'submit' }, 'Add environment'));
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      await post('/api/environments', { name: name.value, object_set: set.value, seed: Number(seed.value) });
+      environmentsPage();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  main.replaceChildren(h('h2', {}, 'Environments'),
+    table(['id', 'name', 'object set', 'seed', 'scene version', 'in pool', 'busy'], envs.environments.map((e) => h('tr', {}, h('td', {}, e.id), h('td', {}, e.name), h('td', {}, e.object_set), h('td', {}, e.seed), h('td', {}, e.scene_version), h('td', {}, e.in_pool ? 'yes' : 'no'), h('td', {}, e.busy ? h('a', { href: `#/live/${e.session_id}` }, `session ${e.session_id}`) : 'free')))), form);
+}
+
+// ---- live session viewer (read-only) ----------------------------------------------------------------
+async function livePage(sessionId) {
+  const { session } = await get(`/api/sessions/${sessionId}`);
+  const cam = h('canvas', { class: 'live-camera', width: 640, height: 480, id: 'live-camera', 'aria-label': 'participant camera' });
+  const sceneCanvas = h('canvas', { class: 'live-scene', id: 'live-scene' });
+  const log = h('ol', { class: 'event-stream', id: 'live-events', 'aria-live': 'polite' });
+  const score = h('span', { id: 'live-score' }, session.score);
+  const camSel = h('select', {}, ['head', 'left_forearm', 'right_forearm'].map((c) => h('option', { value: c }, c)));
+  main.replaceChildren(h('h2', {}, `Live session ${sessionId}`),
+    h('p', {}, `participant ${session.user_id} · condition ${session.condition?.name ?? session.condition_id} (${session.condition?.feedback ?? ''}) · environment ${session.environment_id} · score `, score, ' · ', h('label', {}, 'camera ', camSel)),
+    h('div', { class: 'live-view' }, cam, sceneCanvas), h('h3', {}, 'Events'), log);
+  const view = new ControlScene(sceneCanvas, { interactive: false });
+  onCleanup(() => view.dispose());
+  let st = initialState();
+  const sock = spectate(sessionId, {
+    fps: 10,
+    quality: 60,
+    onFrame: (b) => drawBitmap(cam, b),
+    onMessage: (m) => {
+      if (m.type === '__clouds') return view.setClouds(m.objects);
+      st = applyMessage(st, m);
+      if (m.type === 'state') return view.update(st);
+      if (m.type === 'score') score.textContent = m.score;
+      if (m.type === 'ack' || m.type === 'reachability') return;
+      log.prepend(h('li', {}, `${new Date(m.t_ms || Date.now()).toLocaleTimeString()} ${m.type} ${JSON.stringify(Object.fromEntries(Object.entries(m).filter(([k]) => k !== 'type' && k !== 't_ms')))}`));
+      while (log.children.length > 200) log.lastChild.remove();
+      view.update(st);
+    },
+  });
+  camSel.addEventListener('change', () => sock.send('select_camera', { camera: camSel.value, fps: 10, quality: 60 }));
+  onCleanup(() => sock.close());
+}
+
+// ---- event log --------------------------------------------------------------------------------------------
+async function eventsPage(sessionId) {
+  const rows = h('tbody', {});
+  let after = 0;
+  const more = h('button', { type: 'button' }, 'Load more');
+  const filter = h('input', { name: 'type_filter', placeholder: 'filter by type, e.g. pickup' });
+  const load = async () => {
+    const r = await get(`/api/sessions/${sessionId}/events?after_id=${after}&limit=500`);
+    for (const e of r.events) {
+      rows.append(h('tr', { 'data-type': e.type }, h('td', {}, e.id), h('td', {}, new Date(e.time_ms).toLocaleTimeString()), h('td', {}, e.type), h('td', {}, h('code', {}, JSON.stringify(e.payload)))));
+      after = e.id;
+    }
+    more.hidden = r.events.length < 500;
+    applyFilter();
+  };
+  const applyFilter = () => {
+    for (const tr of rows.children) tr.hidden = !!filter.value && !tr.dataset.type.includes(filter.value);
+  };
+  filter.addEventListener('input', applyFilter);
+  more.addEventListener('click', load);
+  main.replaceChildren(h('h2', {}, `Event log of session ${sessionId}`), field('Type', filter),
+    h('table', { id: 'event-log' }, h('thead', {}, h('tr', {}, ['id', 'time', 'type', 'payload'].map((x) => h('th', {}, x)))), rows), more);
+  await load();
+}
+
+// ---- demonstrations -------------------------------------------------------------------------------------------
+function pressureGrid(title, a) {
+  if (!a || !a.values) return h('div', {}, `${title}: —`);
+  const max = Math.max(1e-6, ...a.values);
+  const rows = [];
+  for (let r = 0; r < a.rows; ++r)
+    rows.push(h('tr', {}, Array.from({ length: a.cols }, (_, c) => {
+      const v = a.values[r * a.cols + c];
+      const t = v / max;
+      return h('td', { style: `background: rgb(${Math.round(255 * t)}, ${Math.round(80 * (1 - t))}, ${Math.round(200 * (1 - t))})`, title: `${v.toFixed(3)} N` }, v.toFixed(2));
+    })));
+  return h('figure', { class: 'pressure' }, h('figcaption', {}, `${title} (N)`), h('table', {}, rows));
+}
+
+async function demosPage() {
+  const q = new URLSearchParams(location.hash.split('?')[1] || '');
+  const studies = (await get('/api/studies')).studies;
+  const study = h('select', { name: 'study_id' }, h('option', { value: '' }, 'all studies'), studies.map((s) => h('option', { value: s.id, selected: String(s.id) === q.get('study_id') }, s.name)));
+  const cond = h('input', { name: 'condition_id', type: 'number', min: 1, value: q.get('condition_id') ?? '' });
+  const user = h('input', { name: 'user_id', type: 'number', min: 1, value: q.get('user_id') ?? '' });
+  const label = h('input', { name: 'label', maxlength: 100, value: q.get('label') ?? '' });
+  const form = h('form', { class: 'inline', id: 'demo-filter' }, field('Study', study), field('Condition id', cond), field('Participant id', user), field('Object label', label), h('button', { type: 'submit' }, 'Filter'));
+  const params = new URLSearchParams();
+  for (const k of ['study_id', 'condition_id', 'user_id', 'label', 'session_id']) if (q.get(k)) params.set(k, q.get(k));
+  form.addEventListener('submit', (ev) => {
+    ev.preventDefault();
+    const p = new URLSearchParams();
+    if (study.value) p.set('study_id', study.value);
+    if (cond.value) p.set('condition_id', cond.value);
+    if (user.value) p.set('user_id', user.value);
+    if (label.value) p.set('label', label.value);
+    location.hash = `#/demos?${p}`;
+  });
+  params.set('limit', '500');
+  const list = await get(`/api/demonstrations?${params}`);
+  main.replaceChildren(h('h2', {}, 'Demonstrations'), form,
+    table(['id', 'time', 'label', 'arm', 'participant', 'condition', 'session', 'points', 'image'], list.demonstrations.map((d) => h('tr', { 'data-demo': d.id },
+      h('td', {}, h('a', { href: `#/demos/${d.id}` }, d.id)), h('td', {}, fmtTime(d.time_ms)), h('td', {}, d.label ?? h('em', {}, 'unlabelled')), h('td', {}, d.arm), h('td', {}, d.user_id), h('td', {}, d.condition_id), h('td', {}, d.session_id), h('td', {}, d.point_count), h('td', {}, d.image_bytes ? 'yes' : 'no'))), { id: 'demos' }),
+    list.demonstrations.length ? null : h('p', { class: 'muted' }, 'No demonstration matches.'));
+}
+
+async function demoPage(id) {
+  const [meta, cloud] = await Promise.all([api('GET', `/api/demonstrations/${id}`), getBinary(`/api/demonstrations/${id}/cloud`)]);
+  const canvas = h('canvas', { class: 'cloud-view', id: 'demo-cloud' });
+  const img = h('img', { id: 'demo-image', alt: 'head camera image at the moment of the pickup', src: `/api/demonstrations/${id}/image` });
+  img.addEventListener('error', () => img.replaceWith(h('p', { class: 'muted' }, 'No head image stored.')));
+  const pose = meta.gripper_pose || meta.pose;
+  main.replaceChildren(h('h2', {}, `Demonstration ${id}: ${meta.label ?? 'unlabelled'}`),
+    h('p', {}, `session ${meta.session_id} · participant ${meta.user_id} · condition ${meta.condition_id} · ${meta.arm} arm · ${fmtTime(meta.time_ms)} · `, h('a', { href: `/api/demonstrations/${id}/pcd`, download: true }, 'PCD')),
+    h('div', { class: 'demo-view' }, canvas, img),
+    h('div', { class: 'pressures' }, pressureGrid('left finger', meta.left_finger ?? meta.pressures?.left_finger), pressureGrid('right finger', meta.right_finger ?? meta.pressures?.right_finger)),
+    h('details', {}, h('summary', {}, 'Metadata'), h('pre', {}, JSON.stringify(meta, null, 2))));
+  const viewer = new CloudViewer(canvas);
+  onCleanup(() => viewer.dispose());
+  viewer.addCloud(decodeCloudFrame(cloud).objects);
+  if (pose?.position) viewer.addGripper(pose);
+  viewer.frame();
+}
+
+// ---- learning runs --------------------------------------------------------------------------------------------------
+async function runsPage() {
+  const [runs, models] = await Promise.all([get('/api/learning/runs'), get('/api/models')]);
+  main.replaceChildren(h('h2', {}, 'Learning runs'),
+    runs.runs.length ? table(['id', 'kind', 'status', 'created', 'finished', 'report'], runs.runs.map((r) => h('tr', {}, h('td', {}, h('a', { href: `#/runs/${r.id}` }, r.id)), h('td', {}, r.kind), h('td', {}, r.status), h('td', {}, fmtTime(r.created_at_ms)), h('td', {}, fmtTime(r.finished_at_ms)), h('td', {}, r.report_blob_bytes ? h('a', { href: `/api/learning/runs/${r.id}/report`, download: true }, 'archive') : '')))) : h('p', { class: 'muted' }, 'No learning run yet (grasplab learn writes them).'),
+    h('h3', {}, 'Object models'),
+    models.models.length ? table(['id', 'label', 'points', 'run', 'updated'], models.models.map((m) => h('tr', {}, h('td', {}, m.id), h('td', {}, m.label), h('td', {}, m.point_count), h('td', {}, m.parent_run_id ?? ''), h('td', {}, fmtTime(m.updated_at_ms))))) : h('p', { class: 'muted' }, 'No object model yet.'));
+}
+
+async function runPage(id) {
+  const { run } = await get(`/api/learning/runs/${id}`);
+  main.replaceChildren(h('h2', {}, `Learning run ${id} (${run.kind})`), h('p', {}, `status ${run.status} · created ${fmtTime(run.created_at_ms)} · finished ${fmtTime(run.finished_at_ms)}`),
+    h('h3', {}, 'Parameters'), h('pre', {}, JSON.stringify(run.parameters, null, 2)), h('h3', {}, 'Report'), h('pre', { class: 'report' }, run.report_text || '(empty)'));
+}
+
+// ---- merge-pair labelling ---------------------------------------------------------------------------------------------
+async function mergePage() {
+  const pending = await get('/api/merge-pairs?label=unknown&limit=50');
+  const labelled = await get('/api/merge-pairs?label=all&limit=1000');
+  const done = labelled.merge_pairs.filter((p) => p.label !== 'unknown').length;
+  if (!pending.merge_pairs.length) {
+    main.replaceChildren(h('h2', {}, 'Merge labels'), h('p', { class: 'muted' }, `No candidate merge waits for a label (${done} labelled).`));
+    return;
+  }
+  const p = pending.merge_pairs[0];
+  const canvas = h('canvas', { class: 'cloud-view', id: 'merge-cloud' });
+  const answer = async (label) => {
+    try {
+      await post(`/api/merge-pairs/${p.id}/label`, { label });
+      flash(`Pair ${p.id} labelled ${label}.`);
+      mergePage();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  };
+  main.replaceChildren(h('h2', {}, 'Merge labels'),
+    h('p', {}, `Pair ${p.id}: ${p.a.kind} ${p.a.id} (blue) and ${p.b.kind} ${p.b.id} (orange), aligned. Are they the same object, well aligned? ${pending.merge_pairs.length} waiting, ${done} labelled.`),
+    canvas,
+    h('div', { class: 'answer' }, h('button', { type: 'button', class: 'primary', id: 'merge-yes', onclick: () => answer('yes') }, 'Yes, merge'), h('button', { type: 'button', id: 'merge-no', onclick: () => answer('no') }, 'No')),
+    h('details', {}, h('summary', {}, 'Merge metrics'), h('pre', {}, JSON.stringify(p.metrics, null, 2))));
+  const [a, b] = await Promise.all([getBinary(p.a.cloud_path), getBinary(p.b.cloud_path)]);
+  const viewer = new CloudViewer(canvas);
+  onCleanup(() => viewer.dispose());
+  // the candidate alignment, when the metrics carry one: a 4x4 row-major matrix applied to b
+  const objsA = decodeCloudFrame(a).objects;
+  const objsB = decodeCloudFrame(b).objects;
+  const T = p.metrics?.transform;
+  if (Array.isArray(T) && T.length === 16)
+    for (const o of objsB)
+      for (let i = 0; i < o.positions.length; i += 3) {
+        const [x, y, z] = [o.positions[i], o.positions[i + 1], o.positions[i + 2]];
+        o.positions[i] = T[0] * x + T[1] * y + T[2] * z + T[3];
+        o.positions[i + 1] = T[4] * x + T[5] * y + T[6] * z + T[7];
+        o.positions[i + 2] = T[8] * x + T[9] * y + T[10] * z + T[11];
+      }
+  viewer.addCloud(objsA, 0x4aa3ff);
+  viewer.addCloud(objsB, 0xff9a3c);
+  viewer.frame();
+}
+
+window.addEventListener('hashchange', route);
+route();
+window.grasplabResearcher = { route };
+void del;
