@@ -130,10 +130,12 @@ function render() {
     setText($('reach-msg'), '');
   }
   scene?.update(s);
+  tick();
   if (s.ended) showEnd();
 }
 
 function tick() {
+  // the clock text changes at most once a second; setText skips equal writes
   setText($('remaining'), formatRemaining(remainingAt(state, Date.now(), skewMs)));
 }
 setInterval(tick, 500);
@@ -189,6 +191,13 @@ async function showEnd() {
   }
 }
 
+// gripper orientation presets (w-first quaternions, base_link): "down" turns
+// the tool's approach axis x to -z (fingers still close along y)
+const PRESETS = {
+  down: { w: Math.SQRT1_2, x: 0, y: Math.SQRT1_2, z: 0 },
+  forward: { w: 1, x: 0, y: 0, z: 0 },
+};
+
 // ---- controls -----------------------------------------------------------------------
 function sendTarget(arm, pose) {
   socket?.send('set_gripper_target', { arm, position: pose.position, orientation: pose.orientation, frame: 'base_link' });
@@ -230,9 +239,28 @@ function wireControls() {
     }
     socket?.send('label', { text });
   });
+  for (const b of document.querySelectorAll('[data-preset]'))
+    b.addEventListener('click', () => scene?.setMarkerOrientation(b.dataset.arm, PRESETS[b.dataset.preset]));
+  $('scene').addEventListener('keydown', (ev) => {
+    if (!scene) return;
+    const arm = document.querySelector('input[name="key-arm"]:checked')?.value ?? 'right';
+    const step = ev.shiftKey ? 0.05 : 0.01;
+    const moves = { ArrowUp: [step, 0, 0], ArrowDown: [-step, 0, 0], ArrowLeft: [0, step, 0], ArrowRight: [0, -step, 0], PageUp: [0, 0, step], PageDown: [0, 0, -step] };
+    if (moves[ev.key]) {
+      ev.preventDefault();
+      ev.stopPropagation();
+      scene.nudge(arm, ...moves[ev.key]);
+    } else if (ev.key === 'q' || ev.key === 'e') {
+      ev.preventDefault();
+      ev.stopPropagation();
+      scene.yaw(arm, ((ev.key === 'q' ? 1 : -1) * Math.PI) / 12);
+    } else if (ev.key === '1' || ev.key === '2') {
+      document.querySelector(`input[name="key-arm"][value="${ev.key === '1' ? 'left' : 'right'}"]`).checked = true;
+    }
+  });
   document.addEventListener('keydown', (ev) => {
     const t = ev.target;
-    if (t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA')) return;
+    if (t && (t.tagName === 'INPUT' || t.tagName === 'TEXTAREA' || t.id === 'scene')) return;
     if (!$('instructions').hidden || !$('end').hidden) {
       if (ev.key === 'Escape' && !$('instructions').hidden) setInstructions(false);
       return;
@@ -284,6 +312,10 @@ async function enter() {
       await new Promise((r) => setTimeout(r, 5000));
       continue;
     }
+    if (st.state === 'none') {
+      // no booking: the walk-in queue hands over the next free environment
+      if (!(await waitInQueue())) return;
+    }
     break;
   }
   let entered;
@@ -312,6 +344,45 @@ async function enter() {
   scene = new ControlScene($('scene'), { onTarget });
   render();
   connect();
+}
+
+// Joins the study's walk-in queue (or finds this tab's earlier entry) and
+// polls it until an environment is assigned. False when that failed.
+async function waitInQueue() {
+  const key = `grasplab.queue.${studyId}`;
+  let entryId = Number(sessionStorage.getItem(key)) || null;
+  try {
+    const q = await post(`/api/studies/${studyId}/queue`, {});
+    entryId = q.queue.entry_id;
+    sessionStorage.setItem(key, String(entryId));
+  } catch (e) {
+    if (!(e instanceof ApiError && e.status === 409 && entryId)) {
+      showWait(`The lab cannot be entered right now (${e.message}).`);
+      return false;
+    }
+  }
+  for (let i = 0; i < 3600; ++i) {
+    let q;
+    try {
+      q = (await get(`/api/queue/${entryId}`)).queue;
+    } catch (e) {
+      showWait(`Your place in the queue was lost (${e.message}). Please reload the page.`);
+      sessionStorage.removeItem(key);
+      return false;
+    }
+    if (q.status === 'assigned') {
+      sessionStorage.removeItem(key);
+      return true;
+    }
+    if (q.status !== 'waiting') {
+      showWait('You left the queue. Reload the page to join it again.');
+      sessionStorage.removeItem(key);
+      return false;
+    }
+    showWait(`The robot is busy with another participant. You are number ${q.position} in the queue (about ${formatRemaining((q.estimated_wait_s ?? 0) * 1000)} to wait). This page starts by itself.`);
+    await new Promise((r) => setTimeout(r, 2000));
+  }
+  return false;
 }
 
 function showWait(text) {

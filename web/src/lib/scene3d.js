@@ -382,6 +382,24 @@ export class ControlScene {
     this.requestRender();
   }
 
+  // Sets a marker's orientation (w-first quaternion, base_link) and sends the target.
+  setMarkerOrientation(arm, q) {
+    const m = this.markers[arm];
+    if (!m.initialised) return;
+    m.ghost.quaternion.set(q.x, q.y, q.z, q.w).normalize();
+    this.emitTarget(arm, true);
+    this.requestRender();
+  }
+
+  // Turns a marker about base_link's z axis by `rad` and sends the target.
+  yaw(arm, rad) {
+    const m = this.markers[arm];
+    if (!m.initialised) return;
+    m.ghost.quaternion.premultiply(new THREE.Quaternion().setFromAxisAngle(new THREE.Vector3(0, 0, 1), rad));
+    this.emitTarget(arm, true);
+    this.requestRender();
+  }
+
   dispose() {
     cancelAnimationFrame(this.raf);
     this.ro.disconnect();
