@@ -319,16 +319,17 @@ Result<std::string> write_report(const ReportData& d, const std::string& dir) {
     if (auto st = write("confusion_holdout.svg", confusion_svg(h.confusion)); !st)
       return st.error();
   }
-  if (!d.grasp_success.empty()) {
-    md << "## Grasp success per object\n\n![grasp success](grasp_success.svg)\n\n| object |";
+  // a table of per-object values, one column per source
+  auto table = [&md](const std::vector<GraspSuccessRow>& rows) {
     std::set<std::string> sources;
-    for (const auto& r : d.grasp_success)
+    for (const auto& r : rows)
       for (const auto& [s, v] : r.success) sources.insert(s);
+    md << "| object |";
     for (const auto& s : sources) md << " " << s << " |";
     md << "\n|---|";
     for (std::size_t i = 0; i < sources.size(); ++i) md << "---|";
     md << "\n";
-    for (const auto& r : d.grasp_success) {
+    for (const auto& r : rows) {
       md << "| " << r.object << " |";
       for (const auto& s : sources) {
         auto it = r.success.find(s);
@@ -337,7 +338,24 @@ Result<std::string> write_report(const ReportData& d, const std::string& dir) {
       md << "\n";
     }
     md << "\n";
+  };
+  if (!d.grasp_success.empty()) {
+    md << "## Grasp success per object\n\n";
+    if (!d.grasp_success_text.empty()) md << d.grasp_success_text << "\n\n";
+    md << "![grasp success](grasp_success.svg)\n\n";
+    table(d.grasp_success);
     if (auto st = write("grasp_success.svg", bars_svg(d.grasp_success)); !st) return st.error();
+  }
+  for (const ReportBars& b : d.bar_sections) {
+    if (b.file.empty() || b.file.find('/') != std::string::npos)
+      return make_error("invalid_argument", "bar section file must be a plain file name", "file");
+    md << "## " << b.title << "\n\n";
+    if (!b.text.empty()) md << b.text << "\n\n";
+    if (!b.rows.empty()) {
+      md << "![" << b.title << "](" << b.file << ")\n\n";
+      table(b.rows);
+      if (auto st = write(b.file, bars_svg(b.rows)); !st) return st.error();
+    }
   }
   const std::string text = md.str();
   if (auto st = write("report.md", text); !st) return st.error();

@@ -1,12 +1,595 @@
+// `grasplab learn ...`: the learning core on a database.
+//   grasplab learn generate --db lab.db --objects 10 --views 10 --profile crowd
+//   grasplab learn pairs --db lab.db --auto-label
+//   grasplab learn train-tree --db lab.db --labels simulation
+//   grasplab learn build-models --db lab.db
+//   grasplab learn train-grasps --db lab.db --max-grasps 8
+//   grasplab learn recognise --db lab.db --cloud view.pcd
+//   grasplab learn evaluate --db lab.db --out report/
+//   grasplab learn runs --db lab.db
+// Exit codes: 0 ok, 1 the run failed, 2 bad usage (flag named on stderr).
 #include "cli_learn.hpp"
 
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "grasplab/core/pcd.hpp"
+#include "grasplab/learning/dataset.hpp"
+#include "grasplab/learning/recognition.hpp"
+#include "grasplab/storage/store.hpp"
+#include "grasplab/trials/demonstration_generator.hpp"
+#include "grasplab/trials/learning_runs.hpp"
+#include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::cli {
+namespace {
 
-int run_learn_command(int, char**) {
-  std::fprintf(stderr, "grasplab learn: not available in this build yet\n");
-  return 2;
+struct Sub {
+  const char* name;
+  const char* summary;
+  const char* flags;  // help text
+  std::set<std::string> value_flags;
+  std::set<std::string> switches;
+};
+
+const std::vector<Sub>& subcommands() {
+  static const std::vector<Sub> kSubs = {
+      {"generate",
+       "simulated demonstrations with ground truth, recorded in the database",
+       "  --db FILE             database (created when missing)\n"
+       "  --objects SET         10 | 29 | properties (default 10)\n"
+       "  --views N             demonstrations per object, 1..500 (default 10)\n"
+       "  --profile P           crowd | expert (default crowd)\n"
+       "  --seed S              seed, 0..2^63 (default 1)\n"
+       "  --mislabel-rate R     crowd label errors, 0..0.5 (default 0.03 crowd, 0 expert)\n"
+       "  --attempts N          pickup attempts per wanted demonstration, 1..50 (default 6)\n"
+       "  --study NAME          study name (default \"simulated <profile> (<set> objects)\")\n"
+       "  --no-images           do not store head camera images\n",
+       {"--db", "--objects", "--views", "--profile", "--seed", "--mislabel-rate", "--attempts",
+        "--study"},
+       {"--no-images"}},
+      {"pairs",
+       "propose candidate merge pairs (transform metrics) for yes/no labelling",
+       "  --db FILE             database\n"
+       "  --study ID            only demonstrations of this study\n"
+       "  --label L             only demonstrations with this label\n"
+       "  --max-pairs N         seeded sample of same-label pairs, 1..100000 (default 200)\n"
+       "  --seed S              (default 1)\n"
+       "  --auto-label          label pairs from simulation ground truth where it exists\n",
+       {"--db", "--study", "--label", "--max-pairs", "--seed"},
+       {"--auto-label"}},
+      {"train-tree",
+       "train the C4.5 merge classifier on labelled pairs (cross-validated)",
+       "  --db FILE             database\n"
+       "  --labels SRC          researcher | simulation | any (default any)\n"
+       "  --folds K             cross-validation folds, 2..20 (default 10)\n"
+       "  --seed S              (default 1)\n",
+       {"--db", "--labels", "--folds", "--seed"},
+       {}},
+      {"build-models",
+       "build object models from the demonstrations (Algorithm 1)",
+       "  --db FILE             database\n"
+       "  --study ID            only demonstrations of this study\n"
+       "  --label L             only demonstrations with this label\n"
+       "  --seed S              random edge order (default 1)\n"
+       "  --all-labels          one graph over all demonstrations instead of one per label\n",
+       {"--db", "--study", "--label", "--seed"},
+       {"--all-labels"}},
+      {"recognise",
+       "recognise a segmented cloud (PCD) against the stored models",
+       "  --db FILE             database\n"
+       "  --cloud FILE.pcd      query cloud, base_link\n"
+       "  --alpha A             distance vs colour weight, 0..1 (default 0.5)\n"
+       "  --unknown-threshold T error above which the answer is unknown, 0..1 (default 0.4)\n",
+       {"--db", "--cloud", "--alpha", "--unknown-threshold"},
+       {}},
+      {"train-grasps",
+       "epsilon-greedy grasp training with simulated trials (Algorithm 2)",
+       "  --db FILE             database\n"
+       "  --label L             only models with this label\n"
+       "  --model ID            only this model\n"
+       "  --trials N            at most N trials per model, 1..100000 (default 100000)\n"
+       "  --max-grasps K        train a seeded subset of K grasps per model (default all)\n"
+       "  --seed S              (default 1)\n",
+       {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed"},
+       {}},
+      {"evaluate",
+       "the paper's evaluations on simulated data: a Markdown report with SVG plots",
+       "  --db FILE             database (with 'learn generate' data)\n"
+       "  --out DIR             report directory (report.md + SVG files)\n"
+       "  --seed S              (default 1)\n"
+       "  --folds K             tree cross-validation folds, 2..20 (default 10)\n"
+       "  --max-pairs N         merge pairs labelled from ground truth (default 300)\n"
+       "  --iterations N        recognition sub-sampling iterations, 1..50 (default 5)\n"
+       "  --max-grasps K        grasps trained per model (default 8)\n"
+       "  --eval-trials N       fresh trials per object and grasp source, 1..1000 (default 8)\n"
+       "  --crowd-study ID      crowd demonstrations, 10 objects (default: by name)\n"
+       "  --expert-study ID     expert demonstrations, 10 objects\n"
+       "  --holdout-study ID    29-object demonstrations for holdout with swap\n"
+       "  --property-crowd-study ID, --property-expert-study ID   Fig. 17 objects\n"
+       "  --no-grasps           skip the simulated grasp sections\n",
+       {"--db", "--out", "--seed", "--folds", "--max-pairs", "--iterations", "--max-grasps",
+        "--eval-trials", "--crowd-study", "--expert-study", "--holdout-study",
+        "--property-crowd-study", "--property-expert-study"},
+       {"--no-grasps"}},
+      {"runs",
+       "list learning runs, newest first",
+       "  --db FILE             database\n"
+       "  --limit N             1..1000 (default 20)\n",
+       {"--db", "--limit"},
+       {}},
+  };
+  return kSubs;
+}
+
+void usage(std::FILE* out) {
+  std::fputs(
+      "usage: grasplab learn <subcommand> [options]   (--help after a subcommand for its "
+      "options)\n\n",
+      out);
+  for (const Sub& s : subcommands()) std::fprintf(out, "  %-13s %s\n", s.name, s.summary);
+}
+
+struct Args {
+  const Sub* sub = nullptr;
+  std::map<std::string, std::string> values;
+  std::set<std::string> switches;
+  bool has(const std::string& k) const { return values.count(k) || switches.count(k); }
+};
+
+// Strict flag parsing; prints the error naming the flag.
+bool parse(int argc, char** argv, Args& a, bool& help) {
+  help = false;
+  for (int i = 2; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") {
+      help = true;
+      return true;
+    }
+    if (a.sub->switches.count(flag)) {
+      a.switches.insert(flag);
+      continue;
+    }
+    if (!a.sub->value_flags.count(flag)) {
+      std::fprintf(stderr, "grasplab learn %s: unknown option '%s' (see --help)\n", a.sub->name,
+                   flag.c_str());
+      return false;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "grasplab learn %s: %s needs a value\n", a.sub->name, flag.c_str());
+      return false;
+    }
+    if (a.values.count(flag)) {
+      std::fprintf(stderr, "grasplab learn %s: %s given twice\n", a.sub->name, flag.c_str());
+      return false;
+    }
+    a.values[flag] = argv[++i];
+  }
+  return true;
+}
+
+bool number(const Args& a, const std::string& flag, double lo, double hi, double& out) {
+  auto it = a.values.find(flag);
+  if (it == a.values.end()) return true;
+  char* end = nullptr;
+  const double v = std::strtod(it->second.c_str(), &end);
+  if (it->second.empty() || !end || *end != '\0' || !(v >= lo && v <= hi)) {
+    std::fprintf(stderr, "grasplab learn %s: %s must be a number in %g .. %g (got '%s')\n",
+                 a.sub->name, flag.c_str(), lo, hi, it->second.c_str());
+    return false;
+  }
+  out = v;
+  return true;
+}
+
+template <typename T>
+bool integer(const Args& a, const std::string& flag, double lo, double hi, T& out) {
+  double v = static_cast<double>(out);
+  if (!number(a, flag, lo, hi, v)) return false;
+  if (v != static_cast<double>(static_cast<long long>(v))) {
+    std::fprintf(stderr, "grasplab learn %s: %s must be a whole number\n", a.sub->name,
+                 flag.c_str());
+    return false;
+  }
+  out = static_cast<T>(v);
+  return true;
+}
+
+std::int64_t now_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// Opens --db; an existing file unless create is allowed.
+std::unique_ptr<storage::Store> open_db(const Args& a, bool create, int& code) {
+  auto it = a.values.find("--db");
+  if (it == a.values.end()) {
+    std::fprintf(stderr, "grasplab learn %s: --db FILE is required\n", a.sub->name);
+    code = 2;
+    return nullptr;
+  }
+  std::error_code ec;
+  if (!create && !std::filesystem::is_regular_file(it->second, ec)) {
+    std::fprintf(stderr, "grasplab learn %s: --db: no database file '%s'\n", a.sub->name,
+                 it->second.c_str());
+    code = 2;
+    return nullptr;
+  }
+  auto s = storage::open_store("sqlite:" + it->second);
+  if (!s) {
+    std::fprintf(stderr, "grasplab learn %s: --db: %s\n", a.sub->name,
+                 s.error().to_string().c_str());
+    code = 2;
+    return nullptr;
+  }
+  return std::move(s).value();
+}
+
+// Progress on stderr: stage, done/total, elapsed, ETA; at most ~1 line a second.
+class ProgressPrinter {
+ public:
+  explicit ProgressPrinter(std::string name) : name_(std::move(name)) {}
+  trials::RunProgress callback() {
+    return [this](const std::string& stage, int done, int total) { report(stage, done, total); };
+  }
+  void report(const std::string& stage, int done, int total) {
+    const auto now = std::chrono::steady_clock::now();
+    if (stage != stage_) {
+      stage_ = stage;
+      stage_start_ = now;
+    }
+    const double since = std::chrono::duration<double>(now - last_).count();
+    if (done < total && since < 1.0 && done != 0) return;
+    last_ = now;
+    const double el = std::chrono::duration<double>(now - stage_start_).count();
+    if (done > 0 && done < total) {
+      const double eta = el / done * (total - done);
+      std::fprintf(stderr, "grasplab learn %s: %s %d/%d, %.1f s elapsed, ETA %.0f s\n",
+                   name_.c_str(), stage.c_str(), done, total, el, eta);
+    } else {
+      std::fprintf(stderr, "grasplab learn %s: %s %d/%d, %.1f s elapsed\n", name_.c_str(),
+                   stage.c_str(), done, total, el);
+    }
+  }
+
+ private:
+  std::string name_, stage_;
+  std::chrono::steady_clock::time_point stage_start_ = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point last_{};
+};
+
+int fail(const Args& a, const Error& e) {
+  std::fprintf(stderr, "grasplab learn %s: %s\n", a.sub->name, e.to_string().c_str());
+  return 1;
+}
+
+bool load_filter(const Args& a, learning::LoadFilter& f) {
+  if (a.values.count("--study")) {
+    std::int64_t id = 0;
+    if (!integer(a, "--study", 1, 9.0e15, id)) return false;
+    f.study_id = id;
+  }
+  if (auto it = a.values.find("--label"); it != a.values.end()) f.label = it->second;
+  return true;
+}
+
+int cmd_generate(const Args& a) {
+  trials::GenerateParams p;
+  const std::string set = a.values.count("--objects") ? a.values.at("--objects") : "10";
+  if (set == "10")
+    p.objects = trials::ten_objects();
+  else if (set == "29")
+    p.objects = trials::twenty_nine_objects();
+  else if (set == "properties")
+    p.objects = trials::property_objects();
+  else {
+    std::fprintf(stderr, "grasplab learn generate: --objects must be 10, 29 or properties\n");
+    return 2;
+  }
+  const std::string prof = a.values.count("--profile") ? a.values.at("--profile") : "crowd";
+  auto profile = trials::profile_from_string(prof);
+  if (!profile) {
+    std::fprintf(stderr, "grasplab learn generate: --profile must be crowd or expert\n");
+    return 2;
+  }
+  p.profile = *profile;
+  p.mislabel_rate = p.profile == trials::DemoProfile::kCrowd ? 0.03 : 0.0;
+  if (!integer(a, "--views", 1, 500, p.views_per_object) ||
+      !integer(a, "--seed", 0, 9.2e18, p.seed) ||
+      !number(a, "--mislabel-rate", 0, 0.5, p.mislabel_rate) ||
+      !integer(a, "--attempts", 1, 50, p.max_attempts_per_view))
+    return 2;
+  p.head_image = !a.has("--no-images");
+  if (a.values.count("--study"))
+    p.study_name = a.values.at("--study");
+  else
+    p.study_name =
+        "simulated " + prof + " (" + (set == "properties" ? set : set + " objects") + ")";
+  int code = 0;
+  auto store = open_db(a, true, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  ProgressPrinter pr("generate");
+  auto rep = trials::generate_demonstrations(
+      *store, p, [&](int done, int total) { pr.report("demonstrations", done, total); });
+  if (!rep) return fail(a, rep.error());
+  std::printf(
+      "study %lld \"%s\": %d demonstrations from %d attempts (%d failed pickups, %d "
+      "mislabelled) in %.1f s\n",
+      static_cast<long long>(rep->study_id), p.study_name.c_str(), rep->demonstrations,
+      rep->attempts, rep->failed_pickups, rep->mislabelled, rep->seconds);
+  for (const auto& [o, n] : rep->per_object) std::printf("  %-14s %d\n", o.c_str(), n);
+  return 0;
+}
+
+int cmd_pairs(const Args& a) {
+  trials::PairsParams p;
+  if (!load_filter(a, p.filter) || !integer(a, "--max-pairs", 1, 100000, p.max_pairs) ||
+      !integer(a, "--seed", 0, 9.2e18, p.seed))
+    return 2;
+  p.label_from_truth = a.has("--auto-label");
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  ProgressPrinter pr("pairs");
+  auto r = trials::run_propose_pairs(*store, p, pr.callback());
+  if (!r) return fail(a, r.error());
+  std::printf(
+      "run %lld: %d merge pairs stored (%d correct, %d wrong by ground truth, %d to label "
+      "on the web page)\n",
+      static_cast<long long>(r->run_id), r->proposed, r->correct, r->wrong, r->unlabelled);
+  return 0;
+}
+
+int cmd_train_tree(const Args& a) {
+  trials::TrainTreeParams p;
+  const std::string labels = a.values.count("--labels") ? a.values.at("--labels") : "any";
+  if (labels == "researcher")
+    p.labels = trials::PairLabels::kResearcher;
+  else if (labels == "simulation")
+    p.labels = trials::PairLabels::kSimulation;
+  else if (labels == "any")
+    p.labels = trials::PairLabels::kAny;
+  else {
+    std::fprintf(stderr,
+                 "grasplab learn train-tree: --labels must be researcher, simulation or any\n");
+    return 2;
+  }
+  if (!integer(a, "--folds", 2, 20, p.folds) || !integer(a, "--seed", 0, 9.2e18, p.seed)) return 2;
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  auto r = trials::run_train_tree(*store, p);
+  if (!r) return fail(a, r.error());
+  std::printf("run %lld: trained on %zu pairs (%zu correct)\n%s", static_cast<long long>(r->run_id),
+              r->pairs, r->positives, r->classifier.report().c_str());
+  return 0;
+}
+
+int cmd_build_models(const Args& a) {
+  trials::BuildModelsParams p;
+  if (!load_filter(a, p.filter) || !integer(a, "--seed", 0, 9.2e18, p.seed)) return 2;
+  p.per_label = !a.has("--all-labels");
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  ProgressPrinter pr("build-models");
+  auto r = trials::run_build_models(*store, p, pr.callback());
+  if (!r) return fail(a, r.error());
+  std::printf(
+      "run %lld: %zu models from %zu demonstrations (%zu skipped), %d registrations, %d "
+      "merges, %.1f s, merge decision: %s\n",
+      static_cast<long long>(r->run_id), r->model_ids.size(), r->views, r->skipped,
+      r->stats.registrations, r->stats.merges, r->stats.seconds, r->decision.c_str());
+  return 0;
+}
+
+int cmd_recognise(const Args& a) {
+  learning::RecognitionParams rp;
+  if (!number(a, "--alpha", 0, 1, rp.alpha) ||
+      !number(a, "--unknown-threshold", 0, 1, rp.unknown_threshold))
+    return 2;
+  auto it = a.values.find("--cloud");
+  if (it == a.values.end()) {
+    std::fprintf(stderr, "grasplab learn recognise: --cloud FILE.pcd is required\n");
+    return 2;
+  }
+  std::ifstream f(it->second, std::ios::binary);
+  if (!f) {
+    std::fprintf(stderr, "grasplab learn recognise: --cloud: cannot read '%s'\n",
+                 it->second.c_str());
+    return 2;
+  }
+  std::string data;
+  char buf[65536];
+  while (f.read(buf, sizeof buf) || f.gcount() > 0) {
+    data.append(buf, static_cast<std::size_t>(f.gcount()));
+    if (data.size() > 256u * 1024 * 1024) {
+      std::fprintf(stderr, "grasplab learn recognise: --cloud: file larger than 256 MiB\n");
+      return 2;
+    }
+  }
+  auto cloud = decode_pcd(data);
+  if (!cloud) {
+    std::fprintf(stderr, "grasplab learn recognise: --cloud: %s\n",
+                 cloud.error().to_string().c_str());
+    return 2;
+  }
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  auto models = store->models().list_models();
+  if (!models) return fail(a, models.error());
+  if (models->empty()) {
+    std::fprintf(stderr,
+                 "grasplab learn recognise: the database has no models; run 'grasplab "
+                 "learn build-models' first\n");
+    return 1;
+  }
+  learning::Recognizer rec(rp);
+  for (const auto& s : *models) {
+    auto m = learning::load_model(*store, s.id);
+    if (!m) return fail(a, m.error());
+    if (Status st = rec.add_model(std::move(m.value())); !st)
+      std::fprintf(stderr, "grasplab learn recognise: model %lld skipped: %s\n",
+                   static_cast<long long>(s.id), st.error().to_string().c_str());
+  }
+  auto r = rec.recognise(*cloud);
+  if (!r) return fail(a, r.error());
+  const Eigen::Vector3d t = r->model_to_scene.translation();
+  std::printf("%s (model %lld), error %.3f, %zu candidates registered\n", r->label.c_str(),
+              static_cast<long long>(r->model_id), r->error, r->candidates);
+  if (r->known) {
+    std::printf("model pose in base_link: translation (%.3f, %.3f, %.3f) m\n", t.x(), t.y(), t.z());
+    for (std::size_t i = 0; i < r->grasps.size(); ++i) {
+      const auto& g = r->grasps[i];
+      const Eigen::Vector3d p = g.pose_in_model.translation();
+      std::printf("  grasp %zu at (%.3f, %.3f, %.3f) m, success %d/%d\n", i + 1, p.x(), p.y(),
+                  p.z(), g.successes, g.attempts);
+    }
+  }
+  return 0;
+}
+
+int cmd_train_grasps(const Args& a) {
+  trials::TrainGraspsParams p;
+  if (auto it = a.values.find("--label"); it != a.values.end()) p.label = it->second;
+  if (a.values.count("--model")) {
+    std::int64_t id = 0;
+    if (!integer(a, "--model", 1, 9.0e15, id)) return 2;
+    p.model_id = id;
+  }
+  if (!integer(a, "--trials", 1, 100000, p.training.max_trials) ||
+      !integer(a, "--max-grasps", 0, 100000, p.max_grasps) ||
+      !integer(a, "--seed", 0, 9.2e18, p.training.seed))
+    return 2;
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  ProgressPrinter pr("train-grasps");
+  auto r = trials::run_train_grasps(*store, p, pr.callback());
+  if (!r) return fail(a, r.error());
+  std::printf("run %lld: %zu models, %d simulated trials, %.0f ms per trial\n",
+              static_cast<long long>(r->run_id), r->models.size(), r->tester.trials,
+              r->tester.mean_ms());
+  for (const trials::ModelTraining& m : r->models)
+    std::printf(
+        "  model %lld %-12s object %-12s grasps %zu, outliers %zu, kept %zu (high %zu, low "
+        "%zu), removed %zu, %d/%d trials succeeded%s%s\n",
+        static_cast<long long>(m.model_id), m.label.c_str(), m.object.c_str(), m.grasps, m.outliers,
+        m.kept, m.high, m.low, m.removed, m.successes, m.trials, m.note.empty() ? "" : " - ",
+        m.note.c_str());
+  return 0;
+}
+
+int cmd_evaluate(const Args& a) {
+  trials::EvaluateParams p;
+  auto it = a.values.find("--out");
+  if (it == a.values.end()) {
+    std::fprintf(stderr, "grasplab learn evaluate: --out DIR is required\n");
+    return 2;
+  }
+  p.out_dir = it->second;
+  auto study = [&](const char* flag, std::optional<std::int64_t>& out) {
+    if (!a.values.count(flag)) return true;
+    std::int64_t id = 0;
+    if (!integer(a, flag, 1, 9.0e15, id)) return false;
+    out = id;
+    return true;
+  };
+  if (!integer(a, "--seed", 0, 9.2e18, p.seed) || !integer(a, "--folds", 2, 20, p.folds) ||
+      !integer(a, "--max-pairs", 1, 100000, p.max_pairs) ||
+      !integer(a, "--iterations", 1, 50, p.iterations) ||
+      !integer(a, "--max-grasps", 0, 1000, p.max_grasps) ||
+      !integer(a, "--eval-trials", 1, 1000, p.eval_trials) ||
+      !study("--crowd-study", p.crowd_study) || !study("--expert-study", p.expert_study) ||
+      !study("--holdout-study", p.holdout_study) ||
+      !study("--property-crowd-study", p.property_crowd_study) ||
+      !study("--property-expert-study", p.property_expert_study))
+    return 2;
+  p.grasps = !a.has("--no-grasps");
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  p.now_ms = now_ms();
+  ProgressPrinter pr("evaluate");
+  auto r = trials::run_evaluate(*store, p, pr.callback());
+  if (!r) return fail(a, r.error());
+  std::printf("run %lld: report written to %s/report.md\n", static_cast<long long>(r->run_id),
+              p.out_dir.c_str());
+  for (const auto& [k, v] : r->headline) std::printf("  %-45s %s\n", k.c_str(), v.c_str());
+  return 0;
+}
+
+int cmd_runs(const Args& a) {
+  std::int64_t limit = 20;
+  if (!integer(a, "--limit", 1, 1000, limit)) return 2;
+  int code = 0;
+  auto store = open_db(a, false, code);
+  if (!store) return code;
+  auto runs = store->runs().list(limit);
+  if (!runs) return fail(a, runs.error());
+  std::printf("%-6s %-20s %-10s %-8s %s\n", "id", "kind", "status", "seconds", "parameters");
+  for (const storage::LearningRun& r : *runs) {
+    const double secs =
+        r.finished_at_ms && r.started_at_ms ? (*r.finished_at_ms - *r.started_at_ms) / 1000.0 : 0.0;
+    std::printf("%-6lld %-20s %-10s %-8.1f %s\n", static_cast<long long>(r.id), r.kind.c_str(),
+                std::string(storage::to_string(r.status)).c_str(), secs,
+                r.parameters_json.substr(0, 100).c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int run_learn_command(int argc, char** argv) {
+  if (argc < 2) {
+    usage(stderr);
+    return 2;
+  }
+  const std::string name = argv[1];
+  if (name == "--help" || name == "-h" || name == "help") {
+    usage(stdout);
+    return 0;
+  }
+  Args a;
+  for (const Sub& s : subcommands())
+    if (name == s.name) a.sub = &s;
+  if (!a.sub) {
+    std::fprintf(stderr, "grasplab learn: unknown subcommand '%s'\n\n", name.c_str());
+    usage(stderr);
+    return 2;
+  }
+  bool help = false;
+  if (!parse(argc, argv, a, help)) return 2;
+  if (help) {
+    std::printf("usage: grasplab learn %s [options]\n%s\n\n%s", a.sub->name, a.sub->summary,
+                a.sub->flags);
+    return 0;
+  }
+  if (name == "generate") return cmd_generate(a);
+  if (name == "pairs") return cmd_pairs(a);
+  if (name == "train-tree") return cmd_train_tree(a);
+  if (name == "build-models") return cmd_build_models(a);
+  if (name == "recognise") return cmd_recognise(a);
+  if (name == "train-grasps") return cmd_train_grasps(a);
+  if (name == "evaluate") return cmd_evaluate(a);
+  return cmd_runs(a);
 }
 
 }  // namespace grasplab::cli

@@ -78,12 +78,24 @@ struct GraspSuccessRow {
   std::map<std::string, double> success;  // source ("crowd", "expert", "geometric") -> [0, 1]
 };
 
+// A further bar-chart section of the report (Fig. 15, Fig. 17 ...): a
+// Markdown paragraph, the chart (written to `file`, an .svg name) and a
+// table of the same values.
+struct ReportBars {
+  std::string title;
+  std::string text;
+  std::string file;
+  std::vector<GraspSuccessRow> rows;
+};
+
 struct ReportData {
   std::string title = "grasplab learning evaluation";
   const MergeClassifier* classifier = nullptr;
   const SubsamplingResult* subsampling = nullptr;
   const HoldoutResult* holdout = nullptr;
   std::vector<GraspSuccessRow> grasp_success;
+  std::string grasp_success_text;  // paragraph above the Fig. 14 chart
+  std::vector<ReportBars> bar_sections;
   std::vector<std::pair<std::string, std::string>> notes;  // key, value lines
 };
 

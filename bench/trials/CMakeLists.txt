@@ -1,0 +1,3 @@
+# Benchmarks of trials/ (programs that print figures).
+add_executable(bench_trials bench_trials.cpp)
+target_link_libraries(bench_trials PRIVATE grasplab_trials)

@@ -1,0 +1,12 @@
+# trials: simulator grasp trials, simulated data sets, the learning runs on a
+# real SQLite database, and the `grasplab learn` command line (compiled in
+# from server/src/cli_learn.cpp, so the suite does not need the server).
+grasplab_add_test(trials_tests
+  SOURCES
+    object_sets_test.cpp
+    sim_grasp_tester_test.cpp
+    learning_runs_test.cpp
+    cli_learn_test.cpp
+    ${PROJECT_SOURCE_DIR}/server/src/cli_learn.cpp
+  LIBS grasplab_trials)
+target_include_directories(trials_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)

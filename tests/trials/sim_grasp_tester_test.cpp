@@ -1,0 +1,107 @@
+// The simulator-backed grasp tester: real attempts in the simulated lab.
+#include "grasplab/trials/sim_grasp_tester.hpp"
+
+#include <gtest/gtest.h>
+
+#include "grasplab/learning/model_builder.hpp"
+#include "grasplab/sim/grasp_executor.hpp"
+#include "grasplab/sim/object_catalog.hpp"
+#include "grasplab/trials/object_sets.hpp"
+
+namespace grasplab::trials {
+namespace {
+
+// A top-down grasp of the object from ground truth, in the object's frame.
+Eigen::Isometry3d good_grasp_in_object(SimGraspTester& t, const std::string& object) {
+  auto placed = t.scenes().place(object, 1);
+  EXPECT_TRUE(placed) << placed.error().to_string();
+  auto env = t.scenes().environment(object);
+  auto plan = sim::top_down_grasp_for(**env, object);
+  EXPECT_TRUE(plan);
+  return placed->object_to_base.inverse() * plan->grasp;
+}
+
+TEST(SimGraspTester, KnownGoodGraspSucceedsAndFarGraspFails) {
+  SimGraspTester t(ten_objects());
+  const Eigen::Isometry3d good = good_grasp_in_object(t, "cup");
+  const TrialRecord ok = t.run_object_trial("cup", good, 21);
+  EXPECT_TRUE(ok.placed);
+  EXPECT_TRUE(ok.reachable) << ok.note;
+  EXPECT_TRUE(ok.success) << ok.note;
+  // the same grasp 15 cm beside the object closes on air
+  Eigen::Isometry3d far = good;
+  far.translation() += Eigen::Vector3d(0.0, 0.15, 0.0);
+  const TrialRecord bad = t.run_object_trial("cup", far, 21);
+  EXPECT_FALSE(bad.success);
+  EXPECT_FALSE(bad.note.empty());
+  EXPECT_EQ(t.stats().trials, 2);
+  EXPECT_EQ(t.stats().succeeded, 1);
+  EXPECT_GT(t.stats().mean_ms(), 0.0);
+}
+
+TEST(SimGraspTester, FreshPosePerSeedAndDeterministic) {
+  SimGraspTester a(ten_objects()), b(ten_objects());
+  auto p1 = a.scenes().place("ball", 5);
+  auto p2 = b.scenes().place("ball", 5);
+  auto p3 = a.scenes().place("ball", 6);
+  ASSERT_TRUE(p1 && p2 && p3);
+  EXPECT_LT((p1->object_to_base.translation() - p2->object_to_base.translation()).norm(), 1e-6);
+  EXPECT_GT((p1->object_to_base.translation() - p3->object_to_base.translation()).norm(), 0.005);
+  EXPECT_GT(p1->cloud.size(), 50u);
+  EXPECT_GT(p1->truth_fraction, 0.9);
+  // whole trials repeat exactly for one seed
+  const Eigen::Isometry3d g = good_grasp_in_object(a, "ball");
+  const TrialRecord r1 = a.run_object_trial("ball", g, 9);
+  const TrialRecord r2 = b.run_object_trial("ball", g, 9);
+  EXPECT_EQ(r1.success, r2.success);
+  EXPECT_EQ(r1.note, r2.note);
+  EXPECT_LT((r1.grasp_in_scene.translation() - r2.grasp_in_scene.translation()).norm(), 1e-9);
+}
+
+TEST(SimGraspTester, ModelGraspGoesThroughSegmentationAndRecognition) {
+  SimGraspTester t(ten_objects());
+  // a one-view model of the cup, its grasp known in the view (= model) frame
+  auto placed = t.scenes().place("cup", 3);
+  ASSERT_TRUE(placed);
+  auto env = t.scenes().environment("cup");
+  auto plan = sim::top_down_grasp_for(**env, "cup");
+  ASSERT_TRUE(plan);
+  learning::View v;
+  v.id = 1;
+  v.label = "cup";
+  v.cloud = placed->cloud;
+  v.grasps = {plan->grasp};
+  auto models = learning::build_models({v}, learning::threshold_decision());
+  ASSERT_TRUE(models) << models.error().to_string();
+  ASSERT_EQ(models->size(), 1u);
+  const learning::ObjectModel& m = models->front();
+  ASSERT_EQ(m.grasps.size(), 1u);
+  // fresh poses: recognised, the grasp moved into the scene, picked up
+  int ok = 0;
+  for (std::uint64_t seed : {31, 32, 33}) {
+    const TrialRecord r = t.run_model_trial(m, m.grasps[0], seed);
+    EXPECT_TRUE(r.recognised) << r.note;
+    ok += r.success;
+  }
+  EXPECT_GE(ok, 2);
+  // a grasp far outside the model misses: a failed attempt
+  learning::ModelGrasp far = m.grasps[0];
+  far.pose_in_model.translation() += Eigen::Vector3d(0.25, 0.0, 0.0);
+  const learning::GraspTrialResult miss = t.try_grasp(m, far, 31);
+  EXPECT_FALSE(miss.success);
+  // an unknown label has no simulated object
+  learning::ObjectModel other = m;
+  other.label = "unicorn";
+  EXPECT_FALSE(t.object_for(other));
+  EXPECT_FALSE(t.try_grasp(other, m.grasps[0], 1).executed);
+}
+
+TEST(SimGraspTester, PlacementRejectsUnknownObject) {
+  TrialScenes s(ten_objects());
+  auto r = s.place("unicorn", 1);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, "not_found");
+}
+
+}  // namespace
+}  // namespace grasplab::trials

@@ -1,0 +1,15 @@
+# trials: where the learning core meets the simulator. Simulator-backed
+# grasp trials (GraspTester), simulated data sets with ground truth
+# (demonstrations recorded in a real database), the 29-object set, and the
+# evaluation run behind `grasplab learn evaluate`. learning/ stays free of sim.
+add_library(grasplab_trials STATIC
+  src/object_sets.cpp
+  src/trial_scene.cpp
+  src/sim_grasp_tester.cpp
+  src/demonstration_generator.cpp
+  src/learning_runs.cpp
+)
+target_include_directories(grasplab_trials PUBLIC include)
+target_link_libraries(grasplab_trials
+  PUBLIC grasplab_core grasplab_sim grasplab_learning grasplab_storage Eigen3::Eigen
+  PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,77 @@
+// Simulated data sets with ground truth, recorded in a real database as
+// demonstration records, so the learning pipeline runs from the database
+// exactly as on lab data (SPEC §3 "Demonstration record").
+//
+// Each demonstration: the object alone at a fresh random resting pose,
+// the head-camera segmentation (captured before the grasp disturbs it),
+// the head image (JPEG), a grasp chosen by the profile and executed in the
+// simulator; only successful pickups become demonstrations (as in the lab),
+// with the executed gripper pose (base_link), both fingers' pressure
+// arrays while holding, the label and the ground truth (object name, pose).
+//
+// Profiles:
+//   expert  consistent grasps: top-down over the centre closing across the
+//           narrow side (sim::top_down_grasp_for), towards the centre of
+//           mass on off-centre objects, a side grasp of the sturdy root
+//           part on objects with fragile or detachable parts; noise 3 mm / 3°.
+//   crowd   novice-like: top-down grasps with offsets up to 35 % of the
+//           half length, yaw noise ±20°, height noise, side grasps at
+//           random heights, and 15 % poor grasps (offsets to 85 %, yaw
+//           ±60°); mislabels at `mislabel_rate`.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/sim/object_spec.hpp"
+#include "grasplab/trials/sim_grasp_tester.hpp"
+
+namespace grasplab::storage {
+class Store;
+}
+
+namespace grasplab::trials {
+
+enum class DemoProfile { kCrowd, kExpert };
+std::string to_string(DemoProfile p);
+Result<DemoProfile> profile_from_string(const std::string& s);  // "crowd" | "expert"
+
+struct GenerateParams {
+  std::vector<sim::ObjectSpec> objects;  // 1 .. 64
+  int views_per_object = 10;             // demonstrations wanted per object, 1 .. 500
+  DemoProfile profile = DemoProfile::kCrowd;
+  std::uint64_t seed = 1;
+  double mislabel_rate = 0.0;     // 0 .. 0.5, crowd labels swapped for another object's
+  int max_attempts_per_view = 6;  // pickup attempts per wanted demonstration, 1 .. 50
+  bool head_image = true;
+  int jpeg_quality = 75;
+  std::string study_name;  // empty: "simulated <profile> (<N> objects)"
+  std::int64_t now_ms = 0;
+  TrialSceneParams scene;
+};
+
+struct GenerateReport {
+  std::int64_t study_id = 0, condition_id = 0, session_id = 0;
+  int demonstrations = 0, attempts = 0, failed_pickups = 0, mislabelled = 0;
+  std::map<std::string, int> per_object;  // demonstrations recorded
+  double seconds = 0;
+};
+
+// (done, total) after every attempt.
+using Progress = std::function<void(int done, int total)>;
+
+// Errors: invalid_argument naming the parameter; storage's errors.
+Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& params,
+                                               const Progress& progress = {});
+
+// The profile's grasp for the placed object (tool frame in base_link),
+// drawn from rng; exposed for tests.
+Eigen::Isometry3d profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec,
+                                const PlacedObject& placed, sim::Environment& env,
+                                std::uint64_t seed);
+
+}  // namespace grasplab::trials

@@ -1,0 +1,145 @@
+// The learning core on a database, as `grasplab learn ...` runs it: every
+// function reads demonstrations / models / merge pairs from the store,
+// runs the learning algorithms (with the simulator for grasp trials) and
+// records a learning run (storage's LearningRunRepository: kind,
+// parameters JSON, status, report text) that the researcher pages list.
+//
+// Frames: demonstrations in base_link, models in their own "model" frame
+// (docs/learning.md). Progress callbacks get (stage, done, total).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/learning/dataset.hpp"
+#include "grasplab/learning/decision_tree.hpp"
+#include "grasplab/learning/grasp_learning.hpp"
+#include "grasplab/learning/model_builder.hpp"
+#include "grasplab/trials/sim_grasp_tester.hpp"
+
+namespace grasplab::storage {
+class Store;
+}
+
+namespace grasplab::trials {
+
+using RunProgress = std::function<void(const std::string& stage, int done, int total)>;
+
+// The merge decision the pipeline uses: the tree of the newest succeeded
+// "train_merge_tree" run, or the hand-set threshold rule when none exists.
+struct MergeDecisionSource {
+  learning::MergeDecision decide;
+  std::optional<learning::MergeClassifier> classifier;
+  std::string source;  // "tree of run N" or "threshold rule"
+};
+Result<MergeDecisionSource> load_merge_decision(storage::Store& store);
+
+// --- learn build-models ---------------------------------------------------
+struct BuildModelsParams {
+  learning::LoadFilter filter;
+  std::uint64_t seed = 1;
+  bool per_label = true;
+  std::int64_t now_ms = 0;
+};
+struct BuildModelsResult {
+  std::int64_t run_id = 0;
+  std::vector<std::int64_t> model_ids;
+  std::size_t views = 0, skipped = 0;
+  learning::BuildStats stats;
+  std::string decision;
+};
+Result<BuildModelsResult> run_build_models(storage::Store& store, const BuildModelsParams& params,
+                                           const RunProgress& progress = {});
+
+// --- learn pairs ------------------------------------------------------------
+struct PairsParams {
+  learning::LoadFilter filter;
+  std::size_t max_pairs = 200;  // 1 .. 100000, seeded sample of same-label pairs
+  std::uint64_t seed = 1;
+  bool label_from_truth = false;  // label with simulation ground truth where known
+  learning::TruthTolerance tolerance;
+  std::int64_t now_ms = 0;
+};
+struct PairsResult {
+  std::int64_t run_id = 0;
+  int proposed = 0, correct = 0, wrong = 0, unlabelled = 0;
+};
+Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& params,
+                                      const RunProgress& progress = {});
+
+// --- learn train-tree -------------------------------------------------------
+enum class PairLabels { kResearcher, kSimulation, kAny };
+struct TrainTreeParams {
+  PairLabels labels = PairLabels::kAny;
+  int folds = 10;  // 2 .. 20
+  std::uint64_t seed = 1;
+  std::int64_t now_ms = 0;
+};
+struct TrainTreeResult {
+  std::int64_t run_id = 0;
+  std::size_t pairs = 0, positives = 0;
+  learning::MergeClassifier classifier;
+};
+Result<TrainTreeResult> run_train_tree(storage::Store& store, const TrainTreeParams& params);
+
+// --- learn train-grasps ----------------------------------------------------
+struct TrainGraspsParams {
+  std::optional<std::string> label;  // only models of this label
+  std::optional<std::int64_t> model_id;
+  std::size_t max_grasps = 0;  // 0 = all; else a seeded subset of the model's grasps
+  learning::TrainingParams training;
+  std::int64_t now_ms = 0;
+};
+struct ModelTraining {
+  std::int64_t model_id = 0;
+  std::string label, object;
+  std::size_t grasps = 0, outliers = 0, kept = 0, removed = 0, high = 0, low = 0;
+  int trials = 0, successes = 0;
+  double ms_per_trial = 0;
+  std::string note;
+};
+struct TrainGraspsResult {
+  std::int64_t run_id = 0;
+  std::vector<ModelTraining> models;
+  TesterStats tester;
+};
+// Trains the stored models' grasps with the simulator tester and writes
+// the statistics back (zero-success grasps deleted). The simulated object
+// of a model is the majority ground-truth object of its member views, or
+// the object whose label matches. Errors: storage's; not_found when no
+// model matches.
+Result<TrainGraspsResult> run_train_grasps(storage::Store& store, const TrainGraspsParams& params,
+                                           const RunProgress& progress = {});
+
+// --- learn evaluate ---------------------------------------------------------
+struct EvaluateParams {
+  std::string out_dir;
+  std::uint64_t seed = 1;
+  int folds = 10;
+  std::size_t max_pairs = 300;  // merge pairs labelled from truth for the tree
+  int iterations = 5;           // recognition sub-sampling
+  std::size_t max_grasps = 8;   // grasps trained per model
+  int eval_trials = 8;          // fresh trials per object and grasp source
+  // studies (ids); unset = the `learn generate` studies by name
+  std::optional<std::int64_t> crowd_study, expert_study, holdout_study, property_crowd_study,
+      property_expert_study;
+  bool grasps = true;  // the simulator grasp sections (slowest part)
+  std::int64_t now_ms = 0;
+};
+struct EvaluateResult {
+  std::int64_t run_id = 0;
+  std::string report_markdown;
+  std::vector<std::pair<std::string, std::string>> headline;  // figure, value
+};
+Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams& params,
+                                    const RunProgress& progress = {});
+
+// Study id by exact name; not_found when absent.
+Result<std::int64_t> find_study(storage::Store& store, const std::string& name);
+
+}  // namespace grasplab::trials

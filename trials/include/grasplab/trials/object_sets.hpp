@@ -1,0 +1,49 @@
+// Object sets of the simulated evaluations.
+//
+//   ten_objects()         the paper's ten study objects (sim::default_objects)
+//   twenty_nine_objects() the larger set for holdout with swap (the paper
+//                         used 29 objects): the 14 generated catalog objects
+//                         (10 default + bottle, hammer, toy, flower) plus 15
+//                         procedural household objects and variants: 7 new
+//                         primitives (cereal box, soup can, tennis ball, soap
+//                         bar, jar, pencil case, sponge) and 8 resized and
+//                         recoloured catalog objects (large red mug, small
+//                         blue bowl, thin red notebook, big orange ball,
+//                         white phablet, big blue duck, small pink bone,
+//                         short green bottle). Every object has a distinct
+//                         name and label; sizes are real-world (metres) and
+//                         every one fits the PR2 gripper (<= 9 cm) one way.
+//   property_objects()    the objects whose grasp success depends on
+//                         non-visual properties (bottle: slippery body,
+//                         hammer: off-centre mass, toy: detachable hat,
+//                         flower: fragile blossom) plus the truck (wheels).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/sim/object_spec.hpp"
+
+namespace grasplab::trials {
+
+std::vector<sim::ObjectSpec> ten_objects();
+std::vector<sim::ObjectSpec> twenty_nine_objects();
+std::vector<sim::ObjectSpec> property_objects();
+
+// An object of any set by name (ten, twenty-nine, property). Errors:
+// not_found naming the object.
+Result<sim::ObjectSpec> object_by_name(const std::string& name);
+// The object whose label (or name) is `label`; not_found when none.
+Result<sim::ObjectSpec> object_by_label(const std::string& label);
+
+// A copy of `spec` scaled uniformly by `scale` (0.3 .. 3: shapes, meshes,
+// part poses, centre of mass; masses by scale^3) whose colours have their
+// channels permuted (`permutation` 0..5: 0 keeps RGB) and are multiplied by
+// `brightness` (0.2 .. 2, clamped to 255). Errors: invalid_argument naming
+// the parameter.
+Result<sim::ObjectSpec> variant_of(const sim::ObjectSpec& spec, const std::string& name,
+                                   const std::string& label, double scale, int permutation,
+                                   double brightness = 1.0);
+
+}  // namespace grasplab::trials

@@ -1,0 +1,283 @@
+#include "grasplab/trials/demonstration_generator.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "grasplab/core/eigen.hpp"
+#include "grasplab/sim/grasp_executor.hpp"
+#include "grasplab/sim/object_catalog.hpp"
+#include "grasplab/storage/store.hpp"
+
+namespace grasplab::trials {
+namespace {
+
+using Iso = Eigen::Isometry3d;
+using V3 = Eigen::Vector3d;
+
+constexpr double kDeg = M_PI / 180.0;
+
+Iso rotate_about_world_z(const Iso& g, double angle) {
+  Iso out = g;
+  out.linear() = Eigen::AngleAxisd(angle, V3::UnitZ()).toRotationMatrix() * g.linear();
+  return out;
+}
+
+bool has_delicate_part(const sim::ObjectSpec& s) {
+  for (std::size_t i = 1; i < s.parts.size(); ++i)
+    if (s.parts[i].fragile || s.parts[i].joint == sim::PartJoint::kDetachable) return true;
+  return !s.parts.empty() && s.parts[0].fragile;
+}
+
+// Horizontal side grasp at the given height fraction of `extent_spec`'s
+// height: approach from the nearer shoulder, closing horizontally.
+Iso side_grasp(const sim::ObjectSpec& extent_spec, const PlacedObject& placed, double height_frac,
+               double yaw_noise) {
+  const sim::ObjectExtent e = sim::object_extent(extent_spec);
+  const V3 c_obj(0.5 * (e.min.x + e.max.x), 0.5 * (e.min.y + e.max.y),
+                 e.min.z + height_frac * (e.max.z - e.min.z));
+  const V3 c = placed.object_to_base * c_obj;
+  const V3 shoulder(0.0, c.y() >= 0 ? 0.19 : -0.19, 0.0);
+  V3 x = c - shoulder;
+  x.z() = 0;
+  if (x.norm() < 1e-6) x = V3::UnitX();
+  x.normalize();
+  x = Eigen::AngleAxisd(yaw_noise, V3::UnitZ()) * x;
+  const V3 y = V3::UnitZ().cross(x).normalized();
+  Iso g = Iso::Identity();
+  g.linear().col(0) = x;
+  g.linear().col(1) = y;
+  g.linear().col(2) = x.cross(y);
+  g.translation() = c;
+  return g;
+}
+
+double half_length(const sim::ObjectSpec& s) {
+  const sim::ObjectExtent e = sim::object_extent(s);
+  return 0.5 * std::max(e.max.x - e.min.x, e.max.y - e.min.y);
+}
+
+// Offset of the centre of mass along the object's long horizontal axis,
+// from the extent centre (what top_down_grasp_for's offset measures).
+double com_offset(const sim::ObjectSpec& s) {
+  if (!s.has_com_override) return 0.0;
+  const sim::ObjectExtent e = sim::object_extent(s);
+  const bool long_x = (e.max.x - e.min.x) >= (e.max.y - e.min.y);
+  const double off =
+      long_x ? s.com.x - 0.5 * (e.min.x + e.max.x) : s.com.y - 0.5 * (e.min.y + e.max.y);
+  // just on the centre side of the balance point (a heavy head is often too
+  // wide to straddle)
+  return off > 0 ? std::max(0.0, off - 0.025) : std::min(0.0, off + 0.025);
+}
+
+Iso top_down(const sim::ObjectSpec& spec, const PlacedObject& placed, sim::Environment& env,
+             double offset) {
+  Result<sim::GraspPlan> plan = sim::top_down_grasp_for(env, spec.name, offset);
+  if (plan) return plan->grasp;
+  return side_grasp(spec, placed, 0.5, 0.0);
+}
+
+Result<std::int64_t> ensure_user(storage::Store& store, const std::string& name, std::int64_t now) {
+  if (auto u = store.users().find_by_username(name)) return u->id;
+  storage::NewUser u;
+  u.username = name;
+  u.created_at_ms = now;
+  auto created = store.users().create(u);
+  if (!created) return created.error();
+  return created->id;
+}
+
+}  // namespace
+
+std::string to_string(DemoProfile p) {
+  return p == DemoProfile::kCrowd ? "crowd" : "expert";
+}
+
+Result<DemoProfile> profile_from_string(const std::string& s) {
+  if (s == "crowd") return DemoProfile::kCrowd;
+  if (s == "expert") return DemoProfile::kExpert;
+  return make_error("invalid_argument", "profile must be crowd or expert", "profile");
+}
+
+Iso profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec, const PlacedObject& placed,
+                  sim::Environment& env, std::uint64_t seed) {
+  std::mt19937_64 rng(seed * 0xD1B54A32D192ED03ULL + 5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  if (profile == DemoProfile::kExpert) {
+    Iso g;
+    if (has_delicate_part(spec)) {
+      sim::ObjectSpec root = spec;
+      root.parts.resize(1);
+      g = side_grasp(root, placed, 0.55, 0.0);
+    } else {
+      g = top_down(spec, placed, env, com_offset(spec));
+    }
+    g = rotate_about_world_z(g, 3 * kDeg * u(rng));
+    g.translation() += V3(0.003 * u(rng), 0.003 * u(rng), 0.0);
+    return g;
+  }
+  // crowd
+  const double r = 0.5 * (u(rng) + 1.0);
+  const double hl = half_length(spec);
+  Iso g;
+  if (r < 0.15) {  // poor: far along the object, badly turned
+    g = top_down(spec, placed, env, 0.85 * hl * u(rng));
+    g = rotate_about_world_z(g, 60 * kDeg * u(rng));
+  } else if (r < 0.40) {  // from the side at some height
+    g = side_grasp(spec, placed, 0.5 + 0.3 * u(rng), 15 * kDeg * u(rng));
+  } else {  // roughly from above
+    g = top_down(spec, placed, env, 0.35 * hl * u(rng));
+    g = rotate_about_world_z(g, 20 * kDeg * u(rng));
+    g.translation().z() += 0.0125 * u(rng) - 0.0025;
+    const V3 closing = g.linear().col(1);
+    g.linear() = Eigen::AngleAxisd(10 * kDeg * u(rng), closing).toRotationMatrix() * g.linear();
+  }
+  g.translation() += V3(0.006 * u(rng), 0.006 * u(rng), 0.0);
+  return g;
+}
+
+Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& p,
+                                               const Progress& progress) {
+  if (p.objects.empty() || p.objects.size() > 64)
+    return make_error("invalid_argument", "1 .. 64 objects needed", "objects");
+  if (p.views_per_object < 1 || p.views_per_object > 500)
+    return make_error("invalid_argument", "views per object must be 1 .. 500", "views");
+  if (!(p.mislabel_rate >= 0 && p.mislabel_rate <= 0.5))
+    return make_error("invalid_argument", "mislabel rate must be 0 .. 0.5", "mislabel_rate");
+  if (p.max_attempts_per_view < 1 || p.max_attempts_per_view > 50)
+    return make_error("invalid_argument", "attempts per view must be 1 .. 50",
+                      "max_attempts_per_view");
+  if (p.jpeg_quality < 1 || p.jpeg_quality > 100)
+    return make_error("invalid_argument", "JPEG quality must be 1 .. 100", "jpeg_quality");
+  const auto t0 = std::chrono::steady_clock::now();
+  GenerateReport rep;
+  const std::string profile = to_string(p.profile);
+  const std::string study_name =
+      p.study_name.empty()
+          ? "simulated " + profile + " (" + std::to_string(p.objects.size()) + " objects)"
+          : p.study_name;
+
+  // the rows a demonstration refers to: a scripted participant, a study
+  // with one condition named after the profile, an environment, a session
+  Result<std::int64_t> user = ensure_user(store, "sim_" + profile, p.now_ms);
+  if (!user) return user.error();
+  auto studies = store.studies().list_studies();
+  if (!studies) return studies.error();
+  for (const storage::Study& s : *studies)
+    if (s.name == study_name) rep.study_id = s.id;
+  if (rep.study_id == 0) {
+    storage::NewStudy ns;
+    ns.name = study_name;
+    ns.description =
+        "Simulated " + profile + " demonstrations generated by grasplab learn generate";
+    ns.created_at_ms = p.now_ms;
+    auto created = store.studies().create_study(ns);
+    if (!created) return created.error();
+    rep.study_id = created->id;
+  }
+  auto conditions = store.studies().list_conditions(rep.study_id);
+  if (!conditions) return conditions.error();
+  for (const storage::Condition& c : *conditions)
+    if (c.name == profile) rep.condition_id = c.id;
+  if (rep.condition_id == 0) {
+    auto created = store.studies().create_condition(
+        {rep.study_id, profile, storage::FeedbackLevel::none, "default"});
+    if (!created) return created.error();
+    rep.condition_id = created->id;
+  }
+  const std::string env_name = "simulated " + profile + " trials";
+  std::int64_t env_id = 0;
+  auto envs = store.environments().list();
+  if (!envs) return envs.error();
+  for (const storage::Environment& e : *envs)
+    if (e.name == env_name) env_id = e.id;
+  if (env_id == 0) {
+    auto created = store.environments().create(
+        {env_name, "trials", static_cast<std::int64_t>(p.scene.environment_seed), p.now_ms});
+    if (!created) return created.error();
+    env_id = created->id;
+  }
+  storage::NewParticipantSession ns;
+  ns.user_id = *user;
+  ns.study_id = rep.study_id;
+  ns.condition_id = rep.condition_id;
+  ns.environment_id = env_id;
+  ns.started_at_ms = p.now_ms;
+  auto session = store.sessions().start(ns);
+  if (!session) return session.error();
+  rep.session_id = session->id;
+
+  SimTesterParams tp;
+  tp.scene = p.scene;
+  SimGraspTester tester(p.objects, tp);
+  std::mt19937_64 label_rng(p.seed * 7919 + 3);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const int total = static_cast<int>(p.objects.size()) * p.views_per_object;
+  int done = 0;
+  for (std::size_t oi = 0; oi < p.objects.size(); ++oi) {
+    const sim::ObjectSpec& spec = p.objects[oi];
+    for (int v = 0; v < p.views_per_object; ++v) {
+      for (int a = 0; a < p.max_attempts_per_view; ++a) {
+        const std::uint64_t trial_seed =
+            ((p.seed * 1009 + oi) * 1013 + static_cast<std::uint64_t>(v)) * 64 +
+            static_cast<std::uint64_t>(a);
+        PlacedObject seen;
+        std::vector<std::uint8_t> jpeg;
+        auto planner = [&](const PlacedObject& placed, sim::Environment& env) {
+          seen = placed;
+          if (p.head_image) {
+            auto img = env.render_jpeg(sim::CameraId::kHead, p.jpeg_quality);
+            if (img) jpeg = std::move(img.value());
+          }
+          return std::vector<Iso>{profile_grasp(p.profile, spec, placed, env, trial_seed)};
+        };
+        const TrialRecord rec = tester.run_planned_trial(spec.name, planner, trial_seed);
+        ++rep.attempts;
+        if (!rec.success) {
+          if (rec.reachable) ++rep.failed_pickups;
+          continue;
+        }
+        Result<sim::Environment*> env = tester.scenes().environment(spec.name);
+        if (!env) return env.error();
+        const sim::GripperReading grip = (*env)->gripper(rec.arm);
+        storage::NewDemonstration d;
+        d.session_id = rep.session_id;
+        d.time_ms = p.now_ms + rep.attempts;
+        std::string label = spec.label;
+        if (p.profile == DemoProfile::kCrowd && p.objects.size() > 1 &&
+            u01(label_rng) < p.mislabel_rate) {
+          std::size_t other = static_cast<std::size_t>(u01(label_rng) * (p.objects.size() - 1));
+          if (other >= oi) ++other;
+          label = p.objects[std::min(other, p.objects.size() - 1)].label;
+          ++rep.mislabelled;
+        }
+        d.label = label;
+        d.arm = rec.arm == sim::Arm::kLeft ? storage::Arm::left : storage::Arm::right;
+        d.gripper_pose = to_pose(rec.grasp_in_scene);
+        for (int f = 0; f < 2; ++f) {
+          storage::PressureArray& pa = f == 0 ? d.left_finger : d.right_finger;
+          pa.rows = sim::GripperReading::kRows;
+          pa.cols = sim::GripperReading::kColumns;
+          pa.values.assign(grip.pads[f].begin(), grip.pads[f].end());
+        }
+        d.cloud = seen.cloud;
+        d.head_image_jpeg = std::move(jpeg);
+        d.ground_truth =
+            storage::GroundTruth{spec.name + "_1", spec.name, to_pose(seen.object_to_base)};
+        auto id = store.demonstrations().add(d);
+        if (!id) return id.error();
+        ++rep.demonstrations;
+        ++rep.per_object[spec.name];
+        break;
+      }
+      ++done;
+      if (progress) progress(done, total);
+    }
+  }
+  (void)store.sessions().end(rep.session_id, p.now_ms + rep.attempts,
+                             storage::SessionStatus::completed, std::nullopt);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace grasplab::trials
