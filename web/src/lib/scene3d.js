@@ -81,7 +81,7 @@ export function elbowPoint(s, w, side) {
   const dir = d.clone().normalize();
   const a = (UPPER_ARM * UPPER_ARM - FOREARM * FOREARM + dist * dist) / (2 * dist);
   const h = Math.sqrt(Math.max(0, UPPER_ARM * UPPER_ARM - a * a));
-  const hint = new THREE.Vector3(0, side * 0.6, -1);
+  const hint = new THREE.Vector3(-0.2, side * 1.0, -0.35);
   const perp = hint.sub(dir.clone().multiplyScalar(hint.dot(dir)));
   if (perp.lengthSq() < 1e-8) perp.set(0, 0, -1);
   perp.normalize();
@@ -101,9 +101,9 @@ export class ControlScene {
     this.scene.background = new THREE.Color(0x1b2030);
     this.camera = new THREE.PerspectiveCamera(50, 1, 0.05, 20);
     this.camera.up.set(0, 0, 1);
-    this.camera.position.set(-0.9, -1.3, 1.9);
+    this.camera.position.set(-0.55, -1.35, 2.05);
     this.orbit = new OrbitControls(this.camera, canvas);
-    this.orbit.target.set(0.45, 0, 0.8);
+    this.orbit.target.set(0.5, 0, 0.75);
     this.orbit.update();
     this.orbit.addEventListener('change', () => this.requestRender());
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x303040, 1.6));
@@ -191,7 +191,7 @@ export class ControlScene {
     const base = box(0.66, 0.66, 0.3, dark);
     base.position.set(-0.05 - 0.2, 0, 0.16);
     this.scene.add(base);
-    const torso = box(0.3, 0.42, 0.75, grey);
+    const torso = box(0.24, 0.3, 0.75, grey);
     torso.position.set(-0.25, 0, 0.3 + 0.375 + 0.15);
     this.scene.add(torso);
     const shoulders = box(0.22, 0.5, 0.18, grey);
@@ -240,7 +240,7 @@ export class ControlScene {
     if (this.interactive) {
       const move = new TransformControls(this.camera, this.canvas);
       move.setMode('translate');
-      move.setSpace('local');
+      move.setSpace('world'); // arrows along base_link: forward, left, up
       move.setSize(0.9);
       move.showXY = move.showYZ = move.showXZ = false;
       move.attach(ghost);
@@ -350,10 +350,11 @@ export class ControlScene {
   }
 
   // Test and accessibility hook: the marker's origin and the screen direction
-  // of its local axis (x, y or z) in CSS px per metre.
+  // of its arrow along base_link's x, y or z, in CSS px per metre.
   markerAxisOnScreen(arm, axis) {
     const g = this.markers[arm].ghost;
-    const dir = new THREE.Vector3(axis === 'x' ? 1 : 0, axis === 'y' ? 1 : 0, axis === 'z' ? 1 : 0).applyQuaternion(g.quaternion);
+    // the arrows are in base_link (world) axes
+    const dir = new THREE.Vector3(axis === 'x' ? 1 : 0, axis === 'y' ? 1 : 0, axis === 'z' ? 1 : 0);
     const o = this.project(g.position.x, g.position.y, g.position.z);
     const p = this.project(g.position.x + dir.x * 0.1, g.position.y + dir.y * 0.1, g.position.z + dir.z * 0.1);
     return { origin: o, perMetre: { x: (p.x - o.x) * 10, y: (p.y - o.y) * 10 } };
