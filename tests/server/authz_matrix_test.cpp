@@ -81,6 +81,21 @@ const std::map<std::string, Access>& expected_rules() {
       {"GET /api/studies/{id}/demonstrations", Access::researcher},
       {"GET /api/demonstrations/{id}", Access::researcher},
       {"GET /api/demonstrations/{id}/pcd", Access::researcher},
+      // researcher pages (server/src/app_research.cpp)
+      {"GET /api/sessions/{id}", Access::researcher},
+      {"GET /api/sessions/{id}/events", Access::researcher},
+      {"GET /api/studies/{id}/event-log", Access::researcher},
+      {"GET /api/demonstrations", Access::researcher},
+      {"GET /api/demonstrations/{id}/cloud", Access::researcher},
+      {"GET /api/demonstrations/{id}/image", Access::researcher},
+      {"GET /api/models", Access::researcher},
+      {"GET /api/models/{id}/cloud", Access::researcher},
+      {"GET /api/learning/runs", Access::researcher},
+      {"GET /api/learning/runs/{id}", Access::researcher},
+      {"GET /api/learning/runs/{id}/report", Access::researcher},
+      {"GET /api/merge-pairs", Access::researcher},
+      {"GET /api/merge-pairs/{id}", Access::researcher},
+      {"POST /api/merge-pairs/{id}/label", Access::researcher},
   };
   return rules;
 }
