@@ -50,7 +50,13 @@ if(GRASPLAB_WITH_SERVER)
   add_subdirectory(server)
   # the live lab (environment workers behind the /ws endpoint), simulator
   # grasp trials for the learning core, scripted participants
-  foreach(dir server/lab trials bots)
+  set(GRASPLAB_PARTS "lab;trials;bots" CACHE STRING
+      "Which of the wiring parts to build (lab = server/lab, trials, bots)")
+  foreach(part ${GRASPLAB_PARTS})
+    set(dir ${part})
+    if(part STREQUAL "lab")
+      set(dir server/lab)
+    endif()
     if(EXISTS ${PROJECT_SOURCE_DIR}/${dir}/CMakeLists.txt)
       add_subdirectory(${dir})
     endif()

@@ -310,6 +310,35 @@ Result<App::UpgradeIdentity> App::authenticate_upgrade(const HttpRequest& req) {
                          u->anonymous};
 }
 
+// ---- live sessions ---------------------------------------------------------------------
+
+void App::set_live_session_ender(LiveSessionEnder ender) {
+  impl_->live_session_ender = std::move(ender);
+}
+
+Status App::finish_participant_session(std::int64_t session_id, const std::string& completion_code,
+                                       bool aborted) {
+  auto lease = impl_->stores.acquire();
+  auto s = lease->sessions().get(session_id);
+  if (!s) return s.error();
+  if (s->status != storage::SessionStatus::active) return ok_status();
+  auto ended =
+      finish_session(*impl_, *lease, *s, impl_->clock->now_ms(),
+                     aborted ? storage::SessionStatus::aborted : storage::SessionStatus::completed,
+                     completion_code);
+  if (!ended) return ended.error();
+  return ok_status();
+}
+
+Result<std::int64_t> App::participant_session_deadline(std::int64_t session_id) {
+  auto lease = impl_->stores.acquire();
+  auto s = lease->sessions().get(session_id);
+  if (!s) return s.error();
+  auto study = lease->studies().get_study(s->study_id);
+  if (!study) return study.error();
+  return session_deadline(*lease, *s, *study);
+}
+
 // ---- construction ---------------------------------------------------------------------
 
 App::App(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -79,6 +79,7 @@ struct App::Impl {
   std::unique_ptr<StaticFiles> static_files;
   // serialises queue hand-offs (pool + storage assign_next)
   std::mutex queue_mu;
+  App::LiveSessionEnder live_session_ender;  // set once before serving
 
   void log(const std::string& line) const;
   std::string session_cookie(const std::string& token, std::int64_t max_age_s, bool tls) const;
@@ -90,6 +91,14 @@ struct App::Impl {
 
   HttpResponse dispatch(const HttpRequest& req);
 };
+
+// app_studies.cpp, shared with app.cpp (live sessions)
+std::int64_t session_deadline(storage::Store& db, const storage::ParticipantSession& s,
+                              const storage::Study& study);
+Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Store& db,
+                                                   const storage::ParticipantSession& s,
+                                                   std::int64_t now, storage::SessionStatus how,
+                                                   std::optional<std::string> code = std::nullopt);
 
 void register_account_routes(App::Impl& app);
 void register_study_routes(App::Impl& app);

@@ -486,6 +486,8 @@ std::optional<storage::ParticipantSession> last_ended_session(storage::Store& db
   return out;
 }
 
+}  // namespace
+
 // When a session must end: its slot's end, else start + session length.
 std::int64_t session_deadline(storage::Store& db, const storage::ParticipantSession& s,
                               const storage::Study& study) {
@@ -495,19 +497,29 @@ std::int64_t session_deadline(storage::Store& db, const storage::ParticipantSess
   return s.started_at_ms + study.session_length_s * 1000;
 }
 
-// Ends a session with a completion code; frees its environment.
+// Ends a session with a completion code (the live part's when it has one,
+// else `code`, else a new one); frees its environment.
 Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Store& db,
                                                    const storage::ParticipantSession& s,
-                                                   std::int64_t now, storage::SessionStatus how) {
-  const std::string code = random_code(10);
-  if (auto st = db.sessions().end(s.id, now, how, code); !st) {
-    if (st.error().code != "conflict") return st.error();  // ended meanwhile: keep its code
-  } else if (s.link_id) {
-    (void)db.schedule().set_link_completion_code(*s.link_id, code);
+                                                   std::int64_t now, storage::SessionStatus how,
+                                                   std::optional<std::string> code) {
+  if (app.live_session_ender) {
+    if (auto live = app.live_session_ender(s.id, how == storage::SessionStatus::aborted))
+      code = std::move(live);
   }
+  if (!code) code = random_code(10);
+  if (auto st = db.sessions().end(s.id, now, how, *code); !st) {
+    if (st.error().code != "conflict") return st.error();  // ended meanwhile: keep its code
+  }
+  auto ended = db.sessions().get(s.id);
+  if (!ended) return ended.error();
+  if (s.link_id && ended->completion_code)
+    (void)db.schedule().set_link_completion_code(*s.link_id, *ended->completion_code);
   app.release_environment(db, s.environment_id);
-  return db.sessions().get(s.id);
+  return ended;
 }
+
+namespace {
 
 HttpResponse my_session(RequestContext& ctx) {
   TRY_ASSIGN(sid_q, query_int(ctx.req, "study_id", 0, 1, std::numeric_limits<std::int64_t>::max()));

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <string>
@@ -39,6 +40,8 @@ void serve_usage(std::FILE* out) {
                "  --kdf LEVEL            password hashing cost: interactive (default) | moderate\n"
                "  --secure-cookies       mark cookies Secure (behind a TLS proxy)\n"
                "  --no-registration      disable self-registration\n"
+               "  --sim-speed X          simulated seconds per wall second (0.1 .. 50; default 1)\n"
+               "  --no-live              no environments and no /ws (HTTP API only)\n"
                "  -h, --help             this text\n");
 }
 
@@ -110,7 +113,7 @@ std::string read_password(bool& ok) {
 
 }  // namespace
 
-int run_serve_command(int argc, char** argv) {
+int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
   ServeConfig cfg;
   cfg.http.port = 8080;
   cfg.http.handler_threads = 4;
@@ -175,6 +178,17 @@ int run_serve_command(int argc, char** argv) {
       cfg.app.secure_cookies = true;
     } else if (a == "--no-registration") {
       cfg.app.registration_open = false;
+    } else if (a == "--no-live") {
+      cfg.live = false;
+    } else if (a == "--sim-speed") {
+      if (!need()) return 2;
+      char* end = nullptr;
+      const double x = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !(x >= 0.1 && x <= 50)) {
+        std::fprintf(stderr, "grasplab serve: --sim-speed must be a number in 0.1 .. 50\n");
+        return 2;
+      }
+      cfg.sim_speed = x;
     } else {
       std::fprintf(stderr, "grasplab serve: unknown option '%s'\n\n", a.c_str());
       serve_usage(stderr);
@@ -203,6 +217,15 @@ int run_serve_command(int argc, char** argv) {
   App* raw = app->get();
   HttpServer server(
       cfg.http, [raw](const HttpRequest& r) { return raw->handle(r); }, &raw->metrics());
+  std::shared_ptr<void> live;
+  if (cfg.live && attach) {
+    auto handle = attach(*raw, server, cfg);
+    if (!handle) {
+      std::fprintf(stderr, "grasplab serve: live lab: %s\n", handle.error().to_string().c_str());
+      return 1;
+    }
+    live = std::move(*handle);
+  }
   auto port = server.start();
   if (!port) {
     std::fprintf(stderr, "grasplab serve: %s\n", port.error().to_string().c_str());
@@ -215,6 +238,7 @@ int run_serve_command(int argc, char** argv) {
   sigwait(&sigs, &sig);
   std::fprintf(stderr, "grasplab: signal %d, stopping\n", sig);
   server.stop();
+  live.reset();  // ends live sessions, saves the scenes, stops the workers
   return 0;
 }
 

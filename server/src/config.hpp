@@ -14,6 +14,8 @@ namespace grasplab::server {
 struct ServeConfig {
   HttpServerOptions http;
   AppConfig app;
+  bool live = true;        // run the environments and the /ws endpoint
+  double sim_speed = 1.0;  // simulated seconds per wall second, 0.1 .. 50
 };
 
 // "127.0.0.1:8080", "[::1]:8080", ":8080" (= 127.0.0.1), port 0..65535.

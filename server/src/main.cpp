@@ -7,6 +7,8 @@
 #include "cli_learn.hpp"
 #include "cli_serve.hpp"
 #include "cli_sim.hpp"
+#include "config.hpp"
+#include "grasplab/lab/live_lab.hpp"
 
 namespace {
 
@@ -26,6 +28,20 @@ void print_usage(std::FILE* out) {
                "  help      this text; 'grasplab <command> --help' for a command\n");
 }
 
+// `serve` runs the live lab: one environment worker per environment, /ws.
+grasplab::Result<std::shared_ptr<void>> attach_live(grasplab::server::App& app,
+                                                    grasplab::server::HttpServer& http,
+                                                    const grasplab::server::ServeConfig& cfg) {
+  grasplab::lab::LiveLabOptions options;
+  options.db_path = cfg.app.db_path;
+  options.sim_speed = cfg.sim_speed;
+  options.db_sync_full = cfg.app.db_sync_full;
+  options.log = cfg.app.log;
+  auto lab = grasplab::lab::attach_live_lab(app, http, std::move(options));
+  if (!lab) return lab.error();
+  return std::shared_ptr<void>(std::move(*lab));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -35,7 +51,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
-  if (command == "serve") return grasplab::cli::run_serve_command(argc - 1, argv + 1);
+  if (command == "serve") return grasplab::cli::run_serve_command(argc - 1, argv + 1, attach_live);
   if (command == "admin") return grasplab::cli::run_admin_command(argc - 1, argv + 1);
   if (command == "sim") return grasplab::cli::run_sim_command(argc - 1, argv + 1);
   if (command == "learn") return grasplab::cli::run_learn_command(argc - 1, argv + 1);

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,24 @@ class App {
     bool anonymous = false;
   };
   Result<UpgradeIdentity> authenticate_upgrade(const HttpRequest& req);
+
+  // ---- live sessions (server/lab/) ----
+  // Called at the start of every participant session's end (slot or
+  // length over, participant finished, researcher ended it): ends the live
+  // part if there is one and returns the completion code it showed the
+  // participant, which then becomes the stored one. Set before serving.
+  using LiveSessionEnder =
+      std::function<std::optional<std::string>(std::int64_t session_id, bool aborted)>;
+  void set_live_session_ender(LiveSessionEnder ender);
+  // Ends an active participant session whose live part already ended (the
+  // slot ran out on the environment worker): stores the completion code,
+  // puts it on the session's one-time link, frees the environment for the
+  // next participant (queue). Ok when it had ended already.
+  Status finish_participant_session(std::int64_t session_id, const std::string& completion_code,
+                                    bool aborted);
+  // When a participant session must end: its slot's end, else its start +
+  // the study's session length (Clock ms).
+  Result<std::int64_t> participant_session_deadline(std::int64_t session_id);
 
   // The route table: every route with its declared access rule.
   std::vector<RouteInfo> routes() const;

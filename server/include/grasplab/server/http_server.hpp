@@ -15,8 +15,13 @@
 // time to receive one request and to send one response, and the number of
 // open connections (over it, new connections are closed at once and counted).
 //
-// WebSocket (issue 4): a request with `Upgrade: websocket` is passed to the
-// UpgradeHandler when one is set (see below); without one it is answered 404.
+// WebSocket: a request with `Upgrade: websocket` to a path registered with
+// set_websocket_endpoint() is decided by that endpoint on a handler thread
+// (websocket.hpp); other upgrade requests are answered 404. An open
+// WebSocket has its own limits: the largest message read (over it: close
+// 1009), the text waiting to be written (over it, i.e. the client stopped
+// reading: close 1008), the time one message may take to write, and an
+// idle timeout with pings.
 #pragma once
 
 #include <cstddef>
@@ -28,6 +33,7 @@
 #include "grasplab/core/result.hpp"
 #include "grasplab/server/http_types.hpp"
 #include "grasplab/server/metrics.hpp"
+#include "grasplab/server/websocket.hpp"
 
 namespace grasplab::server {
 
@@ -44,6 +50,11 @@ struct HttpServerOptions {
   // Built-in TLS: both set = every connection is TLS (TLS 1.2+). PEM files.
   std::string tls_cert_file;
   std::string tls_key_file;
+  // WebSocket limits (see above).
+  std::size_t ws_max_message_bytes = 64 * 1024;         // [1 KiB, 16 MiB]
+  std::size_t ws_max_text_backlog_bytes = 1024 * 1024;  // queued text per connection
+  int ws_write_timeout_ms = 20'000;                     // one message
+  int ws_idle_timeout_ms = 60'000;                      // nothing from the client (pings at half)
   // One line per request (remote, method, target, status, bytes, ms). Null = stderr.
   std::function<void(const std::string&)> log;
 };
@@ -66,6 +77,10 @@ class HttpServer {
   // invalid_argument (address, options), io_error (bind/listen), tls_error
   // (certificate or key unreadable or not matching).
   Result<std::uint16_t> start();
+  // Routes WebSocket upgrades of `path` (exact match, e.g. "/ws") to the
+  // endpoint. Call before start().
+  void set_websocket_endpoint(std::string path, WsEndpoint endpoint);
+
   // Stops accepting, closes connections, joins all threads. Idempotent.
   void stop();
 

@@ -11,6 +11,8 @@
 //   - WsChannel methods are thread-safe (post to the strand) and never
 //     block; they may be called from any thread, e.g. an environment
 //     worker's.
+//   - Ownership: the connection owns its handler; a handler keeps its
+//     channel as a std::weak_ptr (a shared_ptr would be a cycle).
 #pragma once
 
 #include <cstddef>
@@ -28,9 +30,9 @@ namespace grasplab::server {
 
 // Close codes (RFC 6455 §7.4 and application codes 4000..4999).
 inline constexpr int kWsCloseNormal = 1000;
-inline constexpr int kWsCloseGoingAway = 1001;   // server shutting down
-inline constexpr int kWsClosePolicy = 1008;      // e.g. the client reads too slowly
-inline constexpr int kWsCloseTooBig = 1009;      // message over the hard limit
+inline constexpr int kWsCloseGoingAway = 1001;  // server shutting down
+inline constexpr int kWsClosePolicy = 1008;     // e.g. the client reads too slowly
+inline constexpr int kWsCloseTooBig = 1009;     // message over the hard limit
 inline constexpr int kWsCloseInternal = 1011;
 inline constexpr int kWsCloseSessionEnded = 4000;  // the participant's session ended
 inline constexpr int kWsCloseReplaced = 4001;      // a newer connection took this session over

@@ -1,0 +1,642 @@
+// The live lab end to end: a real LabServer (App + Beast HTTP/WebSocket +
+// environment workers with real Bullet and OSMesa) on 127.0.0.1, a real
+// SQLite file, a manual clock for slot ends and idle timers, and WebSocket
+// clients that speak the public protocol only.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "../server/test_server.hpp"
+#include "grasplab/core/eigen.hpp"
+#include "grasplab/lab/lab_server.hpp"
+#include "grasplab/live/binary_frames.hpp"
+#include "grasplab/live/study_rules.hpp"
+#include "grasplab/server/app.hpp"
+#include "grasplab/sim/environment.hpp"
+#include "grasplab/sim/grasp_executor.hpp"
+#include "grasplab/sim/jpeg.hpp"
+#include "grasplab/storage/sqlite_store.hpp"
+#include "ws_test_client.hpp"
+
+namespace grasplab::lab {
+namespace {
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+using server::testing::ApiClient;
+using server::testing::Reply;
+using testing::WsTestClient;
+using namespace std::chrono_literals;
+
+constexpr std::int64_t kSeed = 7;  // environment seed: the twin scene below matches it
+
+std::string temp_dir() {
+  static int n = 0;
+  fs::path p = fs::temp_directory_path() /
+               ("grasplab_lab_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+struct Participant {
+  std::unique_ptr<ApiClient> http;
+  std::string cookie;
+  std::int64_t session_id = 0;
+  std::int64_t environment_id = 0;
+  std::string queue_status;  // after joining the queue: assigned | waiting
+};
+
+// A LabServer with a researcher, a study of one condition per test and
+// environments; participants enter through one-time links.
+class Lab {
+ public:
+  explicit Lab(double sim_speed = 0) : dir_(temp_dir()) {
+    db_path = dir_ + "/lab.db";
+    auto id = server::create_user_in_db(db_path, "researcher", "r@example.org", "researcher",
+                                        "correct horse battery", server::KdfStrength::min);
+    EXPECT_TRUE(id.ok());
+    LabServerOptions o;
+    o.db_path = db_path;
+    o.clock = &clock;
+    o.sim_speed = sim_speed;
+    auto s = LabServer::start(o);
+    EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error().to_string());
+    server = std::move(*s);
+    researcher = std::make_unique<ApiClient>(server->port());
+    EXPECT_EQ(researcher->login("researcher", "correct horse battery").status, 200);
+  }
+  ~Lab() {
+    server.reset();
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  std::string origin() const { return "http://127.0.0.1:" + std::to_string(server->port()); }
+
+  std::int64_t add_environment(const std::string& name, std::int64_t seed = kSeed) {
+    Reply r = researcher->post("/api/environments", json{{"name", name}, {"seed", seed}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    return r.j()["environment"]["id"];
+  }
+
+  // A study with exactly one condition of the given feedback level.
+  std::int64_t add_study(const std::string& feedback, int session_length_s = 600) {
+    Reply r = researcher->post("/api/studies", json{{"name", "study " + feedback},
+                                                    {"status", "active"},
+                                                    {"anonymous_allowed", true},
+                                                    {"repeatable", true},
+                                                    {"default_conditions", false},
+                                                    {"session_length_s", session_length_s}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    const std::int64_t id = r.j()["study"]["id"];
+    r = researcher->post("/api/studies/" + std::to_string(id) + "/conditions",
+                         json{{"name", feedback}, {"feedback", feedback}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    return id;
+  }
+
+  // A participant through a one-time link, entered into the study.
+  Participant enter(std::int64_t study_id, int expect_status = 201) {
+    Reply r =
+        researcher->post("/api/studies/" + std::to_string(study_id) + "/links", json{{"count", 1}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    const std::string token = r.j()["links"][0]["token"];
+    Participant p;
+    p.http = std::make_unique<ApiClient>(server->port());
+    r = p.http->post("/api/participant/enter", json{{"token", token}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    p.http->csrf = r.j().value("csrf_token", "");
+    p.cookie = "grasplab_session=" + p.http->http.cookies()["grasplab_session"];
+    // link participants come in through the walk-in queue: a free
+    // environment is handed over at once
+    r = p.http->post("/api/studies/" + std::to_string(study_id) + "/queue", json::object());
+    EXPECT_EQ(r.status, 201) << r.body;
+    p.queue_status = r.j()["queue"].value("status", "");
+    r = p.http->post("/api/studies/" + std::to_string(study_id) + "/enter", json::object());
+    EXPECT_EQ(r.status, expect_status) << r.body;
+    if (r.status == 201) {
+      p.session_id = r.j()["session"]["id"];
+      p.environment_id = r.j()["session"]["environment_id"];
+    }
+    return p;
+  }
+
+  std::unique_ptr<WsTestClient> connect(const std::string& cookie,
+                                        const std::string& target = "/ws", int* status = nullptr,
+                                        bool read = true) {
+    WsTestClient::Options o;
+    o.target = target;
+    o.cookie = cookie;
+    o.origin = origin();
+    o.read = read;
+    int st = 0;
+    std::string err;
+    auto c = WsTestClient::connect(server->port(), o, &st, &err);
+    if (status) *status = st;
+    if (!c) std::fprintf(stderr, "upgrade refused: %d %s\n", st, err.c_str());
+    return c;
+  }
+
+  std::unique_ptr<storage::Store> db() {
+    auto s = storage::open_sqlite_store(db_path);
+    EXPECT_TRUE(s.ok());
+    return std::move(*s);
+  }
+
+  ManualClock clock;
+  std::string db_path;
+  std::unique_ptr<LabServer> server;
+  std::unique_ptr<ApiClient> researcher;
+
+ private:
+  std::string dir_;
+};
+
+json pose_json(const Eigen::Isometry3d& pose) {
+  const Pose p = to_pose(pose, "base_link");
+  return {{"position", {{"x", p.position.x}, {"y", p.position.y}, {"z", p.position.z}}},
+          {"orientation",
+           {{"w", p.orientation.w},
+            {"x", p.orientation.x},
+            {"y", p.orientation.y},
+            {"z", p.orientation.z}}}};
+}
+
+// Simulated time, from a heartbeat's ack.
+double sim_time(WsTestClient& ws) {
+  auto r = ws.request({{"type", "heartbeat"}});
+  return r ? r->value("sim_time", 0.0) : -1.0;
+}
+
+void wait_sim(WsTestClient& ws, double seconds) {
+  const double t0 = sim_time(ws);
+  for (int i = 0; i < 20000 && sim_time(ws) < t0 + seconds; ++i) std::this_thread::sleep_for(2ms);
+}
+
+json move(WsTestClient& ws, sim::Arm arm, const Eigen::Isometry3d& pose, double seconds) {
+  json c = pose_json(pose);
+  c["type"] = "set_gripper_target";
+  c["arm"] = std::string(sim::arm_name(arm));
+  auto r = ws.request(c);
+  EXPECT_TRUE(r.has_value());
+  if (r) {
+    EXPECT_EQ((*r)["type"], "ack") << r->dump();
+  }
+  wait_sim(ws, seconds);
+  return r.value_or(json::object());
+}
+
+json gripper(WsTestClient& ws, sim::Arm arm, const char* action) {
+  auto r = ws.request(
+      {{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", action}});
+  EXPECT_TRUE(r.has_value());
+  return r.value_or(json::object());
+}
+
+// The whole task through the WebSocket in one condition: frames, a grasp,
+// the label, the placement, the score and the stored demonstration.
+void participant_task(const std::string& feedback) {
+  Lab lab;
+  const std::int64_t env_id = lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study(feedback);
+  Participant p = lab.enter(study);
+  ASSERT_EQ(p.environment_id, env_id);
+  int status = 0;
+  auto ws = lab.connect(p.cookie, "/ws", &status);
+  ASSERT_TRUE(ws) << "upgrade refused with " << status;
+  auto start = ws->wait_type("session_start");
+  ASSERT_TRUE(start.has_value());
+  EXPECT_EQ((*start)["protocol"], "grasplab.v1");
+  EXPECT_EQ((*start)["session_id"], p.session_id);
+  EXPECT_EQ((*start)["feedback"], feedback);
+
+  // object clouds at session start, decodable
+  ASSERT_TRUE(ws->wait_binary(2, 1));
+  auto clouds = live::decode_cloud_frame(ws->latest_binary(2));
+  ASSERT_TRUE(clouds.ok()) << clouds.error().to_string();
+  EXPECT_GE(clouds->size(), 5u);
+
+  // head camera frames that decode as JPEG
+  auto sel = ws->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}});
+  ASSERT_TRUE(sel.has_value());
+  ASSERT_EQ((*sel)["type"], "ack") << sel->dump();
+  ASSERT_TRUE(ws->wait_binary(1, 1));
+  const std::vector<std::uint8_t> frame = ws->latest_binary(1);
+  auto jpeg = live::decode_camera_frame(frame);
+  ASSERT_TRUE(jpeg.ok()) << jpeg.error().to_string();
+  auto img = sim::decode_jpeg(std::vector<std::uint8_t>(jpeg->begin(), jpeg->end()));
+  ASSERT_TRUE(img.ok());
+  EXPECT_EQ(img->width, 640);
+
+  // the plan from ground truth in a twin scene of the same seed (the test's
+  // knowledge, not the participant's)
+  sim::EnvironmentConfig cfg;
+  cfg.seed = kSeed;
+  auto twin = sim::Environment::create(cfg);
+  ASSERT_TRUE(twin.ok());
+  auto plan = sim::top_down_grasp_for(**twin, "ball");
+  ASSERT_TRUE(plan.ok());
+  const sim::Arm arm = plan->arm;
+  const sim::TableGeometry table = (*twin)->config().table;
+  twin->reset();
+
+  EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
+  Eigen::Isometry3d pre = plan->grasp;
+  pre.translation() -= plan->grasp.linear().col(0) * plan->approach_distance;
+  Eigen::Isometry3d high = pre;
+  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
+  const std::uint64_t frames_before = ws->binary_count(1);
+  json reach = move(*ws, arm, high, 2.5);
+  EXPECT_TRUE(reach.value("reachable", false)) << reach.dump();
+  // the gripper moved: new frames arrived since
+  EXPECT_TRUE(ws->wait_binary(1, frames_before + 2));
+  move(*ws, arm, pre, 1.5);
+  move(*ws, arm, plan->grasp, 1.5);
+  EXPECT_EQ(gripper(*ws, arm, "close")["type"], "ack");
+  wait_sim(*ws, 1.0);
+  Eigen::Isometry3d up = plan->grasp;
+  up.translation().z() += plan->lift_height;
+  move(*ws, arm, up, 1.5);
+
+  auto pickup = ws->wait_type("pickup_succeeded");
+  ASSERT_TRUE(pickup.has_value());
+  EXPECT_EQ((*pickup)["object"], "ball");
+  ASSERT_TRUE((*pickup)["demonstration_id"].is_number_integer()) << pickup->dump();
+  const std::int64_t demo_id = (*pickup)["demonstration_id"];
+  const bool scored = feedback != "none";
+  if (scored) {
+    auto plus = ws->wait([](const json& j) { return j["type"] == "score" && j["delta"] == 100; });
+    ASSERT_TRUE(plus.has_value());
+    EXPECT_EQ((*plus)["score"], 100);
+  }
+  ASSERT_TRUE(ws->wait_type("label_requested").has_value());
+  if (feedback == "full") {
+    auto fb = ws->wait_type("feedback");
+    ASSERT_TRUE(fb.has_value());
+    const std::string text = (*fb)["text"];
+    EXPECT_NE(std::find(live::kSuccessPhrases.begin(), live::kSuccessPhrases.end(), text),
+              live::kSuccessPhrases.end())
+        << text;
+  } else {
+    EXPECT_TRUE(ws->all("feedback").empty());
+  }
+
+  // label -> the highlighted section
+  const std::size_t mark = ws->size();
+  auto lr = ws->request({{"type", "label"}, {"text", "hacky sack"}});
+  ASSERT_TRUE(lr.has_value());
+  ASSERT_EQ((*lr)["type"], "ack") << lr->dump();
+  auto target = ws->wait_type("placement_target", 30s, mark);
+  ASSERT_TRUE(target.has_value());
+  const int section = (*target)["section"];
+  ASSERT_GE(section, 0);
+  ASSERT_LE(section, 5);
+
+  // carry it above the section's centre and let go
+  Eigen::Vector2d lo, hi;
+  table.section_bounds(section, lo, hi);
+  Eigen::Isometry3d over = plan->grasp;
+  over.translation() =
+      Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), table.top_z + 0.12);
+  json carry = move(*ws, arm, over, 3.0);
+  EXPECT_TRUE(carry.value("reachable", false)) << "section " << section << ": " << carry.dump();
+  wait_sim(*ws, 1.0);
+  EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
+  auto placed = ws->wait(
+      [](const json& j) {
+        return j["type"] == "placement_succeeded" || j["type"] == "placement_failed";
+      },
+      120s, mark);
+  ASSERT_TRUE(placed.has_value());
+  EXPECT_EQ((*placed)["type"], "placement_succeeded") << placed->dump();
+  const std::int64_t expected = scored ? 150 : 0;
+  if (scored) {
+    auto fifty = ws->wait([](const json& j) { return j["type"] == "score" && j["delta"] == 50; });
+    ASSERT_TRUE(fifty.has_value());
+    EXPECT_EQ((*fifty)["score"], 150);
+  } else {
+    EXPECT_TRUE(ws->all("score").empty());
+  }
+  wait_sim(*ws, 0.5);
+
+  // what the database holds
+  auto db = lab.db();
+  auto d = db->demonstrations().get(demo_id);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_GT(d->cloud.points.size(), 50u);
+  EXPECT_EQ(d->summary.session_id, p.session_id);
+  EXPECT_EQ(d->summary.environment_id, env_id);
+  EXPECT_EQ(d->summary.gripper_pose.frame, "base_link");
+  ASSERT_TRUE(d->summary.label.has_value());
+  EXPECT_EQ(*d->summary.label, "hacky sack");
+  EXPECT_EQ(d->left_finger.values.size(), 15u);
+  EXPECT_TRUE(sim::decode_jpeg(d->head_image_jpeg).ok());
+  auto gt = db->demonstrations().ground_truth(demo_id);
+  ASSERT_TRUE(gt.ok());
+  EXPECT_EQ(gt->object_name, "ball");
+  auto s = db->sessions().get(p.session_id);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->score, expected);
+  EXPECT_EQ(s->measures.successful_pickups, 1);
+  EXPECT_EQ(s->measures.successful_placements, 1);
+
+  // finishing over HTTP ends the live session with the code the page shows
+  Reply fin = p.http->post("/api/me/finish", json{{"study_id", study}});
+  ASSERT_EQ(fin.status, 200) << fin.body;
+  auto end = ws->wait_type("session_end");
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ((*end)["completion_code"], fin.j()["completion_code"]);
+  if (scored) {
+    EXPECT_EQ((*end)["score"], 150);
+  }
+  EXPECT_TRUE(ws->wait_closed());
+  EXPECT_EQ(ws->close_code(), server::kWsCloseSessionEnded);
+}
+
+TEST(LiveLab, ParticipantTaskWithoutFeedback) {
+  participant_task("none");
+}
+TEST(LiveLab, ParticipantTaskWithScore) {
+  participant_task("score");
+}
+TEST(LiveLab, ParticipantTaskWithFullFeedback) {
+  participant_task("full");
+}
+
+TEST(LiveLab, SlotEndClosesTheSessionWithItsCompletionCode) {
+  Lab lab;
+  lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study("full", 60);
+  Participant p = lab.enter(study);
+  auto ws = lab.connect(p.cookie);
+  ASSERT_TRUE(ws);
+  ASSERT_TRUE(ws->wait_type("session_start").has_value());
+  // idle phrases come from the same clock
+  lab.clock.advance_ms(21'000);
+  auto idle = ws->wait_type("feedback", 30s);
+  ASSERT_TRUE(idle.has_value());
+  EXPECT_TRUE((*idle)["text"] == "Let's get some objects!" ||
+              (*idle)["text"] == "Take your time to figure it out...")
+      << idle->dump();
+  lab.clock.advance_ms(40'000);  // past the 60 s session length
+  auto end = ws->wait_type("session_end", 30s);
+  ASSERT_TRUE(end.has_value());
+  EXPECT_EQ((*end)["reason"], "slot_ended");
+  const std::string code = (*end)["completion_code"];
+  EXPECT_EQ(code.size(), 10u);
+  EXPECT_TRUE(ws->wait_closed());
+  EXPECT_EQ(ws->close_code(), server::kWsCloseSessionEnded);
+
+  // stored: completed with that code, on the link too; the environment is free again
+  std::optional<storage::ParticipantSession> stored;
+  for (int i = 0; i < 500; ++i) {
+    auto s = lab.db()->sessions().get(p.session_id);
+    if (s.ok() && s->status != storage::SessionStatus::active) {
+      stored = *s;
+      break;
+    }
+    std::this_thread::sleep_for(10ms);
+  }
+  ASSERT_TRUE(stored.has_value());
+  EXPECT_EQ(stored->status, storage::SessionStatus::completed);
+  ASSERT_TRUE(stored->completion_code.has_value());
+  EXPECT_EQ(*stored->completion_code, code);
+  Reply links = lab.researcher->get("/api/studies/" + std::to_string(study) + "/links");
+  ASSERT_EQ(links.status, 200);
+  EXPECT_EQ(links.j()["links"][0]["completion_code"], code);
+  // a new connection is refused: the session is over
+  int status = 0;
+  EXPECT_FALSE(lab.connect(p.cookie, "/ws", &status));
+  EXPECT_EQ(status, 404);
+  // and the next participant gets the environment
+  Participant next = lab.enter(study);
+  EXPECT_GT(next.session_id, 0);
+}
+
+TEST(LiveLab, BusyEnvironmentsSpectatorsAndRefusedUpgrades) {
+  Lab lab;
+  lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study("score");
+  Participant first = lab.enter(study);
+  // one environment: a second participant waits in the queue and cannot enter
+  Participant second = lab.enter(study, 403);
+  EXPECT_EQ(second.queue_status, "waiting");
+  int status = 0;
+  EXPECT_FALSE(lab.connect(second.cookie, "/ws", &status));
+  EXPECT_EQ(status, 404);  // no active session of theirs
+  EXPECT_FALSE(
+      lab.connect(second.cookie, "/ws?session=" + std::to_string(first.session_id), &status));
+  EXPECT_EQ(status, 404);
+  // no cookie, a foreign origin, a participant trying to watch
+  EXPECT_FALSE(lab.connect("", "/ws", &status));
+  EXPECT_EQ(status, 401);
+  {
+    WsTestClient::Options o;
+    o.cookie = first.cookie;
+    o.origin = "http://evil.example";
+    EXPECT_FALSE(WsTestClient::connect(lab.server->port(), o, &status));
+    EXPECT_EQ(status, 403);
+  }
+  EXPECT_FALSE(lab.connect(first.cookie, "/ws?watch=" + std::to_string(first.session_id), &status));
+  EXPECT_EQ(status, 403);
+
+  auto ws = lab.connect(first.cookie);
+  ASSERT_TRUE(ws);
+  ASSERT_TRUE(ws->wait_type("session_start").has_value());
+  ASSERT_EQ((*ws->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 10}}))["type"],
+            "ack");
+
+  // a researcher watches read-only
+  std::string rcookie = "grasplab_session=" + lab.researcher->http.cookies()["grasplab_session"];
+  auto watch = lab.connect(rcookie, "/ws?watch=" + std::to_string(first.session_id), &status);
+  ASSERT_TRUE(watch) << status;
+  auto hello = watch->wait_type("watching");
+  ASSERT_TRUE(hello.has_value());
+  EXPECT_EQ((*hello)["session_id"], first.session_id);
+  auto denied = watch->request({{"type", "gripper"}, {"arm", "left"}, {"action", "close"}});
+  ASSERT_TRUE(denied.has_value());
+  EXPECT_EQ((*denied)["type"], "error");
+  EXPECT_EQ((*denied)["code"], "read_only");
+  // ... but sees the participant's camera and events
+  EXPECT_TRUE(watch->wait_binary(1, 1));
+  const std::size_t mark = watch->size();
+  auto head = ws->request({{"type", "head"}, {"pan_steps", 1}, {"tilt_steps", 0}});
+  ASSERT_TRUE(head.has_value());
+  EXPECT_EQ((*head)["type"], "ack");
+  EXPECT_TRUE(watch->wait_type("state", 30s, mark).has_value());
+
+  // a reconnect of the participant takes over; the old socket is closed with 4001
+  auto again = lab.connect(first.cookie);
+  ASSERT_TRUE(again);
+  auto resumed = again->wait_type("session_start");
+  ASSERT_TRUE(resumed.has_value());
+  EXPECT_TRUE((*resumed).value("resumed", false));
+  EXPECT_TRUE(ws->wait_closed());
+  EXPECT_EQ(ws->close_code(), server::kWsCloseReplaced);
+  auto hb = again->request({{"type", "heartbeat"}});
+  ASSERT_TRUE(hb.has_value());
+  EXPECT_EQ((*hb)["type"], "ack");
+}
+
+TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
+  Lab lab;
+  lab.add_environment("bench 1");
+  lab.add_environment("bench 2");
+  const std::int64_t study = lab.add_study("score");
+  Participant a = lab.enter(study);
+  Participant b = lab.enter(study);
+  ASSERT_NE(a.environment_id, b.environment_id);
+  auto wa = lab.connect(a.cookie);
+  auto wb = lab.connect(b.cookie);
+  ASSERT_TRUE(wa && wb);
+  ASSERT_TRUE(wa->wait_type("session_start").has_value());
+  ASSERT_TRUE(wb->wait_type("session_start").has_value());
+  ASSERT_EQ((*wb->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+            "ack");
+
+  auto expect_error = [&](const std::string& text, const std::string& code,
+                          const std::string& field) {
+    const std::size_t mark = wa->size();
+    wa->send_text(text);
+    auto e = wa->wait_type("error", 30s, mark);
+    ASSERT_TRUE(e.has_value()) << text;
+    EXPECT_EQ((*e)["code"], code) << text << " -> " << e->dump();
+    if (!field.empty()) {
+      EXPECT_EQ((*e)["field"], field) << text << " -> " << e->dump();
+    }
+  };
+  expect_error("{not json", "bad_json", "");
+  expect_error(R"({"type":"teleport","id":1})", "unknown_type", "type");
+  expect_error(R"({"type":"head","id":2,"pan_steps":"left","tilt_steps":0})", "wrong_type",
+               "pan_steps");
+  expect_error(R"({"type":"head","id":3,"pan_steps":1,"tilt_steps":0,"speed":2})", "unknown_field",
+               "speed");
+  expect_error(R"({"type":"head","id":4,"pan_steps":9,"tilt_steps":0})", "out_of_range",
+               "pan_steps");
+  expect_error(
+      R"({"type":"set_gripper_target","id":5,"arm":"left","position":{"x":NaN,"y":0,"z":1},"orientation":{"w":1,"x":0,"y":0,"z":0}})",
+      "bad_json", "");
+  expect_error(
+      R"({"type":"set_gripper_target","id":6,"arm":"left","position":{"x":1e400,"y":0,"z":1},"orientation":{"w":1,"x":0,"y":0,"z":0}})",
+      "bad_json", "");
+  expect_error(
+      R"({"type":"set_gripper_target","id":7,"arm":"left","position":{"x":9,"y":0,"z":1},"orientation":{"w":1,"x":0,"y":0,"z":0}})",
+      "out_of_range", "position.x");
+  expect_error(R"({"type":"label","id":8,"text":"cup"})", "invalid_state", "");
+  expect_error(
+      std::string(R"({"type":"heartbeat","id":9,"pad":")") + std::string(20000, 'x') + "\"}",
+      "too_large", "");
+  {
+    const std::size_t mark = wa->size();
+    wa->send_binary(std::vector<std::uint8_t>(100, 7));
+    auto e = wa->wait_type("error", 30s, mark);
+    ASSERT_TRUE(e.has_value());
+    EXPECT_EQ((*e)["code"], "wrong_type");
+  }
+  // a flood: the bucket (burst 120) runs dry, the rest is rate limited
+  {
+    const std::size_t mark = wa->size();
+    for (int i = 0; i < 200; ++i) wa->send(json{{"type", "heartbeat"}, {"id", 10'000 + i}});
+    std::optional<json> last =
+        wa->wait([](const json& j) { return j.value("id", json()) == 10'199; }, 60s, mark);
+    ASSERT_TRUE(last.has_value());
+    int limited = 0;
+    for (std::size_t i = mark; i < wa->size(); ++i)
+      if (wa->at(i).value("code", "") == "rate_limited") ++limited;
+    EXPECT_GE(limited, 70);
+    EXPECT_LE(limited, 90);
+  }
+  lab.clock.advance_ms(5'000);  // the bucket refills
+  auto hb = wa->request({{"type", "heartbeat"}});
+  ASSERT_TRUE(hb.has_value());
+  EXPECT_EQ((*hb)["type"], "ack") << hb->dump();
+  EXPECT_FALSE(wa->closed());
+
+  // over the hard message limit: that connection is closed (1009) ...
+  wa->send_text(std::string(100'000, ' '));
+  EXPECT_TRUE(wa->wait_closed());
+  EXPECT_EQ(wa->close_code(), 1009);
+  // ... the other participant never noticed
+  const std::uint64_t nb = wb->binary_count(1);
+  ASSERT_TRUE(wb->wait_binary(1, nb + 3));
+  auto hb2 = wb->request({{"type", "heartbeat"}});
+  ASSERT_TRUE(hb2.has_value());
+  EXPECT_EQ((*hb2)["type"], "ack");
+  // and the first may come back inside the session
+  auto back = lab.connect(a.cookie);
+  ASSERT_TRUE(back);
+  EXPECT_TRUE(back->wait_type("session_start").has_value());
+}
+
+// Resident set size of this process in kB (the server runs in-process).
+long rss_kb() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+TEST(LiveLab, AClientThatNeverReadsStaysBoundedAndOthersKeepTheirFrames) {
+  Lab lab(1.0);  // real time: frames at the subscribed rate
+  lab.add_environment("bench 1");
+  lab.add_environment("bench 2");
+  const std::int64_t study = lab.add_study("score");
+  Participant good = lab.enter(study);
+  Participant slow = lab.enter(study);
+  auto wg = lab.connect(good.cookie);
+  ASSERT_TRUE(wg);
+  ASSERT_TRUE(wg->wait_type("session_start").has_value());
+  ASSERT_EQ((*wg->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+            "ack");
+  // the good client's frames in 3 s alone (frames render on change: keep the head moving)
+  auto count_frames = [&](std::chrono::milliseconds span) {
+    const std::uint64_t n0 = wg->binary_count(1);
+    const auto end = std::chrono::steady_clock::now() + span;
+    int pan = 1;
+    while (std::chrono::steady_clock::now() < end) {
+      wg->send(json{{"type", "head"}, {"id", 1}, {"pan_steps", pan}, {"tilt_steps", 0}});
+      pan = -pan;
+      std::this_thread::sleep_for(100ms);
+      lab.clock.advance_ms(100);
+    }
+    return wg->binary_count(1) - n0;
+  };
+  const std::uint64_t alone = count_frames(3s);
+  ASSERT_GT(alone, 5u);
+
+  // a client that selects 30 fps and then never reads; its socket buffer is small
+  WsTestClient::Options o;
+  o.cookie = slow.cookie;
+  o.origin = lab.origin();
+  o.read = false;
+  o.receive_buffer_bytes = 4096;
+  auto ws = WsTestClient::connect(lab.server->port(), o);
+  ASSERT_TRUE(ws);
+  ws->send(json{{"type", "select_camera"}, {"id", 1}, {"camera", "head"}, {"fps", 30}});
+  for (int i = 0; i < 50; ++i)
+    ws->send(
+        json{{"type", "head"}, {"id", 2 + i}, {"pan_steps", i % 2 ? 1 : -1}, {"tilt_steps", 0}});
+  std::this_thread::sleep_for(1s);
+  const long rss0 = rss_kb();
+  const std::uint64_t with_slow = count_frames(6s) / 2;  // per 3 s
+  const long rss1 = rss_kb();
+  EXPECT_GE(static_cast<double>(with_slow), 0.6 * static_cast<double>(alone))
+      << "alone " << alone << " with a stalled client " << with_slow;
+  // the stalled connection holds at most one frame in flight and bounded text
+  EXPECT_LT(rss1 - rss0, 64 * 1024) << "RSS grew " << (rss1 - rss0) << " kB";
+  auto hb = wg->request({{"type", "heartbeat"}});
+  ASSERT_TRUE(hb.has_value());
+  EXPECT_EQ((*hb)["type"], "ack");
+}
+
+}  // namespace
+}  // namespace grasplab::lab
