@@ -1,20 +1,19 @@
+// `grasplab bot|crowd|loadtest`: the command lines live in bots/ (cli.hpp)
+// so that bench/bots/bench_load runs the same code.
 #include "cli_bot.hpp"
 
-#include <cstdio>
+#include "grasplab/bots/cli.hpp"
 
 namespace grasplab::cli {
 
-int run_bot_command(int, char**) {
-  std::fprintf(stderr, "grasplab bot: not available in this build yet\n");
-  return 2;
+int run_bot_command(int argc, char** argv) {
+  return bots::bot_main(argc, argv);
 }
-int run_crowd_command(int, char**) {
-  std::fprintf(stderr, "grasplab crowd: not available in this build yet\n");
-  return 2;
+int run_crowd_command(int argc, char** argv) {
+  return bots::crowd_main(argc, argv);
 }
-int run_loadtest_command(int, char**) {
-  std::fprintf(stderr, "grasplab loadtest: not available in this build yet\n");
-  return 2;
+int run_loadtest_command(int argc, char** argv) {
+  return bots::loadtest_main(argc, argv);
 }
 
 }  // namespace grasplab::cli

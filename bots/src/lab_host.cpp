@@ -1,0 +1,71 @@
+#include "grasplab/bots/lab_host.hpp"
+
+#include <stdlib.h>
+
+#include <filesystem>
+#include <random>
+
+#include "grasplab/lab/lab_server.hpp"
+#include "grasplab/server/app.hpp"
+
+namespace grasplab::bots {
+
+struct LabHost::Impl {
+  std::unique_ptr<lab::LabServer> server;
+};
+
+namespace {
+
+std::string random_text(std::size_t n) {
+  static const char kAlphabet[] = "abcdefghijkmnopqrstuvwxyz23456789";
+  std::random_device rd;
+  std::uniform_int_distribution<std::size_t> pick(0, sizeof(kAlphabet) - 2);
+  std::string s;
+  for (std::size_t i = 0; i < n; ++i) s.push_back(kAlphabet[pick(rd)]);
+  return s;
+}
+
+}  // namespace
+
+Result<std::unique_ptr<LabHost>> LabHost::start(LabHostOptions options) {
+  std::unique_ptr<LabHost> host(new LabHost());
+  host->impl_ = std::make_unique<Impl>();
+  if (options.db_path.empty()) {
+    std::string tmpl = (std::filesystem::temp_directory_path() / "grasplab_bots_XXXXXX").string();
+    if (!mkdtemp(tmpl.data())) return make_error("io_error", "cannot create a temp directory");
+    host->temp_dir_ = tmpl;
+    options.db_path = (std::filesystem::path(tmpl) / "lab.db").string();
+  }
+  host->db_path_ = options.db_path;
+  host->username_ = "bot-researcher-" + random_text(6);
+  host->password_ = random_text(20);
+  Result<std::int64_t> user =
+      server::create_user_in_db(host->db_path_, host->username_, host->username_ + "@bots.local",
+                                "researcher", host->password_, server::KdfStrength::min);
+  if (!user) return user.error();
+  lab::LabServerOptions lo;
+  lo.db_path = host->db_path_;
+  lo.sim_speed = options.sim_speed;
+  lo.db_sync_full = options.db_sync_full;
+  lo.time_remaining_interval_ms = options.time_remaining_interval_ms;
+  lo.log = options.log ? options.log : [](const std::string&) {};
+  Result<std::unique_ptr<lab::LabServer>> s = lab::LabServer::start(lo);
+  if (!s) return s.error();
+  host->impl_->server = std::move(*s);
+  return host;
+}
+
+LabHost::~LabHost() {
+  if (impl_ && impl_->server) impl_->server->stop();
+  if (impl_) impl_->server.reset();
+  if (!temp_dir_.empty()) {
+    std::error_code ec;
+    std::filesystem::remove_all(temp_dir_, ec);
+  }
+}
+
+Endpoint LabHost::endpoint() const {
+  return Endpoint{"127.0.0.1", impl_->server->port()};
+}
+
+}  // namespace grasplab::bots
