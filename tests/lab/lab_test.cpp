@@ -461,6 +461,9 @@ TEST(LiveLab, BusyEnvironmentsSpectatorsAndRefusedUpgrades) {
   auto hello = watch->wait_type("watching");
   ASSERT_TRUE(hello.has_value());
   EXPECT_EQ((*hello)["session_id"], first.session_id);
+  // where the session stands, at once (the scene is still)
+  EXPECT_TRUE(watch->wait_type("state", 10s).has_value());
+  EXPECT_TRUE(watch->wait_binary(2, 1, 10s));  // the object clouds
   auto denied = watch->request({{"type", "gripper"}, {"arm", "left"}, {"action", "close"}});
   ASSERT_TRUE(denied.has_value());
   EXPECT_EQ((*denied)["type"], "error");
@@ -554,9 +557,16 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
     EXPECT_GE(limited, 70);
     EXPECT_LE(limited, 90);
   }
-  lab.clock.advance_ms(5'000);  // the bucket refills
-  auto hb = wa->request({{"type", "heartbeat"}});
-  ASSERT_TRUE(hb.has_value());
+  // the bucket refills; commands that found the worker's queue full were
+  // answered "busy" and a retry shortly after goes through
+  lab.clock.advance_ms(5'000);
+  std::optional<json> hb;
+  for (int i = 0; i < 100; ++i) {
+    hb = wa->request({{"type", "heartbeat"}});
+    ASSERT_TRUE(hb.has_value());
+    if ((*hb)["type"] == "ack" || (*hb)["code"] != "busy") break;
+    std::this_thread::sleep_for(20ms);
+  }
   EXPECT_EQ((*hb)["type"], "ack") << hb->dump();
   EXPECT_FALSE(wa->closed());
 

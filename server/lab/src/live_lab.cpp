@@ -85,6 +85,14 @@ bool is_type(const std::string& message, std::string_view type) {
 
 class LiveHandler;
 
+// A sink that sends to one connection while it lives.
+std::function<void(const std::string&)> text_to(const std::shared_ptr<server::WsChannel>& channel) {
+  std::weak_ptr<server::WsChannel> weak = channel;
+  return [weak](const std::string& msg) {
+    if (auto c = weak.lock()) c->send_text(msg);
+  };
+}
+
 }  // namespace
 
 struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
@@ -411,6 +419,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
                   {"session_id", (*env)->session_id ? json(*(*env)->session_id) : json(nullptr)},
                   {"t_ms", now}};
     channel->send_text(hello.dump());
+    (*env)->worker->send_current_state(text_to(channel));
     return std::shared_ptr<server::WsHandler>(handler);
   }
 
@@ -502,6 +511,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
         json score = {{"type", "score"}, {"score", snap.score}, {"delta", 0}, {"t_ms", now}};
         channel->send_text(score.dump());
       }
+      env.worker->send_current_state(text_to(channel));
     }
   }
   if (replaced) {

@@ -812,6 +812,27 @@ void EnvironmentWorker::end_session(std::string reason) {
   p->post_control([p, reason = std::move(reason)] { p->end(reason); });
 }
 
+void EnvironmentWorker::send_current_state(TextSink to) {
+  Impl* p = impl_.get();
+  p->post_control([p, to = std::move(to)] {
+    if (!to) return;
+    to(event_message("state", p->now_ms(), p->state_json()));
+    if (!p->session || !p->rules) return;
+    const StudyRules& r = *p->rules;
+    if (r.phase() == TaskPhase::kLabel) {
+      to(event_message(
+          "label_requested", p->now_ms(),
+          {{"object", r.task_object()},
+           {"demonstration_id", p->task_demo_id ? json(*p->task_demo_id) : json(nullptr)},
+           {"repeated", true}}));
+    } else if (r.phase() == TaskPhase::kPlace && r.placement_target() >= 0) {
+      to(event_message(
+          "placement_target", p->now_ms(),
+          {{"object", r.task_object()}, {"section", r.placement_target()}, {"repeated", true}}));
+    }
+  });
+}
+
 void EnvironmentWorker::subscribe(sim::CameraId camera, int fps, int quality) {
   Impl* p = impl_.get();
   p->post_control([p, camera, fps, quality] { p->set_subscription(camera, fps, quality); });

@@ -116,6 +116,12 @@ class EnvironmentWorker {
   void begin_session(SessionInfo info);
   void end_session(std::string reason = "ended");
 
+  // Sends `to` (only) where the session stands, for a connection that
+  // joins a running session (a spectator, a participant's reconnect): a
+  // `state` event, and the pending `label_requested` / current
+  // `placement_target` of the task if there is one. Queued like a command.
+  void send_current_state(TextSink to);
+
   // Camera subscription (also set by the select_camera command): render
   // `camera` at up to fps with JPEG quality; fps 0 unsubscribes.
   void subscribe(sim::CameraId camera, int fps, int quality);
