@@ -4,10 +4,12 @@
 //   - model construction time for the 10-object set from simulated views
 //   - recognition ms per query at 10 / 30 / 100 models (real sim views)
 // usage: bench_trials [--views N] [--trials N]
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -84,6 +86,18 @@ int main(int argc, char** argv) {
       views, now_s() - t0, models->size(), bs.registrations,
       bs.registrations ? 1000 * bs.seconds / bs.registrations : 0.0, bs.merges);
 
+  // one model per label first (the largest), then the rest
+  std::stable_sort(models->begin(), models->end(), [](const auto& a, const auto& b) {
+    return a.member_views.size() > b.member_views.size();
+  });
+  {
+    std::vector<learning::ObjectModel> first, rest;
+    std::set<std::string> seen;
+    for (auto& m : *models) (seen.insert(m.label).second ? first : rest).push_back(std::move(m));
+    first.insert(first.end(), std::make_move_iterator(rest.begin()),
+                 std::make_move_iterator(rest.end()));
+    *models = std::move(first);
+  }
   // recognition ms per query against 10 / 30 / 100 models (fresh sim views)
   std::vector<std::pair<std::string, PointCloud>> queries;
   for (int k = 0; k < 10; ++k) {

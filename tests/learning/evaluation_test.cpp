@@ -108,6 +108,29 @@ TEST(Evaluation, GroundTruthPairsTrainAMergeTreeAndAReportIsWritten) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Evaluation, ReportBarSectionsWriteChartAndTable) {
+  ReportData d;
+  d.grasp_success_text = "Fig. 14 paragraph";
+  d.grasp_success = {{"cup", {{"crowd", 0.9}}}};
+  d.bar_sections.push_back({"High-probability grasps (Fig. 15)",
+                            "share above 0.5",
+                            "high_probability.svg",
+                            {{"cup", {{"crowd", 0.5}, {"expert", 0.75}}}}});
+  const auto dir = std::filesystem::path(::testing::TempDir()) / "grasplab_learning_bars";
+  auto md = write_report(d, dir.string());
+  ASSERT_TRUE(md.ok()) << md.error().to_string();
+  EXPECT_NE(md->find("Fig. 14 paragraph"), std::string::npos);
+  EXPECT_NE(md->find("## High-probability grasps (Fig. 15)"), std::string::npos);
+  EXPECT_NE(md->find("| cup | 50.0 % | 75.0 % |"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(dir / "high_probability.svg"));
+  // a section file name must not leave the report directory
+  d.bar_sections[0].file = "../escape.svg";
+  auto bad = write_report(d, dir.string());
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().field, "file");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Evaluation, BadInput) {
   std::vector<View> one(1);
   one[0].label = "x";

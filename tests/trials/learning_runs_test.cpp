@@ -76,11 +76,14 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
     EXPECT_EQ(m.object, "cup");
     auto grasps = db.store->models().list_grasps(m.model_id);
     ASSERT_TRUE(grasps);
-    EXPECT_EQ(grasps->size(), m.kept);
+    // trained grasps with successes, plus grasps left out by --max-grasps
+    EXPECT_EQ(grasps->size(), m.grasps - m.outliers - m.removed);
     for (const auto& g : *grasps) {
       attempts += static_cast<int>(g.attempts);
       successes += static_cast<int>(g.successes);
-      EXPECT_GT(g.successes, 0) << "zero-success grasps are removed";
+      if (g.attempts > 0) {
+        EXPECT_GT(g.successes, 0) << "zero-success grasps are removed";
+      }
     }
   }
   EXPECT_GT(trained->tester.trials, 0);

@@ -19,8 +19,9 @@ TEST(ObjectSets, TwentyNineDistinctObjectsThatFitTheGripper) {
     const sim::ObjectExtent e = sim::object_extent(o);
     const double narrow = std::min({e.max.x - e.min.x, e.max.y - e.min.y, e.max.z - e.min.z});
     // the basket is grasped by its handle
-    if (o.name != "basket")
+    if (o.name != "basket") {
       EXPECT_LE(narrow, 0.0901) << o.name << " is too wide for the PR2 gripper every way";
+    }
     EXPECT_GT(narrow, 0.005) << o.name;
   }
   EXPECT_EQ(names.size(), 29u);

@@ -375,21 +375,38 @@ Result<TrainGraspsResult> run_train_grasps(storage::Store& store, const TrainGra
     std::vector<learning::ModelGrasp> kept =
         learning::filter_outlier_grasps(*model, grasps, learning::kPr2GripperOpening / 2, &removed);
     mt.outliers = removed.size();
-    kept = subset(std::move(kept), p.max_grasps, p.training.seed + static_cast<std::uint64_t>(id));
+    std::vector<learning::ModelGrasp> untried;  // left out by --max-grasps: kept as they are
+    if (p.max_grasps > 0 && kept.size() > p.max_grasps) {
+      std::vector<learning::ModelGrasp> chosen =
+          subset(kept, p.max_grasps, p.training.seed + static_cast<std::uint64_t>(id));
+      for (const learning::ModelGrasp& g : kept) {
+        const bool in = std::any_of(chosen.begin(), chosen.end(),
+                                    [&](const auto& c) { return c.source_view == g.source_view; });
+        if (!in) untried.push_back(g);
+      }
+      kept = std::move(chosen);
+    }
     const TesterStats before = tester.stats();
     std::vector<std::int64_t> kept_ids;
     std::vector<learning::ModelGrasp> trained;
     if (!kept.empty()) {
       auto rep = learning::train_grasps(*model, kept, tester, p.training);
       if (!rep) return fail(rep.error());
-      for (learning::ModelGrasp& g : rep->grasps) {
+      // grasps a short run (--trials) never tried stay as they were
+      std::vector<learning::ModelGrasp> keep = rep->grasps;
+      for (const learning::ModelGrasp& g : rep->removed)
+        if (g.attempts == 0) keep.push_back(g);
+      keep.insert(keep.end(), untried.begin(), untried.end());
+      for (learning::ModelGrasp& g : keep) {
         const auto idx = static_cast<std::size_t>(g.source_view);
         kept_ids.push_back((*stored)[idx].id);
         g.source_view = (*stored)[idx].source_demonstration_id.value_or(-1);
         trained.push_back(g);
       }
       mt.kept = rep->grasps.size();
-      mt.removed = rep->removed.size();
+      mt.removed = static_cast<std::size_t>(
+          std::count_if(rep->removed.begin(), rep->removed.end(),
+                        [](const learning::ModelGrasp& g) { return g.attempts > 0; }));
       mt.high = rep->high_count;
       mt.low = rep->low_count;
       mt.trials = static_cast<int>(rep->trials.size());
