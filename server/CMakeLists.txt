@@ -2,11 +2,13 @@
 # scoring and feedback, wiring of the other modules, the `grasplab` binary.
 #
 # Build cost: Asio/Beast are header-only; they are compiled once in
-# src/asio_impl.cpp (separate compilation). Only src/http_server.cpp and
-# src/http_client.cpp include Beast; no Beast type is in a public header.
+# src/asio_impl.cpp (separate compilation). Only src/http_server.cpp,
+# src/ws_connection.cpp (the websocket stream) and src/http_client.cpp
+# include Beast; no Beast type is in a public header.
 add_library(grasplab_server STATIC
   src/asio_impl.cpp
   src/http_server.cpp
+  src/ws_connection.cpp
   src/http_client.cpp
   src/http_types.cpp
   src/metrics.cpp

@@ -601,47 +601,60 @@ TEST(LiveLab, AClientThatNeverReadsStaysBoundedAndOthersKeepTheirFrames) {
   lab.add_environment("bench 2");
   const std::int64_t study = lab.add_study("score");
   Participant good = lab.enter(study);
-  Participant slow = lab.enter(study);
+  Participant other = lab.enter(study);
   auto wg = lab.connect(good.cookie);
   ASSERT_TRUE(wg);
   ASSERT_TRUE(wg->wait_type("session_start").has_value());
   ASSERT_EQ((*wg->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
             "ack");
-  // the good client's frames in 3 s alone (frames render on change: keep the head moving)
-  auto count_frames = [&](std::chrono::milliseconds span) {
+
+  // The good client's frames over a window in which the other environment
+  // is just as busy (head camera at 30 fps, the head moving: frames render
+  // on change); first with the other client reading, then with a client
+  // of the same session that never reads. Only the reading differs.
+  auto count_frames = [&](WsTestClient& busy, std::chrono::milliseconds span) {
     const std::uint64_t n0 = wg->binary_count(1);
     const auto end = std::chrono::steady_clock::now() + span;
-    int pan = 1;
+    int pan = 1, id = 1;
     while (std::chrono::steady_clock::now() < end) {
-      wg->send(json{{"type", "head"}, {"id", 1}, {"pan_steps", pan}, {"tilt_steps", 0}});
+      wg->send(json{{"type", "head"}, {"id", id++}, {"pan_steps", pan}, {"tilt_steps", 0}});
+      busy.send(json{{"type", "head"}, {"id", id++}, {"pan_steps", pan}, {"tilt_steps", 0}});
       pan = -pan;
       std::this_thread::sleep_for(100ms);
-      lab.clock.advance_ms(100);
+      lab.clock.advance_ms(100);  // refills the command buckets
     }
     return wg->binary_count(1) - n0;
   };
-  const std::uint64_t alone = count_frames(3s);
-  ASSERT_GT(alone, 5u);
+  std::uint64_t reading = 0;
+  {
+    auto wr = lab.connect(other.cookie);
+    ASSERT_TRUE(wr);
+    ASSERT_TRUE(wr->wait_type("session_start").has_value());
+    ASSERT_EQ((*wr->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+              "ack");
+    count_frames(*wr, 1s);  // warm up
+    reading = count_frames(*wr, 4s);
+    EXPECT_GT(wr->binary_count(1), 10u);
+  }
+  ASSERT_GT(reading, 10u);
 
-  // a client that selects 30 fps and then never reads; its socket buffer is small
+  // the same session again, from a client that never reads; small socket buffer
   WsTestClient::Options o;
-  o.cookie = slow.cookie;
+  o.cookie = other.cookie;
   o.origin = lab.origin();
   o.read = false;
   o.receive_buffer_bytes = 4096;
-  auto ws = WsTestClient::connect(lab.server->port(), o);
-  ASSERT_TRUE(ws);
-  ws->send(json{{"type", "select_camera"}, {"id", 1}, {"camera", "head"}, {"fps", 30}});
-  for (int i = 0; i < 50; ++i)
-    ws->send(
-        json{{"type", "head"}, {"id", 2 + i}, {"pan_steps", i % 2 ? 1 : -1}, {"tilt_steps", 0}});
-  std::this_thread::sleep_for(1s);
+  auto stalled = WsTestClient::connect(lab.server->port(), o);
+  ASSERT_TRUE(stalled);
+  stalled->send(json{{"type", "select_camera"}, {"id", 1}, {"camera", "head"}, {"fps", 30}});
+  count_frames(*stalled, 1s);
   const long rss0 = rss_kb();
-  const std::uint64_t with_slow = count_frames(6s) / 2;  // per 3 s
+  const std::uint64_t not_reading = count_frames(*stalled, 4s);
   const long rss1 = rss_kb();
-  EXPECT_GE(static_cast<double>(with_slow), 0.6 * static_cast<double>(alone))
-      << "alone " << alone << " with a stalled client " << with_slow;
-  // the stalled connection holds at most one frame in flight and bounded text
+  EXPECT_GE(static_cast<double>(not_reading), 0.5 * static_cast<double>(reading))
+      << "frames in 4 s: next to a reading client " << reading << ", next to a stalled one "
+      << not_reading;
+  // the stalled connection holds one frame in flight and bounded text
   EXPECT_LT(rss1 - rss0, 64 * 1024) << "RSS grew " << (rss1 - rss0) << " kB";
   auto hb = wg->request({{"type", "heartbeat"}});
   ASSERT_TRUE(hb.has_value());
