@@ -1,7 +1,9 @@
 # Test suites mirror the source folders. Each suite is one GoogleTest binary
 # per module, registered with CTest through gtest_discover_tests.
 function(grasplab_add_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  # SERIAL: the suite's tests never run beside other tests (ctest -j), for
+  # suites that compare frame rates within one run.
+  cmake_parse_arguments(T "SERIAL" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main Threads::Threads)
   target_compile_definitions(${name} PRIVATE
@@ -10,8 +12,13 @@ function(grasplab_add_test name)
   # Test names in CTest are "<suite>.<Case>.<Test>" where <suite> is the
   # binary's name without "_tests" (core, sim, sim_perception, storage ...).
   string(REGEX REPLACE "_tests$" "" suite ${name})
-  gtest_discover_tests(${name} TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
-    PROPERTIES TIMEOUT 600)
+  if(T_SERIAL)
+    gtest_discover_tests(${name} TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+      PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} TEST_PREFIX "${suite}." DISCOVERY_TIMEOUT 60
+      PROPERTIES TIMEOUT 600)
+  endif()
 endfunction()
 
 add_subdirectory(core)
