@@ -329,7 +329,14 @@ int cmd_generate(const Args& a) {
       "mislabelled) in %.1f s\n",
       static_cast<long long>(rep->study_id), p.study_name.c_str(), rep->demonstrations,
       rep->attempts, rep->failed_pickups, rep->mislabelled, rep->seconds);
-  for (const auto& [o, n] : rep->per_object) std::printf("  %-14s %d\n", o.c_str(), n);
+  for (const sim::ObjectSpec& o : p.objects) {
+    auto n = rep->per_object.find(o.name);
+    std::printf("  %-14s %d", o.name.c_str(), n == rep->per_object.end() ? 0 : n->second);
+    if (p.profile == trials::DemoProfile::kExpert)
+      std::printf("  (expert grasp: %s)",
+                  trials::expert_strategy_name(rep->expert_strategy[o.name]));
+    std::printf("\n");
+  }
   return 0;
 }
 

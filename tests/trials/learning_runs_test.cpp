@@ -98,6 +98,22 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   EXPECT_EQ((*runs)[1].kind, "build_models");
 }
 
+TEST(LearningRuns, ExpertHoldsTheToyByItsBodyNotItsHat) {
+  SimGraspTester tester(property_objects());
+  const sim::ObjectSpec toy = *object_by_name("toy");
+  const int s = choose_expert_strategy(tester, toy, 1);
+  EXPECT_TRUE(s == 1 || s == 2 || s == 5) << expert_strategy_name(s);
+  int ok = 0;
+  for (std::uint64_t seed : {71, 72}) {
+    auto planner = [&](const PlacedObject& placed, sim::Environment& env) {
+      return std::vector<Eigen::Isometry3d>{
+          profile_grasp(DemoProfile::kExpert, toy, placed, env, seed, s)};
+    };
+    ok += tester.run_planned_trial("toy", planner, seed).success;
+  }
+  EXPECT_GE(ok, 1);
+}
+
 TEST(LearningRuns, AutoLabellingMarksCorrectMergeCorrectAndWrongOneWrong) {
   TrialScenes scenes(ten_objects());
   auto a = scenes.place("book", 11);

@@ -100,17 +100,33 @@ Result<DemoProfile> profile_from_string(const std::string& s) {
 }
 
 Iso profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec, const PlacedObject& placed,
-                  sim::Environment& env, std::uint64_t seed) {
+                  sim::Environment& env, std::uint64_t seed, int expert_strategy) {
   std::mt19937_64 rng(seed * 0xD1B54A32D192ED03ULL + 5);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   if (profile == DemoProfile::kExpert) {
+    sim::ObjectSpec root = spec;
+    root.parts.resize(1);
+    const double hl = half_length(spec);
     Iso g;
-    if (has_delicate_part(spec)) {
-      sim::ObjectSpec root = spec;
-      root.parts.resize(1);
-      g = side_grasp(root, placed, 0.55, 0.0);
-    } else {
-      g = top_down(spec, placed, env, com_offset(spec));
+    switch (std::clamp(expert_strategy, 0, kExpertStrategies - 1)) {
+      case 0:
+        g = top_down(spec, placed, env, com_offset(spec));
+        break;
+      case 1:
+        g = side_grasp(root, placed, 0.5, 0.0);
+        break;
+      case 2:
+        g = side_grasp(root, placed, 0.3, 0.0);
+        break;
+      case 3:
+        g = top_down(spec, placed, env, 0.3 * hl);
+        break;
+      case 4:
+        g = top_down(spec, placed, env, -0.3 * hl);
+        break;
+      default:
+        g = side_grasp(root, placed, 0.75, 0.0);
+        break;
     }
     g = rotate_about_world_z(g, 3 * kDeg * u(rng));
     g.translation() += V3(0.003 * u(rng), 0.003 * u(rng), 0.0);
@@ -134,6 +150,34 @@ Iso profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec, const Placed
   }
   g.translation() += V3(0.006 * u(rng), 0.006 * u(rng), 0.0);
   return g;
+}
+
+const char* expert_strategy_name(int strategy) {
+  static constexpr const char* kNames[kExpertStrategies] = {
+      "top-down centre", "side 50 %", "side 30 %", "top-down +30 %", "top-down -30 %", "side 75 %"};
+  return kNames[std::clamp(strategy, 0, kExpertStrategies - 1)];
+}
+
+int choose_expert_strategy(SimGraspTester& tester, const sim::ObjectSpec& spec, std::uint64_t seed,
+                           int poses) {
+  int best = 0, best_ok = -1;
+  // objects with delicate parts: the expert knows to hold the sturdy part
+  std::vector<int> order = {0, 3, 4, 1, 2, 5};
+  if (has_delicate_part(spec)) order = {1, 2, 5, 0, 3, 4};
+  for (int s : order) {
+    int ok = 0;
+    for (int k = 0; k < poses; ++k) {
+      const std::uint64_t trial_seed = seed * 977 + 424242 + static_cast<std::uint64_t>(k);
+      auto planner = [&](const PlacedObject& placed, sim::Environment& env) {
+        return std::vector<Iso>{
+            profile_grasp(DemoProfile::kExpert, spec, placed, env, trial_seed, s)};
+      };
+      ok += tester.run_planned_trial(spec.name, planner, trial_seed).success;
+    }
+    if (ok > best_ok) best = s, best_ok = ok;
+    if (ok == poses) break;  // cannot do better
+  }
+  return best;
 }
 
 Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& p,
@@ -216,6 +260,9 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   int done = 0;
   for (std::size_t oi = 0; oi < p.objects.size(); ++oi) {
     const sim::ObjectSpec& spec = p.objects[oi];
+    const int strategy =
+        p.profile == DemoProfile::kExpert ? choose_expert_strategy(tester, spec, p.seed + oi) : 0;
+    rep.expert_strategy[spec.name] = strategy;
     for (int v = 0; v < p.views_per_object; ++v) {
       for (int a = 0; a < p.max_attempts_per_view; ++a) {
         const std::uint64_t trial_seed =
@@ -229,7 +276,8 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
             auto img = env.render_jpeg(sim::CameraId::kHead, p.jpeg_quality);
             if (img) jpeg = std::move(img.value());
           }
-          return std::vector<Iso>{profile_grasp(p.profile, spec, placed, env, trial_seed)};
+          return std::vector<Iso>{
+              profile_grasp(p.profile, spec, placed, env, trial_seed, strategy)};
         };
         const TrialRecord rec = tester.run_planned_trial(spec.name, planner, trial_seed);
         ++rep.attempts;

@@ -10,10 +10,13 @@
 // arrays while holding, the label and the ground truth (object name, pose).
 //
 // Profiles:
-//   expert  consistent grasps: top-down over the centre closing across the
-//           narrow side (sim::top_down_grasp_for), towards the centre of
-//           mass on off-centre objects, a side grasp of the sturdy root
-//           part on objects with fragile or detachable parts; noise 3 mm / 3°.
+//   expert  one consistent grasp per object, the one an expert knows works:
+//           chosen once per object among top-down over the centre closing
+//           across the narrow side (sim::top_down_grasp_for; towards the
+//           centre of mass on off-centre objects), top-down off-centre by
+//           ±30 % of the half length, and side grasps of the sturdy root part
+//           at 30 / 50 / 75 % of its height, by trying each on 3 calibration
+//           poses; noise 3 mm / 3°.
 //   crowd   novice-like: top-down grasps with offsets up to 35 % of the
 //           half length, yaw noise ±20°, height noise, side grasps at
 //           random heights, and 15 % poor grasps (offsets to 85 %, yaw
@@ -57,7 +60,8 @@ struct GenerateParams {
 struct GenerateReport {
   std::int64_t study_id = 0, condition_id = 0, session_id = 0;
   int demonstrations = 0, attempts = 0, failed_pickups = 0, mislabelled = 0;
-  std::map<std::string, int> per_object;  // demonstrations recorded
+  std::map<std::string, int> per_object;       // demonstrations recorded
+  std::map<std::string, int> expert_strategy;  // expert profile: the grasp kind chosen
   double seconds = 0;
 };
 
@@ -68,10 +72,20 @@ using Progress = std::function<void(int done, int total)>;
 Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& params,
                                                const Progress& progress = {});
 
+inline constexpr int kExpertStrategies = 6;
+// "top-down centre", "side 50 %", "side 30 %", "top-down +30 %", "top-down -30 %", "side 75 %"
+const char* expert_strategy_name(int strategy);
+
 // The profile's grasp for the placed object (tool frame in base_link),
-// drawn from rng; exposed for tests.
+// drawn from `seed`; `expert_strategy` (0 .. kExpertStrategies-1) selects
+// the expert's grasp kind. Exposed for tests.
 Eigen::Isometry3d profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec,
                                 const PlacedObject& placed, sim::Environment& env,
-                                std::uint64_t seed);
+                                std::uint64_t seed, int expert_strategy = 0);
+
+// The expert strategy that lifts the object most often on `poses`
+// calibration placements (ties: the lower index, i.e. top-down first).
+int choose_expert_strategy(SimGraspTester& tester, const sim::ObjectSpec& spec, std::uint64_t seed,
+                           int poses = 3);
 
 }  // namespace grasplab::trials
