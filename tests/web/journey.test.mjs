@@ -76,19 +76,22 @@ test('score participant: frames change, mouse drag moves the gripper, reconnecti
   await until('the gripper to move up', async () => (await P.gl(scorePage, 'g.state.arms.right.pose.position.z')) - toolBefore.z > 0.02, 20000);
   const framesHead = await P.gl(scorePage, 'g.stats.cameraFrames');
   await scorePage.click('button[data-camera="right_forearm"]');
+  // the forearm camera renders when the scene changes: move the arm a little
+  const m = await P.gl(scorePage, `g.scene.markerPose('right').position`);
+  await P.keyMoveTo(scorePage, 'right', { x: m.x, y: m.y, z: m.z - 0.03 });
   await until('right forearm frames', async () => (await P.gl(scorePage, 'g.stats.cameraFrames')) > framesHead + 2, 15000);
   await screenshot(scorePage, 'participant-forearm-camera');
   await scorePage.click('button[data-camera="head"]');
   const frames0 = await P.gl(scorePage, 'g.stats.cameraFrames');
-  await until('new head frames', async () => (await P.gl(scorePage, 'g.stats.cameraFrames')) > frames0 + 3, 15000);
-  const shotAfter = await P.cameraShot(scorePage);
-  assert.notDeepEqual(Buffer.compare(shotBefore, shotAfter), 0, 'the camera image changed');
-
-  // head control with the arrow keys
+  // head control with the arrow keys (the head camera renders the new view)
   const tilt0 = await P.gl(scorePage, 'g.state.head.tilt');
   await scorePage.focus('#camera');
   await scorePage.keyboard.press('ArrowDown');
   await until('the head to tilt', async () => Math.abs((await P.gl(scorePage, 'g.state.head.tilt')) - tilt0) > 0.05, 10000);
+  await until('new head frames', async () => (await P.gl(scorePage, 'g.stats.cameraFrames')) > frames0, 15000);
+  await sleep(500);
+  const shotAfter = await P.cameraShot(scorePage);
+  assert.notEqual(Buffer.compare(shotBefore, shotAfter), 0, 'the camera image changed');
   await scorePage.keyboard.press('ArrowUp');
 
   // a dropped connection shows a message and comes back by itself
@@ -98,14 +101,32 @@ test('score participant: frames change, mouse drag moves the gripper, reconnecti
   await screenshot(scorePage, 'participant-reconnecting');
   await scorePage.waitForSelector('#conn-banner', { state: 'hidden', timeout: 20000 });
   const frames1 = await P.gl(scorePage, 'g.stats.cameraFrames');
-  await until('frames after the reconnection', async () => (await P.gl(scorePage, 'g.stats.cameraFrames')) > frames1 + 2, 20000);
+  // commands work on the new connection: the head turns and frames arrive
+  await scorePage.focus('#camera');
+  await scorePage.keyboard.press('ArrowLeft');
+  await until('frames after the reconnection', async () => (await P.gl(scorePage, 'g.stats.cameraFrames')) > frames1, 20000);
+  await scorePage.keyboard.press('ArrowRight');
   assert.deepEqual(errors.filter((e) => !/Failed to load resource|WebSocket/.test(e)), []);
 });
 
 test('researcher: the live session on the dashboard and in the viewer', async () => {
   const sessionId = await P.gl(scorePage, 'g.state.sessionId');
-  await R.watchOnDashboard(rpage, sessionId);
-  await R.watchLive(rpage, sessionId);
+  // cameras render when the scene changes: the participant turns the head to and fro meanwhile
+  let watching = true;
+  const jiggle = (async () => {
+    await scorePage.focus('#camera');
+    for (let i = 0; watching && i < 200; ++i) {
+      await scorePage.keyboard.press(i % 2 ? 'ArrowLeft' : 'ArrowRight');
+      await sleep(400);
+    }
+  })();
+  try {
+    await R.watchOnDashboard(rpage, sessionId);
+    await R.watchLive(rpage, sessionId);
+  } finally {
+    watching = false;
+    await jiggle;
+  }
   await rpage.goto(`${server.base}/researcher.html#/studies/${studyId}`); // stop watching
 });
 
@@ -140,8 +161,11 @@ test('researcher: the demonstration is in the browser with its label', async () 
 test('full-feedback participant: a phrase after the pickup, the end page at the end of the session', async () => {
   await scorePage.context().close();
   const page = await P.openLink(browser, links[2]);
-  // the page waits in the queue until an environment is free
-  await P.readAndCloseInstructions(page, null);
+  // both environments are taken until the earlier sessions end: the page
+  // waits in the walk-in queue and starts by itself
+  await until('the queue message or the instructions', async () => /queue/.test((await page.textContent('#wait-text')) || '') || page.isVisible('#instructions'), 20000);
+  if (await page.isVisible('#wait')) await screenshot(page, 'participant-queue');
+  await P.readAndCloseInstructions(page, null, (SESSION_S + 30) * 1000);
   await P.waitForLive(page);
   assert.equal(await P.gl(page, 'g.state.feedback'), 'full');
   await until('the object clouds', () => P.gl(page, 'g.scene.clouds.children.length >= 1'), 30000);

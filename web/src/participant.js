@@ -397,6 +397,8 @@ function connect() {
     {
       onMessage,
       onBinary: submitFrame,
+      // the camera subscription is per connection: renew it on every (re)connection
+      onOpen: () => socket.send('select_camera', { camera, fps: 30, quality: 75 }),
       onStatus: (status, d) => {
         if (status === 'open') banner('');
         else if (status === 'reconnecting') banner(`The connection to the robot was lost. Reconnecting${d.attempt ? ` (attempt ${d.attempt})` : ''}…`);

@@ -16,8 +16,8 @@ export async function openLink(browser, link) {
 }
 
 // Instructions first; closing them shows the lab. Returns the instruction text.
-export async function readAndCloseInstructions(page, shotName) {
-  await page.waitForSelector('#instructions:not([hidden])', { timeout: 30000 });
+export async function readAndCloseInstructions(page, shotName, timeoutMs = 30000) {
+  await page.waitForSelector('#instructions:not([hidden])', { timeout: timeoutMs });
   const text = await page.textContent('#instructions-text');
   if (shotName) await screenshot(page, shotName);
   await page.click('#close-instructions');
@@ -29,7 +29,17 @@ export const gl = (page, expr) => page.evaluate(`(() => { const g = window.grasp
 
 export async function waitForLive(page) {
   await until('session_start and a state event', () => gl(page, 'g.state.sessionId != null && g.state.arms.right != null'), 30000);
-  await until('camera frames', () => gl(page, 'g.stats.cameraFrames >= 2'), 30000);
+  // the server renders when the scene changes: a still scene after a reset
+  // may send no frame, so turn the head a step now and then (as people do)
+  let i = 0;
+  await until('camera frames', async () => {
+    if ((await gl(page, 'g.stats.cameraFrames')) >= 2) return true;
+    if (++i % 20 === 0) {
+      await page.focus('#camera');
+      await page.keyboard.press(i % 40 ? 'ArrowLeft' : 'ArrowRight');
+    }
+    return false;
+  }, 30000);
 }
 
 export async function cameraShot(page) {
