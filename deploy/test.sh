@@ -17,6 +17,9 @@ cmake --build build -j "$jobs"
 echo "== tests =="
 (cd build && ctest --output-on-failure -j "$jobs" --timeout 900)
 
+echo "== web pages: build, unit tests, browser tests (headless Chromium) =="
+tests/web/run.sh build/server/grasplab
+
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   echo "== sanitizer build (ASan + UBSan): core, sim, perception and storage tests =="
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \

@@ -150,7 +150,9 @@ test('score participant: pick up, label, place in the highlighted section; the s
   await P.answerLabel(page, demoLabel);
   const placed = await P.placeInTarget(page);
   const score = await P.gl(page, 'g.state.score');
-  if (placed) assert.equal(score, 150);
+  console.log(`placement ${placed ? 'inside' : 'outside'} the target section; score ${score}`);
+  // the object rests where physics put it: inside the section +50, outside no change
+  assert.equal(score, placed ? 150 : 100);
   await screenshot(page, 'participant-placed');
 });
 
