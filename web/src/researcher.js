@@ -526,10 +526,11 @@ async function mergePage() {
     }
   };
   main.replaceChildren(h('h2', {}, 'Merge labels'),
-    h('p', {}, `Pair ${p.id}: ${p.a.kind} ${p.a.id} (blue) and ${p.b.kind} ${p.b.id} (orange), aligned. Are they the same object, well aligned? ${pending.merge_pairs.length} waiting, ${done} labelled.`),
+    h('p', {}, `Pair ${p.id}: ${p.a.kind} ${p.a.id} (blue) and ${p.b.kind} ${p.b.id} (orange), overlaid (by the stored alignment, or at their centroids). Are they views of the same object? ${pending.merge_pairs.length} waiting, ${done} labelled.`),
     canvas,
     h('div', { class: 'answer' }, h('button', { type: 'button', class: 'primary', id: 'merge-yes', onclick: () => answer('yes') }, 'Yes, merge'), h('button', { type: 'button', id: 'merge-no', onclick: () => answer('no') }, 'No')),
-    h('details', {}, h('summary', {}, 'Merge metrics'), h('pre', {}, JSON.stringify(p.metrics, null, 2))));
+    h('h3', {}, 'Merge metrics'),
+    table(['metric', 'value'], Object.entries(p.metrics || {}).filter(([, v]) => typeof v === 'number').map(([k, v]) => h('tr', {}, h('td', {}, k), h('td', {}, v.toFixed(4)))), { id: 'merge-metrics' }));
   const [a, b] = await Promise.all([getBinary(p.a.cloud_path), getBinary(p.b.cloud_path)]);
   const viewer = new CloudViewer(canvas);
   onCleanup(() => viewer.dispose());
@@ -545,6 +546,18 @@ async function mergePage() {
         o.positions[i + 1] = T[4] * x + T[5] * y + T[6] * z + T[7];
         o.positions[i + 2] = T[8] * x + T[9] * y + T[10] * z + T[11];
       }
+  else {
+    // no stored alignment: overlay the clouds at their centroids
+    const centroid = (objs) => {
+      const c = [0, 0, 0];
+      let n = 0;
+      for (const o of objs) for (let i = 0; i < o.positions.length; i += 3, ++n) for (let k = 0; k < 3; ++k) c[k] += o.positions[i + k];
+      return n ? c.map((v) => v / n) : c;
+    };
+    const ca = centroid(objsA);
+    const cb = centroid(objsB);
+    for (const o of objsB) for (let i = 0; i < o.positions.length; i += 3) for (let k = 0; k < 3; ++k) o.positions[i + k] += ca[k] - cb[k];
+  }
   viewer.addCloud(objsA, 0x4aa3ff);
   viewer.addCloud(objsB, 0xff9a3c);
   viewer.frame();

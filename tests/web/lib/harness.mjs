@@ -19,6 +19,13 @@ const { chromium } = createRequire(join(repoRoot, 'web/package.json'))('playwrig
 export const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
 export const ADMIN = { username: 'admin', password: 'browser-test-password-1' };
 
+// Runs `grasplab args...` to completion (bounded); throws on failure.
+export function runGrasplab(args, timeoutMs = 120000) {
+  const r = spawnSync(grasplabBin(), args, { encoding: 'utf8', timeout: timeoutMs });
+  if (r.status !== 0) throw new Error(`grasplab ${args.join(' ')} failed (${r.status}): ${r.stderr}`);
+  return r.stdout;
+}
+
 export function grasplabBin() {
   const bin = process.env.GRASPLAB_BIN;
   if (!bin || !existsSync(bin)) throw new Error(`GRASPLAB_BIN must name the grasplab binary (got ${bin})`);
@@ -43,8 +50,9 @@ export async function until(what, fn, timeoutMs = 15000, everyMs = 100) {
   throw new Error(`timed out after ${timeoutMs} ms waiting for ${what} (last: ${last instanceof Error ? last.message : JSON.stringify(last)})`);
 }
 
-// Starts the server; extraArgs are appended to `grasplab serve`.
-export async function startServer(extraArgs = []) {
+// Starts the server; extraArgs are appended to `grasplab serve`; prepare(db)
+// runs after the admin is created and before the server starts (seeding).
+export async function startServer(extraArgs = [], prepare = null) {
   const bin = grasplabBin();
   const dir = mkdtempSync(join(tmpdir(), 'grasplab-web-'));
   const db = join(dir, 'grasplab.db');
@@ -54,6 +62,7 @@ export async function startServer(extraArgs = []) {
     timeout: 60000,
   });
   if (mk.status !== 0) throw new Error(`admin create-user failed: ${mk.stderr}`);
+  if (prepare) await prepare(db, bin);
   const proc = spawn(bin, ['serve', '--db', db, '--listen', '127.0.0.1:0', '--web-root', webRoot, '--kdf', 'min', ...extraArgs], { stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   let err = '';
