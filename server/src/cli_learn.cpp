@@ -98,8 +98,10 @@ const std::vector<Sub>& subcommands() {
        "  --db FILE             database\n"
        "  --label L             only models with this label\n"
        "  --model ID            only this model\n"
-       "  --trials N            at most N trials per model, 1..100000 (default 100000)\n"
-       "  --max-grasps K        train a seeded subset of K grasps per model (default all)\n"
+       "  --trials N            at most N trials per model, 1..100000 (default 300)\n"
+       "  --max-grasps K        train a seeded subset of K grasps per model, 0 = all\n"
+       "                        (default 12: with epsilon x0.975 per trial the expected number\n"
+       "                        of exploring trials is at most 40, so 3 x K should stay below)\n"
        "  --seed S              (default 1)\n",
        {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed"},
        {}},
@@ -474,6 +476,8 @@ int cmd_recognise(const Args& a) {
 
 int cmd_train_grasps(const Args& a) {
   trials::TrainGraspsParams p;
+  p.training.max_trials = 300;
+  p.max_grasps = 12;
   if (auto it = a.values.find("--label"); it != a.values.end()) p.label = it->second;
   if (a.values.count("--model")) {
     std::int64_t id = 0;
