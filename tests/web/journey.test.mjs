@@ -24,6 +24,7 @@ let studyId;
 let links = [];
 let demoLabel = 'my test object';
 let scorePage;
+let scoreSessionId;
 
 before(async () => {
   server = await startServer(serveArgs);
@@ -111,6 +112,7 @@ test('score participant: frames change, mouse drag moves the gripper, reconnecti
 
 test('researcher: the live session on the dashboard and in the viewer', async () => {
   const sessionId = await P.gl(scorePage, 'g.state.sessionId');
+  scoreSessionId = sessionId;
   // cameras render when the scene changes: the participant turns the head to and fro meanwhile
   let watching = true;
   const jiggle = (async () => {
@@ -156,8 +158,9 @@ test('score participant: pick up, label, place in the highlighted section; the s
   await screenshot(page, 'participant-placed');
 });
 
-test('researcher: the demonstration is in the browser with its label', async () => {
+test('researcher: the demonstration is in the browser with its label; the event log has the pickup', async () => {
   await R.findDemonstration(rpage, studyId, demoLabel);
+  await R.eventLog(rpage, scoreSessionId, ['pickup_succeeded', 'label_requested']);
 });
 
 test('full-feedback participant: a phrase after the pickup, the end page at the end of the session', async () => {

@@ -104,3 +104,16 @@ export async function exportStudy(page, studyId) {
   await screenshot(page, 'researcher-study-after');
   return bytes.length;
 }
+
+// The event log page of a session lists the given event types; the type
+// filter narrows the table.
+export async function eventLog(page, sessionId, types) {
+  await page.goto(page.url().replace(/#.*$/, `#/events/${sessionId}`));
+  await page.waitForSelector('#event-log tbody tr');
+  const seen = await page.$$eval('#event-log tbody tr', (trs) => trs.map((t) => t.dataset.type));
+  for (const t of types) assert.ok(seen.includes(t), `event ${t} in the log (${seen.length} events)`);
+  await page.fill('input[name=type_filter]', types[0]);
+  const visible = await page.$$eval('#event-log tbody tr', (trs) => trs.filter((t) => !t.hidden).map((t) => t.dataset.type));
+  assert.ok(visible.length >= 1 && visible.every((t) => t.includes(types[0])));
+  await screenshot(page, 'researcher-event-log');
+}
