@@ -168,7 +168,10 @@ async function showEnd() {
   if (state.feedback !== 'none' && e.score != null) {
     setText($('end-score'), String(e.score));
     show($('end-score-line'), true);
-    try {
+    if (e.rank != null) {
+      setText($('end-rank'), `#${e.rank} of ${e.participants ?? e.rank}`);
+      show($('end-rank-line'), true);
+    } else try {
       const lb = await get(`/api/studies/${studyId}/leaderboard?limit=100`);
       const me = lb.leaderboard.find((r) => r.you);
       setText($('end-rank'), me ? `#${me.rank} of ${lb.leaderboard.length}` : `not in the top ${lb.leaderboard.length}`);

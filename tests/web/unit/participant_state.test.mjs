@@ -50,6 +50,9 @@ test('session end carries score, measures and completion code; the clock reads z
   const s = run([start('score'), { type: 'session_end', reason: 'slot_ended', score: 240, measures: { successful_pickups: 3 }, completion_code: 'ABC123' }]);
   assert.equal(s.ended.completionCode, 'ABC123');
   assert.equal(s.ended.score, 240);
+  assert.equal(s.ended.rank, null);
+  const r = run([start('score'), { type: 'session_end', reason: 'slot_ended', score: 90, rank: 2, participants: 5 }]);
+  assert.deepEqual([r.ended.rank, r.ended.participants], [2, 5]);
   assert.equal(remainingAt(s, 5000), 0);
 });
 

@@ -109,6 +109,8 @@ export function applyMessage(state, msg, nowMs = Date.now()) {
         score: msg.score ?? null,
         measures: msg.measures ?? null,
         completionCode: msg.completion_code ?? null,
+        rank: Number.isInteger(msg.rank) ? msg.rank : null, // leaderboard standing, when the server sends it
+        participants: Number.isInteger(msg.participants) ? msg.participants : null,
       };
       s.labelRequest = null;
       s.remainingMs = 0;
