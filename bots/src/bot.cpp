@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <map>
 #include <memory>
@@ -52,7 +53,7 @@ ProfileParams profile_params(Profile p) {
       q.aim_sigma_xy = 0.002;
       q.aim_sigma_z = 0.002;
       q.aim_sigma_yaw = 0.03;
-      q.speed = 0.30;
+      q.speed = 0.45;
       q.hesitation_min = 0.0;
       q.hesitation_max = 0.2;
       q.retries = 2;
@@ -65,7 +66,7 @@ ProfileParams profile_params(Profile p) {
       q.aim_sigma_xy = 0.009;
       q.aim_sigma_z = 0.006;
       q.aim_sigma_yaw = 0.15;
-      q.speed = 0.22;
+      q.speed = 0.32;
       q.hesitation_min = 0.1;
       q.hesitation_max = 0.8;
       q.idle_probability = 0.05;
@@ -81,7 +82,7 @@ ProfileParams profile_params(Profile p) {
       q.aim_sigma_xy = 0.022;
       q.aim_sigma_z = 0.012;
       q.aim_sigma_yaw = 0.40;
-      q.speed = 0.15;
+      q.speed = 0.22;
       q.hesitation_min = 0.3;
       q.hesitation_max = 1.5;
       q.idle_probability = 0.12;
@@ -305,9 +306,18 @@ class LiveBot {
       }
       clouds_ = std::move(*objs);
       ++clouds_seq_;
+      clouds_at_ = m.received;
       return;
     }
     if (!live::decode_camera_frame(m.data)) note_error("undecodable camera frame");
+  }
+
+  void trace(const std::string& what) {
+    if (!opt_.verbose || !opt_.log) return;
+    char t[32];
+    std::snprintf(t, sizeof t, "%6.1fs ",
+                  std::chrono::duration<double>(Steady::now() - session_t0_).count());
+    opt_.log((opt_.name.empty() ? std::string("bot") : opt_.name) + ": " + t + what);
   }
 
   void note_error(const std::string& what) {
@@ -370,13 +380,15 @@ class LiveBot {
   bool set_target(const std::string& arm, const Eigen::Isometry3d& pose) {
     const Eigen::Isometry3d t = clamp_to_workspace(pose);
     target_[arm_index(arm)] = t;
+    last_motion_at_ = Steady::now();
     std::optional<json> r = request(target_command(arm, t));
     return r && jstr(*r, "type") == "ack" && jbool(*r, "reachable", true);
   }
 
   // Drags the marker from its last target to `to` at the profile's speed;
   // returns whether the final pose was reachable.
-  bool drag(const std::string& arm, const Eigen::Isometry3d& to, double speed_scale = 1.0) {
+  bool drag(const std::string& arm, const Eigen::Isometry3d& to, double speed_scale = 1.0,
+            bool settle = true) {
     const double speed = std::max(0.03, prof_.speed * speed_scale);
     const double step = speed / kCommandRateHz;
     const std::vector<Eigen::Isometry3d> path =
@@ -391,7 +403,7 @@ class LiveBot {
       const double wait = std::chrono::duration<double>(tick - Steady::now()).count();
       if (wait > 0) pause(wait);
     }
-    wait_still(arm);
+    if (settle) wait_still(arm);
     return reachable;
   }
 
@@ -417,7 +429,7 @@ class LiveBot {
             return true;
           // no change reported for a while and the last report was at rest
           return !arms_[k].moving &&
-                 Steady::now() - std::max(t0, arms_[k].updated) > std::chrono::milliseconds(700);
+                 Steady::now() - std::max(t0, arms_[k].updated) > std::chrono::milliseconds(350);
         },
         timeout_s);
   }
@@ -436,6 +448,7 @@ class LiveBot {
   }
 
   bool gripper(const std::string& arm, bool close) {
+    last_motion_at_ = Steady::now();
     std::optional<json> r =
         request({{"type", "gripper"}, {"arm", arm}, {"action", close ? "close" : "open"}});
     return r && jstr(*r, "type") == "ack";
@@ -460,20 +473,38 @@ class LiveBot {
 
   // ---- the task loop -------------------------------------------------------
   void task_loop() {
-    std::vector<Eigen::Vector3d> given_up;
+    std::vector<Eigen::Vector3d> given_up, moved_from;
     for (int task = 0; task < 10'000 && alive(); ++task) {
       std::uniform_real_distribution<double> u(0.0, 1.0);
       if (u(rng_) < prof_.idle_probability) {
         std::uniform_real_distribution<double> idle(prof_.idle_min, prof_.idle_max);
         pause(idle(rng_));
       }
-      // fresh clouds: published once the scene settled after the last task
-      const std::uint64_t seen = clouds_seq_;
-      pump_until([&] { return clouds_seq_ > seen || (task == 0 && clouds_seq_ > 0); }, 6.0);
+      // fresh clouds: published once the scene settled after the last move
+      const bool fresh =
+          pump_until([&] { return clouds_seq_ > 0 && clouds_at_ > last_motion_at_; }, 2.5);
+      // a fresh view shows where things are now; an old one still shows
+      // objects the bot has since moved: a person would not reach for those
+      if (fresh) moved_from.clear();
+      if (!fresh) {
+        std::uint64_t v = 0;
+        {
+          std::lock_guard lock(watch_.mu);
+          v = watch_.last_version;
+        }
+        trace("no fresh clouds, using the last (arms moving: " + std::to_string(arms_[0].moving) +
+              "/" + std::to_string(arms_[1].moving) + ", closed " +
+              std::to_string(arms_[0].closed) + "/" + std::to_string(arms_[1].closed) +
+              ", scene version " + std::to_string(v) + ")");
+      } else {
+        trace("fresh clouds");
+      }
       if (!alive()) break;
       std::vector<SeenObject> objects = seen_objects(clouds_);
       std::erase_if(objects, [&](const SeenObject& o) {
         for (const Eigen::Vector3d& g : given_up)
+          if ((g - o.centroid).head<2>().norm() < 0.04) return true;
+        for (const Eigen::Vector3d& g : moved_from)
           if ((g - o.centroid).head<2>().norm() < 0.04) return true;
         return false;
       });
@@ -484,8 +515,14 @@ class LiveBot {
       }
       std::uniform_int_distribution<std::size_t> pick(0, objects.size() - 1);
       const SeenObject& object = objects[pick(rng_)];
+      trace("object at (" + std::to_string(object.centroid.x()) + ", " +
+            std::to_string(object.centroid.y()) + "), " +
+            std::to_string(object.cloud.points.size()) + " points, of " +
+            std::to_string(objects.size()) + " seen");
       hesitate();
+      const Eigen::Vector3d picked_at = object.centroid;
       const int outcome = pick_up(object);
+      if (outcome > 0) moved_from.push_back(picked_at);
       if (outcome < 0) {
         given_up.push_back(object.centroid);
         if (given_up.size() > 8) given_up.erase(given_up.begin());
@@ -526,6 +563,8 @@ class LiveBot {
   // One grasp attempt. 1 picked, -1 unreachable, -2 failed pickup, 0 over.
   int attempt(const GraspCandidate& c, const SeenObject& object) {
     const std::string& arm = c.arm;
+    trace("attempt: " + c.kind + " grasp, tilt " + std::to_string(c.tilt) + ", width " +
+          std::to_string(c.width) + ", " + arm + " arm");
     Eigen::Isometry3d grasp =
         perturb_grasp(c.grasp, prof_.aim_sigma_xy, prof_.aim_sigma_z, prof_.aim_sigma_yaw, rng_);
     // keep the fingertips above the table top
@@ -535,11 +574,13 @@ class LiveBot {
     Eigen::Isometry3d above = pre;
     above.translation().z() = std::max(pre.translation().z(), kTableTopZ + 0.30);
     gripper(arm, false);
-    if (!drag(arm, above, 1.3)) {
+    if (!drag(arm, above, 1.5, false)) {
+      trace("above unreachable");
       ++c_.unreachable;
       return alive() ? -1 : 0;
     }
     if (!drag(arm, pre)) {
+      trace("pre-grasp unreachable");
       ++c_.unreachable;
       return alive() ? -1 : 0;
     }
@@ -547,6 +588,7 @@ class LiveBot {
     const bool reach = drag(arm, grasp, 0.5);
     if (!alive()) return 0;
     if (!reach) {
+      trace("grasp unreachable");
       ++c_.unreachable;
       drag(arm, above, 1.3);
       return -1;
@@ -558,8 +600,10 @@ class LiveBot {
     Eigen::Isometry3d up = grasp;
     up.translation().z() += 0.15;
     drag(arm, up, 0.7);
+    trace("closed and lifted");
     std::optional<TaskEvent> e =
         wait_event({"pickup_succeeded", "pickup_failed", "session_end"}, mark, 4.0);
+    trace(e ? e->type : std::string("no pickup event"));
     if (!e || e->type != "pickup_succeeded") {
       if (!alive()) return 0;
       gripper(arm, false);
@@ -581,6 +625,7 @@ class LiveBot {
     }
     std::optional<TaskEvent> target =
         wait_event({"placement_target", "session_end"}, before_label, 5.0);
+    trace("label '" + label + "'" + (target ? ", target " + target->body.dump() : ""));
     if (!target || target->type != "placement_target") return alive() ? 1 : 0;
     place(arm, grasp, object, static_cast<int>(jint(target->body, "section", 0)));
     return 1;
@@ -603,18 +648,39 @@ class LiveBot {
     Eigen::Isometry3d carry = target_[arm_index(arm)];
     carry.translation().z() = std::max(carry.translation().z(), kTableTopZ + hold_height + 0.15);
     hesitate();
-    drag(arm, carry, 0.8);
+    drag(arm, carry, 1.0, false);
     Eigen::Isometry3d over = carry;
     over.translation().x() = spot.x();
     over.translation().y() = spot.y();
-    drag(arm, over, 0.8);
+    if (!drag(arm, over, 1.0)) {
+      // out of the arm's reach: the section's corner nearest the arm's shoulder
+      const double shoulder_y = arm == "left" ? 0.19 : -0.19;
+      const double m = 0.04;
+      spot = {std::clamp(0.0, b.x_min + m, b.x_max - m),
+              std::clamp(shoulder_y, b.y_min + m, b.y_max - m)};
+      over.translation().x() = spot.x();
+      over.translation().y() = spot.y();
+      const bool reach = drag(arm, over, 0.8);
+      trace(std::string("placement spot unreachable, nearer corner ") +
+            (reach ? "reachable" : "unreachable too"));
+    }
     Eigen::Isometry3d down = over;
     down.translation().z() = release_z;
     drag(arm, down, 0.5);
     wait_sim(0.3);
     const std::uint64_t mark = event_seq_;
     gripper(arm, false);
-    wait_event({"placement_succeeded", "placement_failed", "session_end"}, mark, 8.0);
+    // lift the open gripper away at once: fingers still touching a released
+    // object keep the lab from judging it at rest
+    wait_sim(0.4);
+    Eigen::Isometry3d away = target_[arm_index(arm)];
+    away.translation().z() += 0.12;
+    drag(arm, away, 1.0, false);
+    std::optional<TaskEvent> placed =
+        wait_event({"placement_succeeded", "placement_failed", "session_end"}, mark, 6.0);
+    trace("released over (" + std::to_string(spot.x()) + ", " + std::to_string(spot.y()) +
+          ") at z " + std::to_string(release_z) + ": " +
+          (placed ? placed->body.dump() : std::string("no placement event")));
   }
 
   void retreat_home() {
@@ -624,8 +690,9 @@ class LiveBot {
       if (arms_[k].closed) gripper(arm, false);
       Eigen::Isometry3d up = target_[k];
       up.translation().z() = std::max(up.translation().z(), kTableTopZ + 0.30);
-      drag(arm, up, 1.3);
-      drag(arm, home_[k], 1.5);
+      drag(arm, up, 1.5, false);
+      drag(arm, home_[k], 1.8);
+      trace(std::string(arm) + " arm home");
     }
   }
 
@@ -693,6 +760,7 @@ class LiveBot {
   std::deque<TaskEvent> events_;
   std::uint64_t event_seq_ = 0, state_seq_ = 0, clouds_seq_ = 0;
   std::vector<live::FrameObject> clouds_;
+  Steady::time_point clouds_at_{}, last_motion_at_{};
   double sim_time_ = 0;
   ArmState arms_[2];
   Eigen::Isometry3d home_[2] = {Eigen::Isometry3d::Identity(), Eigen::Isometry3d::Identity()};

@@ -157,6 +157,7 @@ const char* kBotHelp =
     "  --seed S                random seed (default 1)\n"
     "  --fps F                 head camera fps 1..30 (default 15)\n"
     "  --quiet                 no progress lines on stderr\n"
+    "  --verbose               every step of every bot on stderr\n"
     "Only loopback addresses are accepted.\n";
 
 }  // namespace
@@ -171,7 +172,7 @@ int bot_main(int argc, char** argv) {
          {"--url", "--link", "--links-file", "--user", "--study", "--researcher", "--count",
           "--minutes", "--profile", "--label-errors", "--seed", "--fps", "--password-file",
           "--researcher-password-file"},
-         {"--quiet"});
+         {"--quiet", "--verbose"});
   if (!a.error.empty()) return usage_error("bot", a.error);
   Result<Endpoint> ep = parse_loopback_url(a.str("--url"));
   if (!ep) return usage_error("bot", ep.error().to_string());
@@ -241,6 +242,7 @@ int bot_main(int argc, char** argv) {
       o.max_queue_wait_s = minutes * 60;
       o.name = "bot" + std::to_string(i + 1);
       if (!quiet) o.log = log_line;
+      o.verbose = a.has("--verbose");
       reports[i] = run_bot(o);
     });
   for (std::thread& t : threads) t.join();
@@ -278,7 +280,8 @@ const char* kCrowdHelp =
     "  --profiles a,b,c              profiles, balanced within each condition\n"
     "                                (default expert,average,novice)\n"
     "  --label-errors R              label mistake rate 0..1 for every bot\n"
-    "  --seed S, --fps F, --minutes M (bound of the whole run, default 120), --quiet\n";
+    "  --seed S, --fps F, --minutes M (bound of the whole run, default 120), --quiet,\n"
+    "  --verbose (every step of every bot)\n";
 
 }  // namespace
 
@@ -292,7 +295,7 @@ int crowd_main(int argc, char** argv) {
          {"--url", "--researcher", "--researcher-password-file", "--db", "--sim-speed", "--study",
           "--participants", "--per-condition", "--session-seconds", "--environments",
           "--concurrency", "--profiles", "--label-errors", "--seed", "--fps", "--minutes"},
-         {"--quiet"});
+         {"--quiet", "--verbose"});
   if (!a.error.empty()) return usage_error("crowd", a.error);
   CrowdOptions o;
   o.study_id = static_cast<std::int64_t>(a.num("--study", 0, 0, 9e15));
@@ -318,6 +321,7 @@ int crowd_main(int argc, char** argv) {
     if (o.profiles.empty()) return usage_error("crowd", "--profiles is empty");
   }
   if (!a.has("--quiet")) o.log = log_line;
+  o.verbose = a.has("--verbose");
 #ifdef GRASPLAB_BOTS_WITH_LAB
   std::unique_ptr<LabHost> host;
 #endif

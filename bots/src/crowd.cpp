@@ -176,6 +176,7 @@ Result<CrowdReport> run_crowd(const CrowdOptions& opt) {
         b.max_queue_wait_s = budget_s;
         b.name = "bot" + std::to_string(i + 1);
         b.log = opt.log;
+        b.verbose = opt.verbose;
         b.stop = &stop;
         BotReport r = run_bot(b);
         if (!r.status) log(b.name + ": " + r.status.error().to_string());

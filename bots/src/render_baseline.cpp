@@ -29,7 +29,8 @@ double bare_render_encode_fps(int threads, double seconds, int quality) {
       for (int i = 0; i < 60'000 && !go; ++i)
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
       if (failed) return;
-      const auto until = Steady::now() + std::chrono::duration_cast<Steady::duration>(std::chrono::duration<double>(seconds));
+      const auto until = Steady::now() + std::chrono::duration_cast<Steady::duration>(
+                                             std::chrono::duration<double>(seconds));
       for (int i = 0; i < 1'000'000 && Steady::now() < until; ++i) {
         if (!(*env)->render_jpeg(sim::CameraId::kHead, quality)) return;
         ++frames;

@@ -170,12 +170,13 @@ struct WsClient::Impl {
     if (closing) return;
     closing = true;
     // a close frame may not overlap a pending write; Beast queues it
-    ws.async_close(websocket::close_reason(static_cast<websocket::close_code>(c), why.substr(0, 120)),
-                   [this, c, why](beast::error_code) {
-                     finish(c, why);
-                     beast::error_code ignored;
-                     beast::get_lowest_layer(ws).socket().close(ignored);
-                   });
+    ws.async_close(
+        websocket::close_reason(static_cast<websocket::close_code>(c), why.substr(0, 120)),
+        [this, c, why](beast::error_code) {
+          finish(c, why);
+          beast::error_code ignored;
+          beast::get_lowest_layer(ws).socket().close(ignored);
+        });
   }
 };
 

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -193,6 +195,10 @@ TEST(Crowd, ShortRunRecordsLabelledDemonstrationsExpertsBeatNovicesConditionsBal
   o.profiles = {Profile::kExpert, Profile::kNovice};
   o.seed = 5;
   o.max_minutes = 4;
+  o.log = [](const std::string& s) {
+    const double t = std::chrono::duration<double>(Steady::now().time_since_epoch()).count();
+    std::fprintf(stderr, "[%.1f] %s\n", std::fmod(t, 1000.0), s.c_str());
+  };
   Result<CrowdReport> r = run_crowd(o);
   ASSERT_TRUE(r.ok()) << r.error().to_string();
   std::printf("%s", r->text().c_str());

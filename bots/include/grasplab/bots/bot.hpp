@@ -89,6 +89,7 @@ struct BotOptions {
   std::function<Profile(std::int64_t condition_id)> profile_for_condition;
   std::string name;                             // for log lines
   std::function<void(const std::string&)> log;  // optional, called from the bot's thread
+  bool verbose = false;                         // log every step of the task loop (needs log)
   const std::atomic<bool>* stop = nullptr;      // optional: set to end the bot early
 };
 

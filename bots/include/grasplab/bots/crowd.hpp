@@ -33,6 +33,7 @@ struct CrowdOptions {
   int camera_fps = 15;
   double max_minutes = 120;  // hard bound for the whole run
   std::function<void(const std::string&)> log;
+  bool verbose = false;  // every bot logs every step
 };
 
 struct ConditionSummary {
