@@ -79,9 +79,9 @@ ProfileParams profile_params(Profile p) {
       q.placement_sigma = 0.03;
       break;
     case Profile::kNovice:
-      q.aim_sigma_xy = 0.022;
-      q.aim_sigma_z = 0.012;
-      q.aim_sigma_yaw = 0.40;
+      q.aim_sigma_xy = 0.035;
+      q.aim_sigma_z = 0.015;
+      q.aim_sigma_yaw = 0.60;
       q.speed = 0.22;
       q.hesitation_min = 0.3;
       q.hesitation_max = 1.5;
@@ -553,6 +553,9 @@ class LiveBot {
       if (r == -2) {
         ++failures;  // closed on nothing or dropped it
         if (failures > prof_.retries) return -1;
+        // the failed grasp may have pushed the object: without a newer view
+        // of the table a retry would aim at where it was
+        if (!pump_until([&] { return clouds_at_ > last_motion_at_; }, 1.5)) return -1;
         hesitate();
       }
       // r == -1: unreachable, try the next candidate
