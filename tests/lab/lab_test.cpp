@@ -178,7 +178,8 @@ double sim_time(WsTestClient& ws) {
 
 void wait_sim(WsTestClient& ws, double seconds) {
   const double t0 = sim_time(ws);
-  for (int i = 0; i < 20000 && sim_time(ws) < t0 + seconds; ++i) std::this_thread::sleep_for(2ms);
+  // heartbeats count against the command rate limit (60/s): ask every 20 ms
+  for (int i = 0; i < 3000 && sim_time(ws) < t0 + seconds; ++i) std::this_thread::sleep_for(20ms);
 }
 
 json move(WsTestClient& ws, sim::Arm arm, const Eigen::Isometry3d& pose, double seconds) {
@@ -356,6 +357,10 @@ void participant_task(const std::string& feedback) {
   EXPECT_EQ((*end)["completion_code"], fin.j()["completion_code"]);
   if (scored) {
     EXPECT_EQ((*end)["score"], 150);
+    EXPECT_EQ((*end)["rank"], 1);  // the only participant of the study
+    EXPECT_EQ((*end)["participants"], 1);
+  } else {
+    EXPECT_FALSE(end->contains("rank"));
   }
   EXPECT_TRUE(ws->wait_closed());
   EXPECT_EQ(ws->close_code(), server::kWsCloseSessionEnded);
@@ -409,9 +414,15 @@ TEST(LiveLab, SlotEndClosesTheSessionWithItsCompletionCode) {
   EXPECT_EQ(stored->status, storage::SessionStatus::completed);
   ASSERT_TRUE(stored->completion_code.has_value());
   EXPECT_EQ(*stored->completion_code, code);
-  Reply links = lab.researcher->get("/api/studies/" + std::to_string(study) + "/links");
-  ASSERT_EQ(links.status, 200);
-  EXPECT_EQ(links.j()["links"][0]["completion_code"], code);
+  // the link gets it when the App has stored the end (the lab's control thread)
+  json link_code;
+  for (int i = 0; i < 500 && !link_code.is_string(); ++i) {
+    Reply links = lab.researcher->get("/api/studies/" + std::to_string(study) + "/links");
+    ASSERT_EQ(links.status, 200);
+    link_code = links.j()["links"][0]["completion_code"];
+    if (!link_code.is_string()) std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_EQ(link_code, code);
   // a new connection is refused: the session is over
   int status = 0;
   EXPECT_FALSE(lab.connect(p.cookie, "/ws", &status));
@@ -559,7 +570,7 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
   }
   // the bucket refills; commands that found the worker's queue full were
   // answered "busy" and a retry shortly after goes through
-  lab.clock.advance_ms(5'000);
+  std::this_thread::sleep_for(200ms);  // wall time refills the bucket
   std::optional<json> hb;
   for (int i = 0; i < 100; ++i) {
     hb = wa->request({{"type", "heartbeat"}});
@@ -621,7 +632,6 @@ TEST(LiveLab, AClientThatNeverReadsStaysBoundedAndOthersKeepTheirFrames) {
       busy.send(json{{"type", "head"}, {"id", id++}, {"pan_steps", pan}, {"tilt_steps", 0}});
       pan = -pan;
       std::this_thread::sleep_for(100ms);
-      lab.clock.advance_ms(100);  // refills the command buckets
     }
     return wg->binary_count(1) - n0;
   };

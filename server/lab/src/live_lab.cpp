@@ -246,6 +246,24 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     return std::nullopt;
   }
 
+  // Rank of `score` among the best scores of the study's other
+  // participants (ties share the better rank).
+  json standing(std::int64_t study_id, std::int64_t user_id, std::int64_t score) {
+    std::lock_guard lock(reader_mu);
+    auto rows = reader->sessions().leaderboard(study_id, 1000);
+    if (!rows) return nullptr;
+    std::int64_t better = 0, others = 0, own_best = score;
+    for (const auto& [uid, best] : *rows) {
+      if (uid == user_id) {
+        own_best = std::max(own_best, best);
+        continue;
+      }
+      ++others;
+      if (best > score) ++better;
+    }
+    return {{"rank", better + 1}, {"participants", others + 1}, {"best_score", own_best}};
+  }
+
   Result<std::shared_ptr<server::WsHandler>> open(const server::HttpRequest& req,
                                                   std::shared_ptr<server::WsChannel> channel);
   void detach(LiveHandler* handler, std::int64_t environment_id);
@@ -268,7 +286,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   void bind(live::EnvironmentWorker& worker, live::SessionRole role) {
     live::SessionOptions so;
     so.role = role;
-    so.clock = lab_->clock;
+    so.clock = nullptr;  // command rate limits are about wall time, not the session clock
     std::weak_ptr<server::WsChannel> ch = channel_;
     const bool spectator = role == live::SessionRole::kSpectator;
     auto camera = std::make_shared<std::atomic<int>>(0);
@@ -491,6 +509,15 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
       }
       info.ends_at_ms = *deadline;
       info.completion_code = new_completion_code();
+      if (feedback != storage::FeedbackLevel::none) {
+        std::weak_ptr<Impl> weak = weak_from_this();
+        const std::int64_t study_id = session.study_id, user_id = session.user_id;
+        info.final_standing = [weak, study_id, user_id](std::int64_t score) -> json {
+          auto self = weak.lock();
+          if (!self) return nullptr;
+          return self->standing(study_id, user_id, score);
+        };
+      }
       env.first_session = false;
       env.session_id = session.id;
       env.completion_code = info.completion_code;
@@ -568,10 +595,14 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
       if (!list) return list.error();
       for (const auto& e : *list) ids.push_back(e.id);
     }
+    // an environment that cannot run here (e.g. an object set of another
+    // tool) is reported and stays off; the others serve
     for (std::int64_t id : ids) {
       std::lock_guard lock(impl->mu);
       auto env = impl->ensure_env_locked(id);
-      if (!env) return env.error();
+      if (!env)
+        impl->log("live lab: environment " + std::to_string(id) +
+                  " not started: " + env.error().to_string());
     }
   }
   return lab;

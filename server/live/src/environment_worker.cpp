@@ -568,7 +568,18 @@ struct EnvironmentWorker::Impl {
       for (auto& f : items) f();
     }
     json body = {{"reason", reason}, {"completion_code", session->completion_code}};
-    if (rules->level() != FeedbackLevel::none) body["score"] = rules->score();
+    if (rules->level() != FeedbackLevel::none) {
+      body["score"] = rules->score();
+      if (session->final_standing) {
+        try {
+          json standing = session->final_standing(rules->score());
+          if (standing.is_object())
+            for (auto& [k, v] : standing.items()) body[k] = v;
+        } catch (const std::exception&) {
+          // no rank then; the session still ends
+        }
+      }
+    }
     const StudyMeasures& m = rules->measures();
     body["measures"] = {{"successful_pickups", m.successful_pickups},
                         {"failed_pickups", m.failed_pickups},

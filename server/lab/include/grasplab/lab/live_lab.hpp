@@ -78,8 +78,9 @@ struct EnvironmentLiveStatus {
 class LiveLab {
  public:
   // Opens the lab's database connections and (start_all) the workers of
-  // every environment. Errors: invalid_argument (option named), storage and
-  // simulator errors (environment named).
+  // every environment; one that cannot start (unknown object set ...) is
+  // logged and left off (connecting to it gives its error). Errors:
+  // invalid_argument (option named), storage errors.
   static Result<std::unique_ptr<LiveLab>> start(server::App& app, LiveLabOptions options);
   ~LiveLab();  // stop()
   LiveLab(const LiveLab&) = delete;

@@ -26,6 +26,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "grasplab/core/clock.hpp"
 #include "grasplab/core/result.hpp"
 #include "grasplab/live/binary_frames.hpp"
@@ -62,6 +64,11 @@ struct SessionInfo {
   std::int64_t scene_state_version = 0;         // its storage version (optimistic save)
   std::int64_t ends_at_ms = 0;                  // slot end (Clock ms); 0 = no end
   std::string completion_code;                  // sent in session_end (placeholder from the caller)
+  // Score conditions: the participant's standing on the study's
+  // leaderboard with this final score, {"rank": 1-based, "participants": n},
+  // added to session_end. Called once on the worker thread at the end (a
+  // short database read); null = no rank.
+  std::function<nlohmann::json(std::int64_t final_score)> final_standing;
 };
 
 // A published frame: the complete binary WebSocket message (header + payload).
