@@ -21,13 +21,15 @@ echo "== web pages: build, unit tests, browser tests (headless Chromium) =="
 tests/web/run.sh build/server/grasplab
 
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
-  echo "== sanitizer build (ASan + UBSan): core, sim, perception and storage tests =="
+  echo "== sanitizer build (ASan + UBSan): core, sim, perception, storage and live-lab tests =="
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
   cmake --build build-asan -j "$jobs" --target core_tests core_pcd_tests sim_tests \
-    sim_perception_tests storage_tests
+    sim_perception_tests storage_tests lab_tests
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 -R '^(core|core_pcd|sim|sim_perception|storage)\.')
+  # the frame-rate comparison of the live lab means nothing in a Debug+ASan build
+  (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
+    -R '^(core|core_pcd|sim|sim_perception|storage|lab)\.' -E 'AClientThatNeverReads')
 fi
 echo "== all tests passed =="

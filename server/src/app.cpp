@@ -321,7 +321,8 @@ Status App::finish_participant_session(std::int64_t session_id, const std::strin
   auto lease = impl_->stores.acquire();
   auto s = lease->sessions().get(session_id);
   if (!s) return s.error();
-  if (s->status != storage::SessionStatus::active) return ok_status();
+  // the worker may have stored the end already (its own DbWriter); the
+  // link's code and the hand-off of the environment still happen here
   auto ended =
       finish_session(*impl_, *lease, *s, impl_->clock->now_ms(),
                      aborted ? storage::SessionStatus::aborted : storage::SessionStatus::completed,

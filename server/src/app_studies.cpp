@@ -515,7 +515,10 @@ Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Stor
   if (!ended) return ended.error();
   if (s.link_id && ended->completion_code)
     (void)db.schedule().set_link_completion_code(*s.link_id, *ended->completion_code);
-  app.release_environment(db, s.environment_id);
+  // free the environment only if this session still holds it (a late second
+  // end must not take it from the next participant)
+  if (app.environments.held_by(s.id) == s.environment_id)
+    app.release_environment(db, s.environment_id);
   return ended;
 }
 

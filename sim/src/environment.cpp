@@ -18,17 +18,17 @@ namespace grasplab::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kLiftHeight = 0.05;          // m: pickup success threshold above the table
-constexpr double kRestLinear = 0.01;          // m/s: below this an object counts as still
-constexpr double kRestAngular = 0.05;         // rad/s
-constexpr double kRestSeconds = 0.5;          // s still before "at rest"
-constexpr double kSettleSeconds = 0.15;       // s the fingers must be still to finish a motion
-constexpr std::uint16_t kRobotLabel = 0xffff; // label of robot pixels (self-filtered)
+constexpr double kLiftHeight = 0.05;           // m: pickup success threshold above the table
+constexpr double kRestLinear = 0.01;           // m/s: below this an object counts as still
+constexpr double kRestAngular = 0.05;          // rad/s
+constexpr double kRestSeconds = 0.5;           // s still before "at rest"
+constexpr double kSettleSeconds = 0.15;        // s the fingers must be still to finish a motion
+constexpr std::uint16_t kRobotLabel = 0xffff;  // label of robot pixels (self-filtered)
 constexpr int kStateVersion = 1;
 // m between object footprints when placed: more than the segmentation's
 // cluster distance, so neighbours never merge into one cluster
 constexpr double kPlacementGap = 0.045;
-constexpr double kDefaultHeadTilt = 1.05;     // rad: the head looks down at the table
+constexpr double kDefaultHeadTilt = 1.05;  // rad: the head looks down at the table
 
 using Iso = Eigen::Isometry3d;
 
@@ -40,24 +40,24 @@ Iso translation(double x, double y, double z) {
 
 // Per-arm event detection state (paper: pickups, failures, placements).
 struct ArmEvents {
-  bool closed = false;           // last command
-  bool motion_done = true;       // the last open/close finished
-  double still_since = 0;        // s, fingers not moving since
+  bool closed = false;      // last command
+  bool motion_done = true;  // the last open/close finished
+  double still_since = 0;   // s, fingers not moving since
   double last_opening = 0.09;
-  double close_tool_z = 0;       // tool height when the close finished
-  bool attempt_open = false;     // a close happened and has not been judged
-  int held = -1;                 // object index held by both fingers
-  int picked = -1;               // object picked up (success reported)
+  double close_tool_z = 0;    // tool height when the close finished
+  bool attempt_open = false;  // a close happened and has not been judged
+  int held = -1;              // object index held by both fingers
+  int picked = -1;            // object picked up (success reported)
   double lost_contact_since = -1;
   bool beyond_table = false;
 };
 
 struct ArmState {
   ArmJoints q{};
-  Iso tool = Iso::Identity();       // current tool frame
-  Iso goal = Iso::Identity();       // reachable goal the tool moves to
-  ArmJoints q_goal{};               // joints that put the tool at goal
-  bool joint_mode = false;          // following q_goal in joint space
+  Iso tool = Iso::Identity();  // current tool frame
+  Iso goal = Iso::Identity();  // reachable goal the tool moves to
+  ArmJoints q_goal{};          // joints that put the tool at goal
+  bool joint_mode = false;     // following q_goal in joint space
   bool moving = false;
   ArmEvents ev;
 };
@@ -69,8 +69,7 @@ std::vector<Eigen::Vector3d> gripper_corners(const GripperGeometry& g, double op
   for (int side : {1, -1})
     for (double x : {x0, x1})
       for (double y : {opening / 2, opening / 2 + g.finger_thickness})
-        for (double z : {-g.finger_height / 2, g.finger_height / 2})
-          c.emplace_back(x, side * y, z);
+        for (double z : {-g.finger_height / 2, g.finger_height / 2}) c.emplace_back(x, side * y, z);
   for (double x : {x0 - 0.08, x0})
     for (double y : {-0.045, 0.045})
       for (double z : {-0.025, 0.025}) c.emplace_back(x, y, z);
@@ -92,7 +91,8 @@ Result<Iso> pose_from_json(const nlohmann::json& j, const std::string& field) {
     const nlohmann::json& e = i < 3 ? j["p"][i] : j["q"][i - 3];
     if (!e.is_number()) return make_error("invalid_argument", "pose values must be numbers", field);
     v[i] = e.get<double>();
-    if (!std::isfinite(v[i])) return make_error("invalid_argument", "pose values must be finite", field);
+    if (!std::isfinite(v[i]))
+      return make_error("invalid_argument", "pose values must be finite", field);
   }
   Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);
   if (q.norm() < 1e-6) return make_error("invalid_argument", "zero quaternion", field);
@@ -106,26 +106,40 @@ Result<Iso> pose_from_json(const nlohmann::json& j, const std::string& field) {
 
 std::string_view to_string(SimEventType t) {
   switch (t) {
-    case SimEventType::kGripperClosed: return "gripper_closed";
-    case SimEventType::kGripperOpened: return "gripper_opened";
-    case SimEventType::kPickupSucceeded: return "pickup_succeeded";
-    case SimEventType::kPickupFailed: return "pickup_failed";
-    case SimEventType::kObjectReleased: return "object_released";
-    case SimEventType::kObjectAtRest: return "object_at_rest";
-    case SimEventType::kHeldBeyondTable: return "held_beyond_table";
-    case SimEventType::kHeldOverTable: return "held_over_table";
-    case SimEventType::kObjectBroken: return "object_broken";
-    case SimEventType::kPartDetached: return "part_detached";
-    case SimEventType::kSimulationReset: return "simulation_reset";
+    case SimEventType::kGripperClosed:
+      return "gripper_closed";
+    case SimEventType::kGripperOpened:
+      return "gripper_opened";
+    case SimEventType::kPickupSucceeded:
+      return "pickup_succeeded";
+    case SimEventType::kPickupFailed:
+      return "pickup_failed";
+    case SimEventType::kObjectReleased:
+      return "object_released";
+    case SimEventType::kObjectAtRest:
+      return "object_at_rest";
+    case SimEventType::kHeldBeyondTable:
+      return "held_beyond_table";
+    case SimEventType::kHeldOverTable:
+      return "held_over_table";
+    case SimEventType::kObjectBroken:
+      return "object_broken";
+    case SimEventType::kPartDetached:
+      return "part_detached";
+    case SimEventType::kSimulationReset:
+      return "simulation_reset";
   }
   return "unknown";
 }
 
 std::string_view to_string(CameraId c) {
   switch (c) {
-    case CameraId::kHead: return "head";
-    case CameraId::kLeftForearm: return "left_forearm";
-    case CameraId::kRightForearm: return "right_forearm";
+    case CameraId::kHead:
+      return "head";
+    case CameraId::kLeftForearm:
+      return "left_forearm";
+    case CameraId::kRightForearm:
+      return "right_forearm";
   }
   return "head";
 }
@@ -134,10 +148,10 @@ Result<CameraId> camera_from_string(std::string_view name) {
   if (name == "head") return CameraId::kHead;
   if (name == "left_forearm") return CameraId::kLeftForearm;
   if (name == "right_forearm") return CameraId::kRightForearm;
-  return make_error("invalid_argument",
-                    "unknown camera '" + std::string(name) +
-                        "' (expected head, left_forearm or right_forearm)",
-                    "camera");
+  return make_error(
+      "invalid_argument",
+      "unknown camera '" + std::string(name) + "' (expected head, left_forearm or right_forearm)",
+      "camera");
 }
 
 struct Environment::Impl {
@@ -154,7 +168,7 @@ struct Environment::Impl {
   std::uint64_t noise_counter = 0;
 
   // per object: released and waiting to come to rest
-  std::vector<double> rest_since;     // -1 = not tracking
+  std::vector<double> rest_since;  // -1 = not tracking
   std::vector<char> prev_broken, prev_detached;
 
   // rendering (created lazily on the owning thread)
@@ -179,7 +193,8 @@ struct Environment::Impl {
       return make_error("invalid_argument", "gripper_force_limit must be 1..200 N",
                         "gripper_force_limit");
     if (c.image_width < 16 || c.image_width > 1920 || c.image_height < 16 || c.image_height > 1080)
-      return make_error("invalid_argument", "image size must be 16..1920 x 16..1080", "image_width");
+      return make_error("invalid_argument", "image size must be 16..1920 x 16..1080",
+                        "image_width");
     if (c.cloud_stride < 1 || c.cloud_stride > 8)
       return make_error("invalid_argument", "cloud_stride must be 1..8", "cloud_stride");
     if (c.objects.size() > 64)
@@ -243,8 +258,10 @@ struct Environment::Impl {
     for (const Footprint* f : {&a, &b})
       for (int k = 0; k < 2; ++k) {
         const Eigen::Vector2d n = f->axis[k];
-        const double ra = a.half[0] * std::abs(a.axis[0].dot(n)) + a.half[1] * std::abs(a.axis[1].dot(n));
-        const double rb = b.half[0] * std::abs(b.axis[0].dot(n)) + b.half[1] * std::abs(b.axis[1].dot(n));
+        const double ra =
+            a.half[0] * std::abs(a.axis[0].dot(n)) + a.half[1] * std::abs(a.axis[1].dot(n));
+        const double rb =
+            b.half[0] * std::abs(b.axis[0].dot(n)) + b.half[1] * std::abs(b.axis[1].dot(n));
         best = std::max(best, std::abs(d.dot(n)) - ra - rb);
       }
     return best;
@@ -302,7 +319,8 @@ struct Environment::Impl {
         bool inside = true;
         for (int cx : {-1, 1})
           for (int cy : {-1, 1}) {
-            const Eigen::Vector2d c = f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
+            const Eigen::Vector2d c =
+                f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
             inside = inside && c.x() > tb.x_near + 0.01 && c.x() < tb.x_far - 0.01 &&
                      c.y() > tb.y_right + 0.01 && c.y() < tb.y_left - 0.01;
           }
@@ -313,11 +331,12 @@ struct Environment::Impl {
         bool visible = true;
         for (int cx : {-1, 1})
           for (int cy : {-1, 1}) {
-            const Eigen::Vector2d c = f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
+            const Eigen::Vector2d c =
+                f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
             const std::optional<Eigen::Vector2d> px =
                 project_world(head_k, head_pose, Eigen::Vector3d(c.x(), c.y(), tb.top_z));
-            visible = visible && px && px->x() > 4 && px->x() < head_k.width - 4 &&
-                      px->y() > 4 && px->y() < head_k.height - 4;
+            visible = visible && px && px->x() > 4 && px->x() < head_k.width - 4 && px->y() > 4 &&
+                      px->y() < head_k.height - 4;
           }
         if (!visible) continue;
         double sep = 1.0;
@@ -357,14 +376,16 @@ struct Environment::Impl {
   // --------------------------------------------------------------- control
   Result<ArmCommandReply> set_target(Arm arm, const Pose& target) {
     if (!target.frame.empty() && target.frame != kBaseFrame)
-      return make_error("invalid_argument", "gripper targets must be in base_link, not '" +
-                                                target.frame + "'", "frame");
+      return make_error("invalid_argument",
+                        "gripper targets must be in base_link, not '" + target.frame + "'",
+                        "frame");
     const char* axes[3] = {"position.x", "position.y", "position.z"};
     const double p[3] = {target.position.x, target.position.y, target.position.z};
     const double lo[3] = {config.workspace.min.x, config.workspace.min.y, config.workspace.min.z};
     const double hi[3] = {config.workspace.max.x, config.workspace.max.y, config.workspace.max.z};
     for (int k = 0; k < 3; ++k) {
-      if (!std::isfinite(p[k])) return make_error("invalid_argument", "not a finite number", axes[k]);
+      if (!std::isfinite(p[k]))
+        return make_error("invalid_argument", "not a finite number", axes[k]);
       if (p[k] < lo[k] || p[k] > hi[k])
         return make_error("out_of_range",
                           "outside the workspace [" + std::to_string(lo[k]) + ", " +
@@ -375,8 +396,10 @@ struct Environment::Impl {
       return make_error("invalid_argument", "not a finite number", "orientation");
     const Eigen::Quaterniond q = to_eigen(target.orientation);
     if (q.norm() < 0.5 || q.norm() > 2.0)
-      return make_error("invalid_argument", "orientation must be a unit quaternion (norm " +
-                                                std::to_string(q.norm()) + ")", "orientation");
+      return make_error(
+          "invalid_argument",
+          "orientation must be a unit quaternion (norm " + std::to_string(q.norm()) + ")",
+          "orientation");
     Iso goal = to_isometry(target);
     ArmCommandReply reply;
     // keep every finger and palm corner above the table top
@@ -455,7 +478,8 @@ struct Environment::Impl {
     for (int k = 0; k < kArmJoints; ++k) {
       dq[k] = s.q_goal[k] - s.q[k];
       if (lim.joint[k].continuous) dq[k] = std::remainder(dq[k], 2 * kPi);
-      if (std::abs(dq[k]) > 1e-12) frac = std::min(frac, lim.joint[k].velocity * dt / std::abs(dq[k]));
+      if (std::abs(dq[k]) > 1e-12)
+        frac = std::min(frac, lim.joint[k].velocity * dt / std::abs(dq[k]));
     }
     ArmJoints next;
     for (int k = 0; k < kArmJoints; ++k) next[k] = s.q[k] + frac * dq[k];
@@ -518,9 +542,9 @@ struct Environment::Impl {
         if (t - ev.still_since >= kSettleSeconds ||
             std::abs(gs.opening - gs.commanded_opening) < 0.0005) {
           ev.motion_done = true;
-          events.push_back(make_event(
-              ev.closed ? SimEventType::kGripperClosed : SimEventType::kGripperOpened, arm,
-              ev.held));
+          events.push_back(
+              make_event(ev.closed ? SimEventType::kGripperClosed : SimEventType::kGripperOpened,
+                         arm, ev.held));
           if (ev.closed) {
             ev.close_tool_z = tool_z;
             ev.attempt_open = true;
@@ -583,7 +607,10 @@ struct Environment::Impl {
         const bool held = o.finger_contact[0][0] || o.finger_contact[0][1] ||
                           o.finger_contact[1][0] || o.finger_contact[1][1];
         if (!still || held) {
-          rest_since[i] = held ? -1 : t;
+          // moving or touched by a finger: the rest timer starts again (a
+          // released object the open gripper still brushes comes to rest
+          // once the gripper leaves it)
+          rest_since[i] = t;
         } else if (t - rest_since[i] >= kRestSeconds) {
           SimEvent e = make_event(SimEventType::kObjectAtRest, Arm::kRight, i);
           const Eigen::Vector3d p = o.pose.translation();
@@ -684,7 +711,9 @@ struct Environment::Impl {
     for (int i = 0; i < world->object_count(); ++i) {
       nlohmann::json parts = nlohmann::json::array();
       for (const PartState& p : world->part_states(i))
-        parts.push_back({{"name", p.name}, {"pose", pose_json(p.pose)}, {"broken", p.broken},
+        parts.push_back({{"name", p.name},
+                         {"pose", pose_json(p.pose)},
+                         {"broken", p.broken},
                          {"detached", p.detached}});
       objs.push_back({{"name", world->object_spec(i).name},
                       {"pose", pose_json(world->observation(i).pose)},
@@ -718,14 +747,16 @@ struct Environment::Impl {
         if (world->object_spec(i).name == name) index = i;
       if (index < 0)
         return make_error("not_found", "scene has no object '" + name + "'", "objects");
-      Result<Iso> pose = pose_from_json(o.value("pose", nlohmann::json()), "objects." + name + ".pose");
+      Result<Iso> pose =
+          pose_from_json(o.value("pose", nlohmann::json()), "objects." + name + ".pose");
       if (!pose) return pose.error();
       Planned p{index, *pose, {}};
       if (o.contains("parts") && o["parts"].is_array())
         for (const nlohmann::json& pj : o["parts"]) {
           PartState ps;
           ps.name = pj.value("name", "");
-          Result<Iso> pp = pose_from_json(pj.value("pose", nlohmann::json()), "objects." + name + ".parts");
+          Result<Iso> pp =
+              pose_from_json(pj.value("pose", nlohmann::json()), "objects." + name + ".parts");
           if (!pp) return pp.error();
           ps.pose = *pp;
           ps.broken = pj.value("broken", false);
@@ -770,9 +801,11 @@ struct Environment::Impl {
     }
     if (j.contains("head") && j["head"].is_object()) {
       head_pan = std::clamp(j["head"].value("pan", 0.0), kHeadPanLimit.lower, kHeadPanLimit.upper);
-      head_tilt = std::clamp(j["head"].value("tilt", kDefaultHeadTilt), kHeadTiltLimit.lower, kHeadTiltLimit.upper);
+      head_tilt = std::clamp(j["head"].value("tilt", kDefaultHeadTilt), kHeadTiltLimit.lower,
+                             kHeadTiltLimit.upper);
     }
-    if (j.contains("sim_time") && j["sim_time"].is_number()) world->set_sim_time(j["sim_time"].get<double>());
+    if (j.contains("sim_time") && j["sim_time"].is_number())
+      world->set_sim_time(j["sim_time"].get<double>());
     std::fill(rest_since.begin(), rest_since.end(), -1.0);
     for (int i = 0; i < world->object_count(); ++i) {
       prev_broken[i] = world->observation(i).broken;
@@ -784,14 +817,13 @@ struct Environment::Impl {
   }
 
   // ---------------------------------------------------------------- rendering
-  void drop_meshes() {
-    renderer_meshes_valid = false;
-  }
+  void drop_meshes() { renderer_meshes_valid = false; }
   bool renderer_meshes_valid = false;
 
   Status ensure_renderer() {
     if (!renderer) {
-      Result<std::unique_ptr<Renderer>> r = Renderer::create(config.image_width, config.image_height);
+      Result<std::unique_ptr<Renderer>> r =
+          Renderer::create(config.image_width, config.image_height);
       if (!r) return r.error();
       renderer = std::move(r.value());
     }
@@ -820,11 +852,13 @@ struct Environment::Impl {
     const double lz = tb.top_z + 0.0005, w = 0.0075;
     for (int r = 0; r <= tb.rows; ++r) {
       const double x = tb.x_near + (tb.x_far - tb.x_near) * r / tb.rows;
-      append_box(table, {w, hy, 0.0005}, translation(std::clamp(x, tb.x_near + w, tb.x_far - w), cy, lz), tape);
+      append_box(table, {w, hy, 0.0005},
+                 translation(std::clamp(x, tb.x_near + w, tb.x_far - w), cy, lz), tape);
     }
     for (int c = 0; c <= tb.columns; ++c) {
       const double y = tb.y_right + (tb.y_left - tb.y_right) * c / tb.columns;
-      append_box(table, {hx, w, 0.0005}, translation(cx, std::clamp(y, tb.y_right + w, tb.y_left - w), lz), tape);
+      append_box(table, {hx, w, 0.0005},
+                 translation(cx, std::clamp(y, tb.y_right + w, tb.y_left - w), lz), tape);
     }
     // legs
     for (double x : {tb.x_near + 0.04, tb.x_far - 0.04})
@@ -841,17 +875,23 @@ struct Environment::Impl {
     robot_mesh.torso = renderer->add_mesh(torso);
     append_box(head, {0.08, 0.12, 0.07}, translation(0.02, 0, 0.02), grey);
     robot_mesh.head = renderer->add_mesh(head);
-    append_cylinder(upper, 0.055, 0.36, [] {
-      Iso t = translation(0.2, 0, 0);
-      t.rotate(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitY()));
-      return t;
-    }(), white);
+    append_cylinder(
+        upper, 0.055, 0.36,
+        [] {
+          Iso t = translation(0.2, 0, 0);
+          t.rotate(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitY()));
+          return t;
+        }(),
+        white);
     robot_mesh.upper_arm = renderer->add_mesh(upper);
-    append_cylinder(fore, 0.045, 0.28, [] {
-      Iso t = translation(0.16, 0, 0);
-      t.rotate(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitY()));
-      return t;
-    }(), grey);
+    append_cylinder(
+        fore, 0.045, 0.28,
+        [] {
+          Iso t = translation(0.16, 0, 0);
+          t.rotate(Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitY()));
+          return t;
+        }(),
+        grey);
     robot_mesh.forearm = renderer->add_mesh(fore);
     const GripperGeometry& g = world->gripper_geometry();
     append_box(palm, {0.04, 0.045, 0.025}, translation(g.palm_front_x - 0.04, 0, 0), dark);
@@ -875,22 +915,27 @@ struct Environment::Impl {
       draw_items.push_back({robot_mesh.palm, f.tool, kRobotLabel});
       for (int k = 0; k < 2; ++k) {
         Iso fp = world->finger_pose(a, k);
-        fp.translation() += fp.linear().col(1) * ((k == 0 ? 1 : -1) * world->gripper_geometry().finger_thickness / 2);
+        fp.translation() += fp.linear().col(1) *
+                            ((k == 0 ? 1 : -1) * world->gripper_geometry().finger_thickness / 2);
         draw_items.push_back({robot_mesh.finger, fp, kRobotLabel});
       }
     }
     for (int i = 0; i < world->object_count(); ++i) {
       world->part_poses(i, part_pose_scratch);
       for (std::size_t p = 0; p < part_pose_scratch.size(); ++p)
-        draw_items.push_back({part_meshes[i][p], part_pose_scratch[p], static_cast<std::uint16_t>(i + 1)});
+        draw_items.push_back(
+            {part_meshes[i][p], part_pose_scratch[p], static_cast<std::uint16_t>(i + 1)});
     }
   }
 
   Iso camera_pose(CameraId c) const {
     switch (c) {
-      case CameraId::kHead: return kin.head_camera_optical(head_pan, head_tilt);
-      case CameraId::kLeftForearm: return kin.arm_frames(Arm::kLeft, arms[0].q).forearm_camera;
-      case CameraId::kRightForearm: return kin.arm_frames(Arm::kRight, arms[1].q).forearm_camera;
+      case CameraId::kHead:
+        return kin.head_camera_optical(head_pan, head_tilt);
+      case CameraId::kLeftForearm:
+        return kin.arm_frames(Arm::kLeft, arms[0].q).forearm_camera;
+      case CameraId::kRightForearm:
+        return kin.arm_frames(Arm::kRight, arms[1].q).forearm_camera;
     }
     return Iso::Identity();
   }
@@ -902,7 +947,8 @@ struct Environment::Impl {
     f.camera = c;
     CameraIntrinsics k = c == CameraId::kHead ? kinect_intrinsics() : forearm_intrinsics();
     if (k.width != config.image_width || k.height != config.image_height) {
-      const double sx = double(config.image_width) / k.width, sy = double(config.image_height) / k.height;
+      const double sx = double(config.image_width) / k.width,
+                   sy = double(config.image_height) / k.height;
       k.fx *= sx;
       k.fy *= sy;
       k.width = config.image_width;
@@ -970,8 +1016,12 @@ Result<std::unique_ptr<Environment>> Environment::create(const EnvironmentConfig
   return std::unique_ptr<Environment>(new Environment(std::move(impl)));
 }
 
-const EnvironmentConfig& Environment::config() const { return impl_->config; }
-const Pr2Kinematics& Environment::kinematics() const { return impl_->kin; }
+const EnvironmentConfig& Environment::config() const {
+  return impl_->config;
+}
+const Pr2Kinematics& Environment::kinematics() const {
+  return impl_->kin;
+}
 
 Result<ArmCommandReply> Environment::set_gripper_target(Arm arm, const Pose& target) {
   return impl_->set_target(arm, target);
@@ -1005,15 +1055,23 @@ Status Environment::set_head(double pan, double tilt) {
   return ok_status();
 }
 
-void Environment::step(double seconds) { impl_->step(seconds); }
-double Environment::sim_time() const { return impl_->world->sim_time(); }
+void Environment::step(double seconds) {
+  impl_->step(seconds);
+}
+double Environment::sim_time() const {
+  return impl_->world->sim_time();
+}
 std::vector<SimEvent> Environment::take_events() {
   std::vector<SimEvent> out;
   out.swap(impl_->events);
   return out;
 }
-int Environment::reset_count() const { return impl_->resets; }
-std::uint64_t Environment::scene_version() const { return impl_->version; }
+int Environment::reset_count() const {
+  return impl_->resets;
+}
+std::uint64_t Environment::scene_version() const {
+  return impl_->version;
+}
 
 JointState Environment::joint_state() const {
   JointState j;
@@ -1061,12 +1119,15 @@ std::vector<ObjectState> Environment::objects() const {
   return out;
 }
 
-int Environment::object_count() const { return impl_->world->object_count(); }
+int Environment::object_count() const {
+  return impl_->world->object_count();
+}
 
 Result<int> Environment::object_index(std::string_view name) const {
   for (int i = 0; i < impl_->world->object_count(); ++i)
     if (impl_->world->object_spec(i).name == name) return i;
-  return make_error("not_found", "no object named '" + std::string(name) + "' in this scene", "object");
+  return make_error("not_found", "no object named '" + std::string(name) + "' in this scene",
+                    "object");
 }
 
 Result<const CameraFrame*> Environment::render(CameraId camera, bool with_depth, bool with_labels) {
@@ -1076,7 +1137,8 @@ Result<const CameraFrame*> Environment::render(CameraId camera, bool with_depth,
 Result<std::vector<std::uint8_t>> Environment::render_jpeg(CameraId camera, int quality) {
   Result<const CameraFrame*> f = impl_->render(camera, false, false);
   if (!f) return f.error();
-  return impl_->jpeg.encode_rgb((*f)->view.rgb.data(), (*f)->view.width, (*f)->view.height, quality);
+  return impl_->jpeg.encode_rgb((*f)->view.rgb.data(), (*f)->view.width, (*f)->view.height,
+                                quality);
 }
 
 Result<PointCloud> Environment::head_cloud(std::vector<std::uint16_t>* labels) {
@@ -1101,8 +1163,12 @@ Result<std::vector<ObjectCluster>> Environment::segment_objects() {
   return out;
 }
 
-std::string Environment::save_state() const { return impl_->save(); }
-Status Environment::restore_state(std::string_view json) { return impl_->restore(json, false); }
+std::string Environment::save_state() const {
+  return impl_->save();
+}
+Status Environment::restore_state(std::string_view json) {
+  return impl_->restore(json, false);
+}
 
 void Environment::prepare_next_session(std::uint64_t seed) {
   Impl& m = *impl_;
@@ -1111,8 +1177,8 @@ void Environment::prepare_next_session(std::uint64_t seed) {
   for (int i = 0; i < m.world->object_count(); ++i) {
     const ObjectObservation& o = m.world->observation(i);
     const Eigen::Vector3d p = o.pose.translation();
-    const bool on_table = o.touches_table && tb.over_table(p.x(), p.y()) &&
-                          o.bottom_z < tb.top_z + 0.02;
+    const bool on_table =
+        o.touches_table && tb.over_table(p.x(), p.y()) && o.bottom_z < tb.top_z + 0.02;
     if (!on_table || o.broken || o.detached)
       misplaced.push_back(i);
     else
@@ -1133,4 +1199,3 @@ void Environment::prepare_next_session(std::uint64_t seed) {
 }
 
 }  // namespace grasplab::sim
-

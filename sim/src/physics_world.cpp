@@ -1,7 +1,7 @@
 #include "physics_world.hpp"
 
-#include <btBulletDynamicsCommon.h>
 #include <BulletCollision/CollisionShapes/btConvexHullShape.h>
+#include <btBulletDynamicsCommon.h>
 
 #include <algorithm>
 #include <cmath>
@@ -11,12 +11,17 @@
 namespace grasplab::sim {
 namespace {
 
-btVector3 bt(const Eigen::Vector3d& v) { return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z())); }
-Eigen::Vector3d eig(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
+btVector3 bt(const Eigen::Vector3d& v) {
+  return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z()));
+}
+Eigen::Vector3d eig(const btVector3& v) {
+  return {v.x(), v.y(), v.z()};
+}
 btTransform bt(const Eigen::Isometry3d& t) {
   const Eigen::Quaterniond q(t.linear());
-  return btTransform(btQuaternion(btScalar(q.x()), btScalar(q.y()), btScalar(q.z()), btScalar(q.w())),
-                     bt(Eigen::Vector3d(t.translation())));
+  return btTransform(
+      btQuaternion(btScalar(q.x()), btScalar(q.y()), btScalar(q.z()), btScalar(q.w())),
+      bt(Eigen::Vector3d(t.translation())));
 }
 Eigen::Isometry3d eig(const btTransform& t) {
   const btQuaternion q = t.getRotation();
@@ -36,10 +41,10 @@ enum class BodyKind { kTable, kFloor, kObject, kFinger, kPalm };
 // What a Bullet body is, reachable from its user pointer.
 struct BodyInfo {
   BodyKind kind = BodyKind::kObject;
-  int object = -1;      // kObject: object index
-  int part_body = -1;   // kObject: index into ObjectEntry::bodies
-  int arm = -1;         // kFinger / kPalm
-  int finger = -1;      // kFinger: 0 = +y, 1 = -y
+  int object = -1;                    // kObject: object index
+  int part_body = -1;                 // kObject: index into ObjectEntry::bodies
+  int arm = -1;                       // kFinger / kPalm
+  int finger = -1;                    // kFinger: 0 = +y, 1 = -y
   std::vector<float> child_friction;  // per compound child
   float friction = 0.8f;              // when no child list
 };
@@ -66,9 +71,12 @@ struct OwnedShapes {
 
 double shape_volume(const CollisionShape& s) {
   switch (s.kind) {
-    case ShapeKind::kBox: return 8 * s.half_extents.x * s.half_extents.y * s.half_extents.z;
-    case ShapeKind::kCylinder: return 3.14159 * s.radius * s.radius * s.height;
-    case ShapeKind::kSphere: return 4.18879 * s.radius * s.radius * s.radius;
+    case ShapeKind::kBox:
+      return 8 * s.half_extents.x * s.half_extents.y * s.half_extents.z;
+    case ShapeKind::kCylinder:
+      return 3.14159 * s.radius * s.radius * s.height;
+    case ShapeKind::kSphere:
+      return 4.18879 * s.radius * s.radius * s.radius;
     case ShapeKind::kConvexHull: {
       Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
       for (const Vec3& p : s.hull_points) {
@@ -140,7 +148,7 @@ struct PhysicsWorld::Impl {
   std::unique_ptr<btRigidBody> table_body, floor_body;
 
   struct PartBody {
-    std::vector<int> parts;       // PartSpec indices merged into this body
+    std::vector<int> parts;  // PartSpec indices merged into this body
     std::unique_ptr<btRigidBody> body;
     Eigen::Isometry3d body_in_object = Eigen::Isometry3d::Identity();  // at assembly
     std::unique_ptr<btTypedConstraint> constraint;  // to the root body; null for the root
@@ -151,6 +159,10 @@ struct PhysicsWorld::Impl {
     bool detachable = false;
     bool detached = false;
     double finger_force = 0;  // N this step
+    // pose when it last counted as motion (scene version): changes below
+    // 0.5 mm / 0.25 degrees (jitter of a body Bullet keeps awake, e.g. one
+    // touching a never-sleeping finger) are not a visible change
+    btTransform seen = btTransform::getIdentity();
   };
   struct ObjectEntry {
     ObjectSpec spec;
@@ -228,8 +240,8 @@ struct PhysicsWorld::Impl {
 
   void build_static() {
     const double cx = 0.5 * (table.x_near + table.x_far), cy = 0.5 * (table.y_left + table.y_right);
-    const Eigen::Vector3d half(0.5 * (table.x_far - table.x_near), 0.5 * (table.y_left - table.y_right),
-                               0.5 * table.thickness);
+    const Eigen::Vector3d half(0.5 * (table.x_far - table.x_near),
+                               0.5 * (table.y_left - table.y_right), 0.5 * table.thickness);
     BodyInfo* ti = new_info(BodyKind::kTable);
     ti->friction = 0.6f;
     auto* box = own(std::make_unique<btBoxShape>(bt(half)));
@@ -272,11 +284,10 @@ struct PhysicsWorld::Impl {
       const double s = k == 0 ? 1.0 : -1.0;
       auto fshape = std::make_unique<btCompoundShape>();
       const double x0 = gg.palm_front_x, x1 = gg.palm_front_x + gg.finger_length;
-      fshape->addChildShape(
-          bt(translation({0.5 * (x0 + x1), s * gg.finger_thickness / 2, 0})),
-          own(std::make_unique<btBoxShape>(btVector3(btScalar(gg.finger_length / 2),
-                                                     btScalar(gg.finger_thickness / 2),
-                                                     btScalar(gg.finger_height / 2)))));
+      fshape->addChildShape(bt(translation({0.5 * (x0 + x1), s * gg.finger_thickness / 2, 0})),
+                            own(std::make_unique<btBoxShape>(btVector3(
+                                btScalar(gg.finger_length / 2), btScalar(gg.finger_thickness / 2),
+                                btScalar(gg.finger_height / 2)))));
       BodyInfo* fi = new_info(BodyKind::kFinger);
       fi->arm = a;
       fi->finger = k;
@@ -351,7 +362,8 @@ struct PhysicsWorld::Impl {
       info->part_body = static_cast<int>(gi);
       for (int p : grp) {
         const PartSpec& ps = spec.parts[p];
-        const Eigen::Isometry3d part_in_body = body_in_object.inverse() * to_isometry(ps.pose_in_object);
+        const Eigen::Isometry3d part_in_body =
+            body_in_object.inverse() * to_isometry(ps.pose_in_object);
         o.part_in_body[p] = {static_cast<int>(gi), part_in_body};
         for (const CollisionShape& s : ps.shapes) {
           compound->addChildShape(bt(part_in_body * shape_local(s)), own(make_shape(s)));
@@ -362,7 +374,8 @@ struct PhysicsWorld::Impl {
       PartBody pb;
       pb.parts = grp;
       pb.body_in_object = body_in_object;
-      pb.body = make_body(std::max(mass, 1e-3), own(std::move(compound)), pose * body_in_object, info);
+      pb.body =
+          make_body(std::max(mass, 1e-3), own(std::move(compound)), pose * body_in_object, info);
       pb.body->setCollisionFlags(pb.body->getCollisionFlags() |
                                  btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
       pb.body->setSleepingThresholds(0.03f, 0.1f);
@@ -483,8 +496,10 @@ struct PhysicsWorld::Impl {
       bottom = std::min(bottom, lowest_point(*pb.body));
     }
     obs.bottom_z = bottom;
-    obs.broken = std::any_of(o.bodies.begin(), o.bodies.end(), [](const PartBody& b) { return b.broken; });
-    obs.detached = std::any_of(o.bodies.begin(), o.bodies.end(), [](const PartBody& b) { return b.detached; });
+    obs.broken =
+        std::any_of(o.bodies.begin(), o.bodies.end(), [](const PartBody& b) { return b.broken; });
+    obs.detached =
+        std::any_of(o.bodies.begin(), o.bodies.end(), [](const PartBody& b) { return b.detached; });
   }
 
   void place_gripper(int a, const Eigen::Isometry3d& tool, double opening) {
@@ -492,7 +507,8 @@ struct PhysicsWorld::Impl {
     opening = std::clamp(opening, 0.0, kGripperMaxOpening);
     g.target = tool;
     set_body_pose(g.palm.get(), tool);
-    for (int k = 0; k < 2; ++k) set_body_pose(g.fingers[k].get(), tool * finger_in_tool(k, opening));
+    for (int k = 0; k < 2; ++k)
+      set_body_pose(g.fingers[k].get(), tool * finger_in_tool(k, opening));
     command_opening(a, opening);
     g.moved = true;
     motion = true;
@@ -586,8 +602,8 @@ struct PhysicsWorld::Impl {
           const btVector3 on_finger = swapped ? pt.getPositionWorldOnA() : pt.getPositionWorldOnB();
           const btRigidBody* fb = grippers[b->arm].fingers[b->finger].get();
           const Eigen::Vector3d local = eig(fb->getWorldTransform().inverse() * on_finger);
-          const double pad_x0 = gripper_geom.palm_front_x + gripper_geom.finger_length -
-                                gripper_geom.pad_length;
+          const double pad_x0 =
+              gripper_geom.palm_front_x + gripper_geom.finger_length - gripper_geom.pad_length;
           // contacts a hair beyond the pad's border (margins, the tip's
           // edge) belong to the border cells
           const double u = std::clamp((local.x() - pad_x0) / gripper_geom.pad_length, -0.2, 1.2);
@@ -603,14 +619,19 @@ struct PhysicsWorld::Impl {
       }
       if (!touching) continue;
       switch (b->kind) {
-        case BodyKind::kTable: o.obs.touches_table = true; break;
-        case BodyKind::kFloor: o.obs.touches_floor = true; break;
+        case BodyKind::kTable:
+          o.obs.touches_table = true;
+          break;
+        case BodyKind::kFloor:
+          o.obs.touches_floor = true;
+          break;
         case BodyKind::kFinger:
           o.obs.finger_contact[b->arm][b->finger] = true;
           o.obs.finger_force[b->arm][b->finger] += force;
           o.bodies[a->part_body].finger_force += force;
           break;
-        default: break;
+        default:
+          break;
       }
     }
 
@@ -633,8 +654,16 @@ struct PhysicsWorld::Impl {
     }
     for (int i = 0; i < static_cast<int>(objects.size()); ++i) {
       update_observation(i);
-      for (const PartBody& pb : objects[i].bodies)
-        if (pb.body->isActive()) motion = true;
+      for (PartBody& pb : objects[i].bodies) {
+        if (!pb.body->isActive()) continue;
+        const btTransform& t = pb.body->getWorldTransform();
+        const btScalar moved = (t.getOrigin() - pb.seen.getOrigin()).length();
+        const btScalar turned = t.getRotation().angleShortestPath(pb.seen.getRotation());
+        if (moved > btScalar(0.0005) || turned > btScalar(0.0044)) {
+          motion = true;
+          pb.seen = t;
+        }
+      }
     }
     for (int a = 0; a < 2; ++a) {
       Gripper& g = grippers[a];
@@ -656,9 +685,15 @@ PhysicsWorld::~PhysicsWorld() = default;
 int PhysicsWorld::add_object(const ObjectSpec& spec, const Eigen::Isometry3d& pose) {
   return impl_->add_object(spec, pose);
 }
-int PhysicsWorld::object_count() const { return static_cast<int>(impl_->objects.size()); }
-const ObjectSpec& PhysicsWorld::object_spec(int i) const { return impl_->objects[i].spec; }
-void PhysicsWorld::reset_object(int i, const Eigen::Isometry3d& pose) { impl_->reset_object(i, pose); }
+int PhysicsWorld::object_count() const {
+  return static_cast<int>(impl_->objects.size());
+}
+const ObjectSpec& PhysicsWorld::object_spec(int i) const {
+  return impl_->objects[i].spec;
+}
+void PhysicsWorld::reset_object(int i, const Eigen::Isometry3d& pose) {
+  impl_->reset_object(i, pose);
+}
 
 void PhysicsWorld::restore_parts(int index, const std::vector<PartState>& parts) {
   Impl::ObjectEntry& o = impl_->objects[index];
@@ -712,20 +747,36 @@ void PhysicsWorld::set_tool_pose(Arm arm, const Eigen::Isometry3d& tool) {
 void PhysicsWorld::place_gripper(Arm arm, const Eigen::Isometry3d& tool, double opening) {
   impl_->place_gripper(static_cast<int>(arm), tool, opening);
 }
-void PhysicsWorld::command_opening(Arm arm, double o) { impl_->command_opening(static_cast<int>(arm), o); }
-void PhysicsWorld::set_force_limit(Arm arm, double n) { impl_->set_force_limit(static_cast<int>(arm), n); }
+void PhysicsWorld::command_opening(Arm arm, double o) {
+  impl_->command_opening(static_cast<int>(arm), o);
+}
+void PhysicsWorld::set_force_limit(Arm arm, double n) {
+  impl_->set_force_limit(static_cast<int>(arm), n);
+}
 const GripperState& PhysicsWorld::gripper(Arm arm) const {
   return impl_->grippers[static_cast<int>(arm)].state;
 }
 Eigen::Isometry3d PhysicsWorld::finger_pose(Arm arm, int finger) const {
   return eig(impl_->grippers[static_cast<int>(arm)].fingers[finger]->getWorldTransform());
 }
-const GripperGeometry& PhysicsWorld::gripper_geometry() const { return impl_->gripper_geom; }
-bool PhysicsWorld::step() { return impl_->step(); }
-double PhysicsWorld::sim_time() const { return impl_->sim_time; }
-void PhysicsWorld::set_sim_time(double t) { impl_->sim_time = t; }
-const ObjectObservation& PhysicsWorld::observation(int i) const { return impl_->objects[i].obs; }
-const std::string& PhysicsWorld::fault() const { return impl_->fault; }
+const GripperGeometry& PhysicsWorld::gripper_geometry() const {
+  return impl_->gripper_geom;
+}
+bool PhysicsWorld::step() {
+  return impl_->step();
+}
+double PhysicsWorld::sim_time() const {
+  return impl_->sim_time;
+}
+void PhysicsWorld::set_sim_time(double t) {
+  impl_->sim_time = t;
+}
+const ObjectObservation& PhysicsWorld::observation(int i) const {
+  return impl_->objects[i].obs;
+}
+const std::string& PhysicsWorld::fault() const {
+  return impl_->fault;
+}
 bool PhysicsWorld::take_motion_flag() {
   const bool m = impl_->motion;
   impl_->motion = false;

@@ -310,6 +310,7 @@ void participant_task(const std::string& feedback) {
   json carry = move(*ws, arm, over, 3.0);
   EXPECT_TRUE(carry.value("reachable", false)) << "section " << section << ": " << carry.dump();
   wait_sim(*ws, 1.0);
+  const std::uint64_t clouds_before = ws->binary_count(2);
   EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
   auto placed = ws->wait(
       [](const json& j) {
@@ -326,6 +327,8 @@ void participant_task(const std::string& feedback) {
   } else {
     EXPECT_TRUE(ws->all("score").empty());
   }
+  // the scene settles again (the open gripper still beside the ball): new clouds
+  EXPECT_TRUE(ws->wait_binary(2, clouds_before + 1, 60s));
   wait_sim(*ws, 0.5);
 
   // what the database holds
@@ -585,8 +588,12 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
   wa->send_text(std::string(100'000, ' '));
   EXPECT_TRUE(wa->wait_closed());
   EXPECT_EQ(wa->close_code(), 1009);
-  // ... the other participant never noticed
+  // ... the other participant never noticed (frames render on change: look around)
   const std::uint64_t nb = wb->binary_count(1);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_EQ((*wb->request(
+                  {{"type", "head"}, {"pan_steps", i % 2 ? -1 : 1}, {"tilt_steps", 0}}))["type"],
+              "ack");
   ASSERT_TRUE(wb->wait_binary(1, nb + 3));
   auto hb2 = wb->request({{"type", "heartbeat"}});
   ASSERT_TRUE(hb2.has_value());
