@@ -43,7 +43,7 @@ std::vector<std::uint8_t> encode_cloud_blob(const PointCloud& cloud) {
   const std::string frame = cloud.frame.substr(0, kMaxFrameName);
   std::vector<std::uint8_t> out;
   out.reserve(kHeaderBytes + frame.size() + cloud.points.size() * kPointBytes);
-  out.insert(out.end(), {'G', 'L', 'P', 'C'});
+  for (const char c : {'G', 'L', 'P', 'C'}) out.push_back(static_cast<std::uint8_t>(c));
   put_u16(out, 1);
   put_u16(out, static_cast<std::uint16_t>(frame.size()));
   put_u32(out, static_cast<std::uint32_t>(cloud.points.size()));
