@@ -28,27 +28,6 @@ constexpr std::int64_t kMaxId = std::numeric_limits<std::int64_t>::max();
 constexpr std::int64_t kMaxEventsPerPage = 1000;
 constexpr std::int64_t kMaxRunsPerPage = 500;
 
-// Integer query parameter `name` in [min, max] (def when absent).
-Result<std::int64_t> query_int(const HttpRequest& req, const char* name, std::int64_t def,
-                               std::int64_t min, std::int64_t max) {
-  auto v = req.query_param(name);
-  if (!v) return def;
-  std::int64_t x = 0;
-  try {
-    std::size_t pos = 0;
-    x = std::stoll(*v, &pos);
-    if (pos != v->size()) throw std::invalid_argument("trailing");
-  } catch (...) {
-    return make_error("bad_request", std::string(name) + " must be an integer", name);
-  }
-  if (x < min || x > max)
-    return make_error("out_of_range",
-                      std::string(name) + " must be in [" + std::to_string(min) + ", " +
-                          std::to_string(max) + "]",
-                      name);
-  return x;
-}
-
 // Optional positive id query parameter.
 Result<std::optional<std::int64_t>> query_id(const HttpRequest& req, const char* name) {
   if (!req.query_param(name)) return std::optional<std::int64_t>{};

@@ -137,4 +137,24 @@ Result<std::int64_t> parse_id(const std::string& s, const std::string& field) {
   return v;
 }
 
+Result<std::int64_t> query_int(const HttpRequest& req, const char* name, std::int64_t def,
+                               std::int64_t min, std::int64_t max) {
+  auto v = req.query_param(name);
+  if (!v) return def;
+  std::int64_t x = 0;
+  try {
+    std::size_t pos = 0;
+    x = std::stoll(*v, &pos);
+    if (pos != v->size()) throw std::invalid_argument("trailing");
+  } catch (...) {
+    return make_error("bad_request", std::string(name) + " must be an integer", name);
+  }
+  if (x < min || x > max)
+    return make_error("out_of_range",
+                      std::string(name) + " must be in [" + std::to_string(min) + ", " +
+                          std::to_string(max) + "]",
+                      name);
+  return x;
+}
+
 }  // namespace grasplab::server

@@ -59,5 +59,9 @@ class JsonBody {
 // Parses a positive id ("17") of a path parameter; not_found otherwise
 // (a malformed id cannot name an existing thing).
 Result<std::int64_t> parse_id(const std::string& s, const std::string& field);
+// Integer query parameter `name` in [min, max] (def when absent). Errors:
+// bad_request (not an integer), out_of_range (the range named).
+Result<std::int64_t> query_int(const HttpRequest& req, const char* name, std::int64_t def,
+                               std::int64_t min, std::int64_t max);
 
 }  // namespace grasplab::server
