@@ -28,8 +28,9 @@ if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
     sim_perception_tests storage_tests lab_tests
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-  # the frame-rate comparison of the live lab means nothing in a Debug+ASan build
+  # the frame-rate comparison and the flood timing of the live lab mean
+  # nothing in a Debug+ASan build (the workers run ~10x slower)
   (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
-    -R '^(core|core_pcd|sim|sim_perception|storage|lab)\.' -E 'AClientThatNeverReads')
+    -R '^(core|core_pcd|sim|sim_perception|storage|lab)\.' -E 'AClientThatNeverReads|BadInputIsAnswered')
 fi
 echo "== all tests passed =="
