@@ -16,11 +16,6 @@ std::string lower(std::string s) {
   return s;
 }
 
-#define TRY_ASSIGN(var, expr)                        \
-  auto var##_r = (expr);                             \
-  if (!var##_r) return error_reply(var##_r.error()); \
-  auto var = std::move(var##_r.value())
-
 // Starts a login session for the user; returns the reply with the cookie.
 HttpResponse start_session(RequestContext& ctx, const storage::User& u, int status,
                            json extra = json::object()) {

@@ -14,16 +14,6 @@ namespace grasplab::server {
 
 namespace {
 
-#define TRY_ASSIGN(var, expr)                        \
-  auto var##_r = (expr);                             \
-  if (!var##_r) return error_reply(var##_r.error()); \
-  auto var = std::move(var##_r.value())
-#define TRY_STATUS(expr)                       \
-  do {                                         \
-    auto st_ = (expr);                         \
-    if (!st_) return error_reply(st_.error()); \
-  } while (0)
-
 constexpr std::int64_t kMaxId = std::numeric_limits<std::int64_t>::max();
 constexpr std::int64_t kMaxEventsPerPage = 1000;
 constexpr std::int64_t kMaxRunsPerPage = 500;

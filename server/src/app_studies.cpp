@@ -17,16 +17,6 @@ namespace {
 namespace fs = std::filesystem;
 using storage::Role;
 
-#define TRY_ASSIGN(var, expr)                        \
-  auto var##_r = (expr);                             \
-  if (!var##_r) return error_reply(var##_r.error()); \
-  auto var = std::move(var##_r.value())
-#define TRY_STATUS(expr)                       \
-  do {                                         \
-    auto st_ = (expr);                         \
-    if (!st_) return error_reply(st_.error()); \
-  } while (0)
-
 // A handed-off environment not entered within this time goes to the next.
 constexpr std::int64_t kReservationTimeoutMs = 120'000;
 // Participant links per request.

@@ -28,6 +28,18 @@ HttpResponse error_reply(int status, const std::string& code, const std::string&
 //   too_large -> 413, unsupported_media_type -> 415, invalid_argument/out_of_range -> 422,
 //   rate_limited -> 429, busy/io_error -> 503, anything else -> 500.
 int status_for(const Error& e);
+
+// In route handlers: return the error reply of a failed Result / Status.
+#define TRY_ASSIGN(var, expr)                        \
+  auto var##_r = (expr);                             \
+  if (!var##_r) return error_reply(var##_r.error()); \
+  auto var = std::move(var##_r.value())
+#define TRY_STATUS(expr)                       \
+  do {                                         \
+    auto st_ = (expr);                         \
+    if (!st_) return error_reply(st_.error()); \
+  } while (0)
+
 HttpResponse error_reply(const Error& e);
 HttpResponse json_reply(int status, const json& body);
 
