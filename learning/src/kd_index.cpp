@@ -31,69 +31,76 @@ pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Eigen::Matrix3Xf& pts) {
 
 }  // namespace
 
-// A static, balanced kd-tree over an index permutation (median split on
-// the widest axis); faster than FLANN for our small 3-D clouds because it
-// allocates nothing per query.
+// A static, balanced kd-tree (median split on the widest axis) with leaf
+// buckets; faster than FLANN for our small 3-D clouds because it allocates
+// nothing per query. Points are stored in tree order so a search walks
+// contiguous memory; `ids` maps tree order back to the caller's indices.
 struct KdIndex::Impl {
-  Eigen::Matrix3Xf pts;
-  std::vector<int> perm;           // tree order: node of range [lo, hi) is at mid
-  std::vector<std::uint8_t> axis;  // split axis per tree slot
+  static constexpr int kLeaf = 8;  // points per leaf bucket
+  Eigen::Matrix3Xf pts;            // tree order
+  std::vector<int> ids;            // tree slot -> original index
+  std::vector<float> split;        // split value per inner node (at its mid slot)
+  std::vector<std::uint8_t> axis;  // split axis per inner node
 
-  void build(int lo, int hi) {
-    if (hi - lo <= 1) return;
-    Eigen::Vector3f mn = pts.col(perm[lo]), mx = mn;
+  void build(Eigen::Matrix3Xf& src, std::vector<int>& perm, int lo, int hi) {
+    if (hi - lo <= kLeaf) return;
+    Eigen::Vector3f mn = src.col(perm[lo]), mx = mn;
     for (int i = lo + 1; i < hi; ++i) {
-      mn = mn.cwiseMin(pts.col(perm[i]));
-      mx = mx.cwiseMax(pts.col(perm[i]));
+      mn = mn.cwiseMin(src.col(perm[i]));
+      mx = mx.cwiseMax(src.col(perm[i]));
     }
     int a = 0;
     (mx - mn).maxCoeff(&a);
     const int mid = (lo + hi) / 2;
     std::nth_element(perm.begin() + lo, perm.begin() + mid, perm.begin() + hi,
-                     [&](int u, int v) { return pts(a, u) < pts(a, v); });
+                     [&](int u, int v) { return src(a, u) < src(a, v); });
     axis[mid] = static_cast<std::uint8_t>(a);
-    build(lo, mid);
-    build(mid + 1, hi);
+    split[mid] = src(a, perm[mid]);
+    build(src, perm, lo, mid);
+    build(src, perm, mid, hi);
   }
 
+  // Subtree [lo, hi): inner nodes split at mid into [lo, mid) and [mid, hi).
   void nearest(const Eigen::Vector3f& q, int lo, int hi, int* best, float* best_d2) const {
-    if (lo >= hi) return;
+    if (hi - lo <= kLeaf) {
+      for (int i = lo; i < hi; ++i) {
+        const float d2 = (pts.col(i) - q).squaredNorm();
+        if (d2 < *best_d2) *best_d2 = d2, *best = i;
+      }
+      return;
+    }
     const int mid = (lo + hi) / 2;
-    const int id = perm[mid];
-    const float d2 = (pts.col(id) - q).squaredNorm();
-    if (d2 < *best_d2) *best_d2 = d2, *best = id;
-    if (hi - lo == 1) return;
-    const int a = axis[mid];
-    const float diff = q[a] - pts(a, id);
+    const float diff = q[axis[mid]] - split[mid];
     if (diff < 0) {
       nearest(q, lo, mid, best, best_d2);
-      if (diff * diff < *best_d2) nearest(q, mid + 1, hi, best, best_d2);
+      if (diff * diff < *best_d2) nearest(q, mid, hi, best, best_d2);
     } else {
-      nearest(q, mid + 1, hi, best, best_d2);
+      nearest(q, mid, hi, best, best_d2);
       if (diff * diff < *best_d2) nearest(q, lo, mid, best, best_d2);
     }
   }
 
-  // k nearest kept as a max-heap of (d2, id)
+  // k nearest kept as a max-heap of (d2, slot)
   void knn(const Eigen::Vector3f& q, int k, int lo, int hi,
            std::vector<std::pair<float, int>>* heap) const {
-    if (lo >= hi) return;
-    const int mid = (lo + hi) / 2;
-    const int id = perm[mid];
-    const float d2 = (pts.col(id) - q).squaredNorm();
-    if (static_cast<int>(heap->size()) < k) {
-      heap->emplace_back(d2, id);
-      std::push_heap(heap->begin(), heap->end());
-    } else if (d2 < heap->front().first) {
-      std::pop_heap(heap->begin(), heap->end());
-      heap->back() = {d2, id};
-      std::push_heap(heap->begin(), heap->end());
+    if (hi - lo <= kLeaf) {
+      for (int i = lo; i < hi; ++i) {
+        const float d2 = (pts.col(i) - q).squaredNorm();
+        if (static_cast<int>(heap->size()) < k) {
+          heap->emplace_back(d2, i);
+          std::push_heap(heap->begin(), heap->end());
+        } else if (d2 < heap->front().first) {
+          std::pop_heap(heap->begin(), heap->end());
+          heap->back() = {d2, i};
+          std::push_heap(heap->begin(), heap->end());
+        }
+      }
+      return;
     }
-    if (hi - lo == 1) return;
-    const int a = axis[mid];
-    const float diff = q[a] - pts(a, id);
-    const int first_lo = diff < 0 ? lo : mid + 1, first_hi = diff < 0 ? mid : hi;
-    const int second_lo = diff < 0 ? mid + 1 : lo, second_hi = diff < 0 ? hi : mid;
+    const int mid = (lo + hi) / 2;
+    const float diff = q[axis[mid]] - split[mid];
+    const int first_lo = diff < 0 ? lo : mid, first_hi = diff < 0 ? mid : hi;
+    const int second_lo = diff < 0 ? mid : lo, second_hi = diff < 0 ? hi : mid;
     knn(q, k, first_lo, first_hi, heap);
     if (static_cast<int>(heap->size()) < k || diff * diff < heap->front().first)
       knn(q, k, second_lo, second_hi, heap);
@@ -101,19 +108,20 @@ struct KdIndex::Impl {
 
   void radius(const Eigen::Vector3f& q, float r2, int lo, int hi, std::vector<int>* idx,
               std::vector<float>* sq) const {
-    if (lo >= hi) return;
-    const int mid = (lo + hi) / 2;
-    const int id = perm[mid];
-    const float d2 = (pts.col(id) - q).squaredNorm();
-    if (d2 <= r2) {
-      idx->push_back(id);
-      sq->push_back(d2);
+    if (hi - lo <= kLeaf) {
+      for (int i = lo; i < hi; ++i) {
+        const float d2 = (pts.col(i) - q).squaredNorm();
+        if (d2 <= r2) {
+          idx->push_back(ids[static_cast<std::size_t>(i)]);
+          sq->push_back(d2);
+        }
+      }
+      return;
     }
-    if (hi - lo == 1) return;
-    const int a = axis[mid];
-    const float diff = q[a] - pts(a, id);
+    const int mid = (lo + hi) / 2;
+    const float diff = q[axis[mid]] - split[mid];
     if (diff < 0 || diff * diff <= r2) radius(q, r2, lo, mid, idx, sq);
-    if (diff >= 0 || diff * diff <= r2) radius(q, r2, mid + 1, hi, idx, sq);
+    if (diff >= 0 || diff * diff <= r2) radius(q, r2, mid, hi, idx, sq);
   }
 };
 
@@ -121,11 +129,17 @@ KdIndex::KdIndex() = default;
 KdIndex::KdIndex(const Eigen::Matrix3Xf& points) {
   if (points.cols() == 0) return;
   impl_ = std::make_unique<Impl>();
-  impl_->pts = points;
-  impl_->perm.resize(static_cast<std::size_t>(points.cols()));
-  std::iota(impl_->perm.begin(), impl_->perm.end(), 0);
-  impl_->axis.assign(impl_->perm.size(), 0);
-  impl_->build(0, static_cast<int>(points.cols()));
+  const auto n = static_cast<std::size_t>(points.cols());
+  Eigen::Matrix3Xf src = points;
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  impl_->axis.assign(n, 0);
+  impl_->split.assign(n, 0.0f);
+  impl_->build(src, perm, 0, static_cast<int>(n));
+  impl_->pts.resize(3, points.cols());
+  for (std::size_t i = 0; i < n; ++i)
+    impl_->pts.col(static_cast<Eigen::Index>(i)) = src.col(perm[i]);
+  impl_->ids = std::move(perm);
 }
 KdIndex::~KdIndex() = default;
 KdIndex::KdIndex(KdIndex&&) noexcept = default;
@@ -136,12 +150,16 @@ bool KdIndex::empty() const {
 }
 
 int KdIndex::nearest(const Eigen::Vector3f& p, float* sq_dist) const {
+  return nearest_within(p, std::numeric_limits<float>::infinity(), sq_dist);
+}
+
+int KdIndex::nearest_within(const Eigen::Vector3f& p, float max_sq_dist, float* sq_dist) const {
   if (!impl_) return -1;
   int best = -1;
-  float bd = std::numeric_limits<float>::infinity();
-  impl_->nearest(p, 0, static_cast<int>(impl_->perm.size()), &best, &bd);
+  float bd = max_sq_dist;
+  impl_->nearest(p, 0, static_cast<int>(impl_->ids.size()), &best, &bd);
   if (sq_dist) *sq_dist = bd;
-  return best;
+  return best < 0 ? -1 : impl_->ids[static_cast<std::size_t>(best)];
 }
 
 void KdIndex::knn(const Eigen::Vector3f& p, int k, std::vector<int>* idx,
@@ -151,10 +169,10 @@ void KdIndex::knn(const Eigen::Vector3f& p, int k, std::vector<int>* idx,
   if (!impl_ || k <= 0) return;
   std::vector<std::pair<float, int>> heap;
   heap.reserve(static_cast<std::size_t>(k));
-  impl_->knn(p, k, 0, static_cast<int>(impl_->perm.size()), &heap);
+  impl_->knn(p, k, 0, static_cast<int>(impl_->ids.size()), &heap);
   std::sort_heap(heap.begin(), heap.end());
   for (const auto& [d, i] : heap) {
-    idx->push_back(i);
+    idx->push_back(impl_->ids[static_cast<std::size_t>(i)]);
     sq->push_back(d);
   }
 }
@@ -164,7 +182,7 @@ void KdIndex::radius(const Eigen::Vector3f& p, float r, std::vector<int>* idx,
   idx->clear();
   sq->clear();
   if (!impl_) return;
-  impl_->radius(p, r * r, 0, static_cast<int>(impl_->perm.size()), idx, sq);
+  impl_->radius(p, r * r, 0, static_cast<int>(impl_->ids.size()), idx, sq);
 }
 
 Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, float radius) {

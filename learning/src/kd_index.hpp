@@ -20,6 +20,10 @@ class KdIndex {
   bool empty() const;
   // Nearest point: index and squared distance (m^2); index -1 when empty.
   int nearest(const Eigen::Vector3f& p, float* sq_dist) const;
+  // Nearest point closer than sqrt(max_sq_dist) (m); -1 (and *sq_dist =
+  // max_sq_dist) when there is none. Much cheaper than nearest() for query
+  // points far from the cloud (ICP pairs, fitness), which it prunes early.
+  int nearest_within(const Eigen::Vector3f& p, float max_sq_dist, float* sq_dist) const;
   // k nearest (k clipped to size), sorted by distance.
   void knn(const Eigen::Vector3f& p, int k, std::vector<int>* idx, std::vector<float>* sq) const;
   // All points within radius (m).

@@ -106,6 +106,7 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
     for (std::size_t i : cands) {
       const ObjectModel& m = impl_->models[i];
       auto reg = register_clouds(q, m.prepared, rp);
+      ++best.registrations;
       if (!reg.ok()) return reg.error();
       if (!reg->ok) continue;
       const MergeMetrics mm = compute_merge_metrics(q, m.prepared, reg->target_to_base, p.delta);
@@ -125,6 +126,7 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
       !s)
     return s.error();
   if (p.registration.mode == DofMode::kAuto && best_err > p.unknown_threshold) {
+    best.six_dof_pass = true;
     if (auto s = pass(DofMode::kFull6Dof); !s) return s.error();
   }
   if (best_err > 1.0) return best;  // nothing registered

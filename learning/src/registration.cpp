@@ -324,7 +324,7 @@ void score(const PreparedCloud::Data& base, const PreparedCloud::Data& target,
   double s = 0;
   auto one = [&](Eigen::Index i) {
     float sq = 0;
-    if (base.index.nearest(r * target.xyz.col(i) + t, &sq) >= 0 && sq < d2) {
+    if (base.index.nearest_within(r * target.xyz.col(i) + t, d2, &sq) >= 0) {
       ++in;
       s += sq;
     }
@@ -467,8 +467,8 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
     for (Eigen::Index i = 0; i < target.xyz.cols(); ++i) {
       const Eigen::Vector3f q = r * target.xyz.col(i) + t;
       float sq = 0;
-      const int j = base.index.nearest(q, &sq);
-      if (j < 0 || sq > max2) continue;
+      const int j = base.index.nearest_within(q, max2, &sq);
+      if (j < 0) continue;
       const Eigen::Vector3d qd = q.cast<double>() - c;
       const Eigen::Vector3d nb = base.normals.col(j).cast<double>();
       const double res_i = nb.dot(q.cast<double>() - base.xyz.col(j).cast<double>());

@@ -52,6 +52,8 @@ struct Recognition {
   double error = 1.0;              // s_err of the winner
   MergeMetrics metrics;            // of the winner
   std::size_t candidates = 0;      // models registered
+  int registrations = 0;           // register_clouds calls (4-DOF pass + 6-DOF pass)
+  bool six_dof_pass = false;       // the 6-DOF pass ran (nothing recognised with gravity)
 };
 
 class Recognizer {
