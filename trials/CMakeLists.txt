@@ -7,9 +7,10 @@ add_library(grasplab_trials STATIC
   src/trial_scene.cpp
   src/sim_grasp_tester.cpp
   src/demonstration_generator.cpp
+  src/merge_pairs.cpp
   src/learning_runs.cpp
 )
 target_include_directories(grasplab_trials PUBLIC include)
 target_link_libraries(grasplab_trials
   PUBLIC grasplab_core grasplab_sim grasplab_learning grasplab_storage Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)

@@ -4,9 +4,13 @@
 // objects, crowd and expert demonstrations of the property objects), runs
 // the evaluation and prints the headline figures; the report is left in
 // the output directory.
-// usage: bench_evaluation [--views N] [--views29 N] [--eval-trials N] [--out DIR] [--no-grasps]
+// The load average (getloadavg) is printed at the start and the end: the
+// machine is shared, so wall times are only comparable at similar load.
+// usage: bench_evaluation [--views N] [--views29 N] [--eval-trials N] [--max-grasps K]
+//                         [--training-trials N] [--threads N] [--out DIR] [--no-grasps]
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -20,8 +24,19 @@
 
 using namespace grasplab;
 
+namespace {
+
+void print_load(const char* when) {
+  double load[3] = {0, 0, 0};
+  if (getloadavg(load, 3) == 3)
+    std::printf("load average %s: %.2f %.2f %.2f\n", when, load[0], load[1], load[2]);
+  std::fflush(stdout);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  int views = 8, views29 = 6, eval_trials = 6;
+  int views = 8, views29 = 6, eval_trials = 10, max_grasps = 8, training_trials = 120, threads = 2;
   std::string out = "bench_evaluation_report";
   bool grasps = true;
   for (int i = 1; i < argc; ++i) {
@@ -32,6 +47,12 @@ int main(int argc, char** argv) {
       views29 = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--eval-trials") && has)
       eval_trials = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--max-grasps") && has)
+      max_grasps = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--training-trials") && has)
+      training_trials = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--threads") && has)
+      threads = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--out") && has)
       out = argv[++i];
     else if (!std::strcmp(argv[i], "--no-grasps"))
@@ -39,16 +60,24 @@ int main(int argc, char** argv) {
     else {
       std::fprintf(
           stderr,
-          "usage: bench_evaluation [--views N] [--views29 N] [--eval-trials N] [--out DIR] "
-          "[--no-grasps]\n");
+          "usage: bench_evaluation [--views N] [--views29 N] [--eval-trials N] [--max-grasps K] "
+          "[--training-trials N] [--threads N] [--out DIR] [--no-grasps]\n");
       return 2;
     }
   }
   if (views < 2 || views > 100 || views29 < 2 || views29 > 100 || eval_trials < 1 ||
-      eval_trials > 100) {
-    std::fprintf(stderr, "bench_evaluation: views 2..100, eval trials 1..100\n");
+      eval_trials > 100 || max_grasps < 1 || max_grasps > 100 || training_trials < 1 ||
+      threads < 1 || threads > 16) {
+    std::fprintf(stderr,
+                 "bench_evaluation: views 2..100, eval trials 1..100, max grasps 1..100, "
+                 "training trials >= 1, threads 1..16\n");
     return 2;
   }
+  print_load("at start");
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
   std::string tmpl = (std::filesystem::temp_directory_path() / "grasplab_bench_XXXXXX").string();
   if (!mkdtemp(tmpl.data())) return 1;
   const std::string db = tmpl + "/lab.db";
@@ -96,9 +125,14 @@ int main(int argc, char** argv) {
   trials::EvaluateParams ep;
   ep.out_dir = out;
   ep.eval_trials = eval_trials;
+  ep.max_grasps = static_cast<std::size_t>(max_grasps);
+  ep.max_training_trials = training_trials;
+  ep.threads = threads;
   ep.grasps = grasps;
-  auto r = trials::run_evaluate(**store, ep, [](const std::string& stage, int done, int total) {
-    std::fprintf(stderr, "  %s %d/%d\n", stage.c_str(), done, total);
+  const double t_eval = elapsed();
+  print_load("before the evaluation");
+  auto r = trials::run_evaluate(**store, ep, [&](const std::string& stage, int done, int total) {
+    std::fprintf(stderr, "  [%6.1f s] %s %d/%d\n", elapsed(), stage.c_str(), done, total);
   });
   if (!r) {
     std::fprintf(stderr, "evaluate: %s\n", r.error().to_string().c_str());
@@ -106,6 +140,13 @@ int main(int argc, char** argv) {
   }
   std::printf("report: %s/report.md\n", out.c_str());
   for (const auto& [k, v] : r->headline) std::printf("  %-48s %s\n", k.c_str(), v.c_str());
+  std::printf("data generation %.1f s, evaluation %.1f s (grasp trials %.1f s), total %.1f s\n",
+              t_eval, elapsed() - t_eval, r->grasp_seconds, elapsed());
+  for (const trials::GraspObjectResult& g : r->grasps)
+    std::printf("  %-17s %-12s %-9s %2d/%-2d  trained %zu, high %zu, training trials %d, %.1f s\n",
+                g.section.c_str(), g.object.c_str(), g.source.c_str(), g.eval_successes,
+                g.eval_trials, g.trained, g.high, g.training_trials, g.seconds);
+  print_load("at the end");
   store->reset();
   std::error_code ec;
   std::filesystem::remove_all(tmpl, ec);

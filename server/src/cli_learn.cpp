@@ -65,8 +65,10 @@ const std::vector<Sub>& subcommands() {
        "  --label L             only demonstrations with this label\n"
        "  --max-pairs N         seeded sample of same-label pairs, 1..100000 (default 200)\n"
        "  --seed S              (default 1)\n"
-       "  --auto-label          label pairs from simulation ground truth where it exists\n",
-       {"--db", "--study", "--label", "--max-pairs", "--seed"},
+       "  --auto-label          label pairs from simulation ground truth where it exists\n"
+       "  --similar-pairs N     with --auto-label: also N pairs of different but similar\n"
+       "                        objects (wrong merges), 0..100000 (default 100)\n",
+       {"--db", "--study", "--label", "--max-pairs", "--seed", "--similar-pairs"},
        {"--auto-label"}},
       {"train-tree",
        "train the C4.5 merge classifier on labelled pairs (cross-validated)",
@@ -111,18 +113,23 @@ const std::vector<Sub>& subcommands() {
        "  --out DIR             report directory (report.md + SVG files)\n"
        "  --seed S              (default 1)\n"
        "  --folds K             tree cross-validation folds, 2..20 (default 10)\n"
-       "  --max-pairs N         merge pairs labelled from ground truth (default 300)\n"
+       "  --max-pairs N         same-label merge pairs labelled from ground truth (default 200)\n"
+       "  --similar-pairs N     pairs of different but similar objects (default 120)\n"
        "  --iterations N        recognition sub-sampling iterations, 1..50 (default 5)\n"
        "  --max-grasps K        grasps trained per model (default 8)\n"
        "  --eval-trials N       fresh trials per object and grasp source, 1..1000 (default 8)\n"
+       "  --training-trials N   Algorithm 2 stops after N trials per model, 1..100000\n"
+       "                        (default 120; 8 grasps x 3 attempts take ~36)\n"
+       "  --threads N           worker threads for the grasp trials, one simulator each,\n"
+       "                        1..16 (default 2; the figures do not depend on it)\n"
        "  --crowd-study ID      crowd demonstrations, 10 objects (default: by name)\n"
        "  --expert-study ID     expert demonstrations, 10 objects\n"
        "  --holdout-study ID    29-object demonstrations for holdout with swap\n"
        "  --property-crowd-study ID, --property-expert-study ID   Fig. 17 objects\n"
        "  --no-grasps           skip the simulated grasp sections\n",
        {"--db", "--out", "--seed", "--folds", "--max-pairs", "--iterations", "--max-grasps",
-        "--eval-trials", "--crowd-study", "--expert-study", "--holdout-study",
-        "--property-crowd-study", "--property-expert-study"},
+        "--similar-pairs", "--eval-trials", "--training-trials", "--threads", "--crowd-study",
+        "--expert-study", "--holdout-study", "--property-crowd-study", "--property-expert-study"},
        {"--no-grasps"}},
       {"runs",
        "list learning runs, newest first",
@@ -345,6 +352,7 @@ int cmd_generate(const Args& a) {
 int cmd_pairs(const Args& a) {
   trials::PairsParams p;
   if (!load_filter(a, p.filter) || !integer(a, "--max-pairs", 1, 100000, p.max_pairs) ||
+      !integer(a, "--similar-pairs", 0, 100000, p.similar_pairs) ||
       !integer(a, "--seed", 0, 9.2e18, p.seed))
     return 2;
   p.label_from_truth = a.has("--auto-label");
@@ -359,6 +367,9 @@ int cmd_pairs(const Args& a) {
       "run %lld: %d merge pairs stored (%d correct, %d wrong by ground truth, %d to label "
       "on the web page)\n",
       static_cast<long long>(r->run_id), r->proposed, r->correct, r->wrong, r->unlabelled);
+  if (p.label_from_truth)
+    std::printf("  wrong: %d pairs of different but similar objects, %d mislabelled pairs\n",
+                r->similar_object, r->mislabelled);
   return 0;
 }
 
@@ -525,11 +536,13 @@ int cmd_evaluate(const Args& a) {
   };
   if (!integer(a, "--seed", 0, 9.2e18, p.seed) || !integer(a, "--folds", 2, 20, p.folds) ||
       !integer(a, "--max-pairs", 1, 100000, p.max_pairs) ||
+      !integer(a, "--similar-pairs", 0, 100000, p.max_similar_pairs) ||
       !integer(a, "--iterations", 1, 50, p.iterations) ||
       !integer(a, "--max-grasps", 0, 1000, p.max_grasps) ||
       !integer(a, "--eval-trials", 1, 1000, p.eval_trials) ||
-      !study("--crowd-study", p.crowd_study) || !study("--expert-study", p.expert_study) ||
-      !study("--holdout-study", p.holdout_study) ||
+      !integer(a, "--training-trials", 1, 100000, p.max_training_trials) ||
+      !integer(a, "--threads", 1, 16, p.threads) || !study("--crowd-study", p.crowd_study) ||
+      !study("--expert-study", p.expert_study) || !study("--holdout-study", p.holdout_study) ||
       !study("--property-crowd-study", p.property_crowd_study) ||
       !study("--property-expert-study", p.property_expert_study))
     return 2;

@@ -69,6 +69,9 @@ TEST(CliLearn, BadInputGivesExitCodeTwoAndNamesTheProblem) {
   r = learn({"evaluate", "--db", "x.db"});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--out DIR is required"), std::string::npos);
+  r = learn({"evaluate", "--db", "x.db", "--out", "r", "--threads", "0"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--threads must be a number in 1 .. 16"), std::string::npos) << r.err;
   r = learn({"recognise", "--db", "x.db"});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--cloud"), std::string::npos);
@@ -117,9 +120,12 @@ TEST(CliLearn, GenerateThenEvaluateWritesAReport) {
   EXPECT_NE(r.err.find("demonstrations 20/20"), std::string::npos) << "progress on stderr";
   const std::string out = (db.dir / "report").string();
   r = learn({"evaluate", "--db", db.path, "--out", out, "--no-grasps", "--iterations", "2",
-             "--max-pairs", "20"});
+             "--max-pairs", "20", "--similar-pairs", "10"});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("recognition, 10 objects"), std::string::npos) << r.out;
+  // the tree is trained on both kinds: similar-object pairs are wrong merges
+  EXPECT_NE(r.out.find("merge tree false positive rate"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("merge pairs (ground truth)"), std::string::npos) << "progress";
   std::ifstream md(out + "/report.md");
   std::string text((std::istreambuf_iterator<char>(md)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("repeated random sub-sampling"), std::string::npos);

@@ -5,11 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include "grasplab/learning/dataset.hpp"
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/sim/object_catalog.hpp"
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
+#include "grasplab/trials/merge_pairs.hpp"
 #include "grasplab/trials/object_sets.hpp"
 #include "test_db.hpp"
 
@@ -136,7 +139,7 @@ TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
   GenerateParams gp;
-  gp.objects = objects({"book", "bone"});
+  gp.objects = objects({"cup", "bone"});
   gp.views_per_object = 4;
   gp.profile = DemoProfile::kCrowd;
   gp.head_image = false;
@@ -145,11 +148,15 @@ TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
   ASSERT_TRUE(gen) << gen.error().to_string();
   PairsParams pp;
   pp.label_from_truth = true;
+  pp.similar_pairs = 5;
   auto pairs = run_propose_pairs(*db.store, pp);
   ASSERT_TRUE(pairs) << pairs.error().to_string();
   EXPECT_GT(pairs->proposed, 0);
   EXPECT_EQ(pairs->unlabelled, 0);
   EXPECT_EQ(pairs->correct + pairs->wrong, pairs->proposed);
+  // cup-bone pairs are wrong merges whatever the registration found
+  EXPECT_EQ(pairs->similar_object, 5) << gen->per_object["cup"] << " " << gen->per_object["bone"];
+  EXPECT_GE(pairs->wrong, pairs->similar_object + pairs->mislabelled);
   auto stored = db.store->models().list_merge_pairs(std::nullopt, 0, 100);
   ASSERT_TRUE(stored);
   EXPECT_EQ(static_cast<int>(stored->size()), pairs->proposed);
@@ -171,6 +178,126 @@ TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
   EXPECT_EQ(decision->source, "threshold rule");
 }
 
+TEST(LearningRuns, MergePairsAreLabelledFromTruthWithSimilarObjectNegatives) {
+  // two lookalike boxes (the book and the thinner notebook of the 29) and a
+  // third object; views from the simulator with their truth
+  TrialScenes scenes(twenty_nine_objects());
+  std::vector<GroundTruthView> views;
+  std::int64_t id = 1;
+  for (const char* object : {"book", "notebook", "ball"})
+    for (std::uint64_t seed : {11, 12}) {
+      auto placed = scenes.place(object, seed);
+      ASSERT_TRUE(placed) << placed.error().to_string();
+      GroundTruthView v;
+      v.view.id = id++;
+      v.view.label = object;
+      v.view.cloud = placed->cloud;
+      v.object = object;
+      v.object_to_base = placed->object_to_base;
+      views.push_back(v);
+    }
+  views[5].view.label = "book";  // a mislabelled ball: one label, two objects
+  MergePairSetParams mp;
+  mp.similar_objects = 1;
+  mp.max_similar_object = 50;
+  PairSetSummary summary;
+  auto pairs = label_merge_pairs(views, mp, &summary);
+  ASSERT_TRUE(pairs) << pairs.error().to_string();
+  // same label: book-book, notebook-notebook and the three pairs of the
+  // "book" label with the mislabelled ball
+  EXPECT_EQ(summary.same_label, 4);
+  EXPECT_EQ(summary.mislabelled, 2);
+  int similar_book_notebook = 0;
+  for (const TruthPair& tp : *pairs) {
+    if (tp.base_object != tp.target_object) {
+      EXPECT_FALSE(tp.correct) << tp.base_object << " onto " << tp.target_object;
+    }
+    if (tp.kind == PairKind::kSimilarObject &&
+        std::set<std::string>{tp.base_object, tp.target_object} ==
+            std::set<std::string>{"book", "notebook"})
+      ++similar_book_notebook;
+  }
+  // the book's nearest lookalike is the notebook: its 4 cross pairs are in
+  EXPECT_EQ(similar_book_notebook, 4);
+  EXPECT_EQ(summary.similar_object + summary.same_label, static_cast<int>(pairs->size()));
+  EXPECT_GE(summary.same_label_correct, 1) << "two book views register correctly";
+  // the same pairs and labels on one thread
+  mp.threads = 1;
+  auto again = label_merge_pairs(views, mp);
+  ASSERT_TRUE(again);
+  ASSERT_EQ(again->size(), pairs->size());
+  for (std::size_t i = 0; i < pairs->size(); ++i) {
+    EXPECT_EQ((*again)[i].correct, (*pairs)[i].correct);
+    EXPECT_DOUBLE_EQ((*again)[i].metrics.overlap, (*pairs)[i].metrics.overlap);
+  }
+}
+
+TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable) {
+  testing::TempDb db;
+  ASSERT_TRUE(db.store);
+  GenerateParams gp;
+  gp.objects = objects({"cup"});
+  gp.views_per_object = 2;
+  gp.profile = DemoProfile::kCrowd;
+  gp.head_image = false;
+  gp.seed = 5;
+  gp.study_name = "simulated crowd (10 objects)";
+  auto gen = generate_demonstrations(*db.store, gp);
+  ASSERT_TRUE(gen) << gen.error().to_string();
+  ASSERT_GE(gen->demonstrations, 1);
+  EvaluateParams ep;
+  ep.out_dir = (db.dir / "report2").string();
+  ep.iterations = 1;
+  ep.max_grasps = 2;
+  ep.eval_trials = 3;
+  ep.max_training_trials = 8;
+  ep.threads = 2;
+  int last_done = 0, last_total = 0;
+  auto r = run_evaluate(*db.store, ep, [&](const std::string& stage, int done, int total) {
+    if (stage == "grasp trials") last_done = done, last_total = total;
+  });
+  ASSERT_TRUE(r) << r.error().to_string();
+  EXPECT_EQ(last_total, 2) << "one job per object and source: crowd, geometric";
+  EXPECT_EQ(last_done, 2);
+  ASSERT_EQ(r->grasps.size(), 2u);
+  const GraspObjectResult* crowd = nullptr;
+  for (const GraspObjectResult& g : r->grasps) {
+    EXPECT_EQ(g.object, "cup");
+    EXPECT_EQ(g.section, "10 objects");
+    EXPECT_EQ(g.eval_trials, 3) << g.source;
+    EXPECT_GT(g.stats.trials, 0) << g.source;
+    if (g.source == "crowd") crowd = &g;
+  }
+  ASSERT_NE(crowd, nullptr);
+  EXPECT_TRUE(crowd->has_learned) << crowd->note;
+  EXPECT_LE(crowd->training_trials, 8);
+  EXPECT_GE(crowd->training_trials, 3) << "every trained grasp is tried";
+  EXPECT_EQ(crowd->stats.trials, crowd->training_trials + crowd->eval_trials);
+  EXPECT_GE(crowd->eval_successes, 1) << "a demonstrated cup grasp that lifted the cup once";
+  EXPECT_NE(r->report_markdown.find("Grasp trials in numbers"), std::string::npos);
+  EXPECT_NE(r->report_markdown.find("| cup | crowd | "), std::string::npos);
+  auto runs = db.store->runs().list(5);
+  ASSERT_TRUE(runs);
+  ASSERT_FALSE(runs->empty());
+  EXPECT_EQ((*runs)[0].kind, "evaluate");
+  EXPECT_EQ((*runs)[0].status, storage::RunStatus::succeeded);
+  auto stored = db.store->runs().get((*runs)[0].id);
+  ASSERT_TRUE(stored);
+  EXPECT_NE(stored->report_text.find("| cup | geometric | "), std::string::npos);
+  // one thread: the same figures (every trial's pose comes from its seed)
+  ep.threads = 1;
+  ep.out_dir = (db.dir / "report1").string();
+  auto one = run_evaluate(*db.store, ep);
+  ASSERT_TRUE(one) << one.error().to_string();
+  ASSERT_EQ(one->grasps.size(), r->grasps.size());
+  for (std::size_t i = 0; i < r->grasps.size(); ++i) {
+    EXPECT_EQ(one->grasps[i].source, r->grasps[i].source);
+    EXPECT_EQ(one->grasps[i].eval_successes, r->grasps[i].eval_successes);
+    EXPECT_EQ(one->grasps[i].training_trials, r->grasps[i].training_trials);
+    EXPECT_EQ(one->grasps[i].high, r->grasps[i].high);
+  }
+}
+
 TEST(LearningRuns, BadParametersAreNamed) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
@@ -186,6 +313,16 @@ TEST(LearningRuns, BadParametersAreNamed) {
   EXPECT_EQ(run_build_models(*db.store, {}).error().code, "not_found");
   EvaluateParams ep;
   EXPECT_EQ(run_evaluate(*db.store, ep).error().field, "out");
+  ep.out_dir = (db.dir / "r").string();
+  ep.threads = 0;
+  EXPECT_EQ(run_evaluate(*db.store, ep).error().field, "threads");
+  ep.threads = 2;
+  ep.max_training_trials = 0;
+  EXPECT_EQ(run_evaluate(*db.store, ep).error().field, "max_training_trials");
+  std::vector<GroundTruthView> none;
+  MergePairSetParams mp;
+  mp.similar_objects = 0;
+  EXPECT_EQ(label_merge_pairs(none, mp).error().field, "similar_objects");
 }
 
 }  // namespace

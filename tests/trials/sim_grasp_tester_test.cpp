@@ -96,6 +96,37 @@ TEST(SimGraspTester, ModelGraspGoesThroughSegmentationAndRecognition) {
   EXPECT_FALSE(t.try_grasp(other, m.grasps[0], 1).executed);
 }
 
+TEST(SimGraspTester, RankedTrialExecutesTheFirstReachableGrasp) {
+  SimGraspTester t(ten_objects());
+  auto placed = t.scenes().place("cup", 3);
+  ASSERT_TRUE(placed);
+  auto env = t.scenes().environment("cup");
+  auto plan = sim::top_down_grasp_for(**env, "cup");
+  ASSERT_TRUE(plan);
+  learning::View v;
+  v.id = 1;
+  v.label = "cup";
+  v.cloud = placed->cloud;
+  v.grasps = {plan->grasp};
+  auto models = learning::build_models({v}, learning::threshold_decision());
+  ASSERT_TRUE(models && models->size() == 1u);
+  const learning::ObjectModel& m = models->front();
+  // the best-ranked grasp is 1.5 m behind the robot: no arm reaches it, so
+  // the robot moves on to the next one instead of failing the trial
+  learning::ModelGrasp out_of_reach = m.grasps[0];
+  out_of_reach.pose_in_model.translation() += Eigen::Vector3d(-1.5, 0.0, 0.0);
+  const TrialRecord r = t.run_ranked_trial(m, {out_of_reach, m.grasps[0]}, 31);
+  EXPECT_TRUE(r.recognised) << r.note;
+  EXPECT_TRUE(r.reachable) << r.note;
+  EXPECT_TRUE(r.success) << r.note;
+  EXPECT_EQ(t.stats().trials, 1) << "one placement, one trial";
+  // only the unreachable grasp: a failed trial that says why
+  const TrialRecord none = t.run_ranked_trial(m, {out_of_reach}, 31);
+  EXPECT_FALSE(none.success);
+  EXPECT_FALSE(none.reachable);
+  EXPECT_NE(none.note.find("not reachable"), std::string::npos) << none.note;
+}
+
 TEST(SimGraspTester, PlacementRejectsUnknownObject) {
   TrialScenes s(ten_objects());
   auto r = s.place("unicorn", 1);

@@ -1,18 +1,26 @@
 #include "grasplab/trials/learning_runs.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <thread>
+#include <tuple>
 
 #include "grasplab/learning/baseline_planner.hpp"
 #include "grasplab/learning/evaluation.hpp"
 #include "grasplab/learning/metrics.hpp"
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/storage/store.hpp"
+#include "grasplab/trials/merge_pairs.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::trials {
@@ -27,6 +35,14 @@ std::string pct(double v) {
   o.setf(std::ios::fixed);
   o.precision(1);
   o << 100.0 * v << " %";
+  return o.str();
+}
+
+std::string fixed(double v, int digits) {
+  std::ostringstream o;
+  o.setf(std::ios::fixed);
+  o.precision(digits);
+  o << v;
   return o.str();
 }
 
@@ -197,10 +213,13 @@ Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& 
                                       const RunProgress& progress) {
   if (p.max_pairs < 1 || p.max_pairs > 100000)
     return make_error("invalid_argument", "max pairs must be 1 .. 100000", "max_pairs");
+  if (p.similar_pairs > 100000)
+    return make_error("invalid_argument", "similar pairs must be 0 .. 100000", "similar_pairs");
   Json pj = filter_json(p.filter);
   pj["max_pairs"] = p.max_pairs;
   pj["seed"] = p.seed;
   pj["label_from_truth"] = p.label_from_truth;
+  pj["similar_pairs"] = p.similar_pairs;
   RunRecord run(store, "propose_merge_pairs", pj, p.now_ms);
   if (!run.ok()) return run.error();
   PairsResult out;
@@ -209,10 +228,41 @@ Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& 
     run.fail(e);
     return e;
   };
+  if (p.label_from_truth) {
+    // same-label pairs and pairs of similar objects, labelled from truth
+    auto views = load_ground_truth_views(store, p.filter);
+    if (!views) return fail(views.error());
+    MergePairSetParams mp;
+    mp.max_same_label = p.max_pairs;
+    mp.max_similar_object = p.similar_pairs;
+    mp.seed = p.seed;
+    mp.tolerance = p.tolerance;
+    PairSetSummary summary;
+    auto pairs = label_merge_pairs(*views, mp, &summary, [&](int done, int total) {
+      if (progress) progress("register pairs", done, total);
+    });
+    if (!pairs) return fail(pairs.error());
+    for (const TruthPair& tp : *pairs) {
+      auto id = learning::store_merge_pair(store, tp.base_view, tp.target_view, tp.metrics,
+                                           tp.correct, true, p.now_ms);
+      if (!id) return fail(id.error());
+      ++out.proposed;
+      ++(tp.correct ? out.correct : out.wrong);
+    }
+    out.similar_object = summary.similar_object;
+    out.mislabelled = summary.mislabelled;
+    Json report{{"proposed", out.proposed},
+                {"correct", out.correct},
+                {"wrong", out.wrong},
+                {"unlabelled", 0},
+                {"similar_object", out.similar_object},
+                {"mislabelled", out.mislabelled},
+                {"summary", summary.to_string()}};
+    if (Status st = run.succeed(report.dump()); !st) return st.error();
+    return out;
+  }
   auto loaded = learning::load_demonstrations(store, p.filter);
   if (!loaded) return fail(loaded.error());
-  std::map<std::int64_t, Eigen::Isometry3d> truth;
-  for (const learning::TruthView& t : loaded->with_truth) truth[t.view.id] = t.object_to_base;
   const learning::BuildParams bp;
   std::vector<learning::PreparedCloud> prepared(loaded->views.size());
   std::vector<bool> usable(loaded->views.size(), false);
@@ -237,14 +287,9 @@ Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& 
     if (!reg) return fail(reg.error());
     const learning::MergeMetrics m =
         learning::compute_merge_metrics(prepared[a], prepared[b], reg->target_to_base, bp.delta);
-    std::optional<bool> correct;
+    const std::optional<bool> correct;  // for the researcher's yes/no page
     const View& va = loaded->views[a];
     const View& vb = loaded->views[b];
-    if (p.label_from_truth && truth.count(va.id) && truth.count(vb.id)) {
-      const Eigen::Isometry3d t = truth[va.id] * truth[vb.id].inverse();
-      correct = reg->ok && learning::merge_matches_truth(prepared[a], prepared[b],
-                                                         reg->target_to_base, t, p.tolerance);
-    }
     auto id =
         learning::store_merge_pair(store, va.id, vb.id, m, correct, correct.has_value(), p.now_ms);
     if (!id) return fail(id.error());
@@ -446,50 +491,189 @@ Result<TrainGraspsResult> run_train_grasps(storage::Store& store, const TrainGra
 // ---------------------------------------------------------------- evaluate
 namespace {
 
-struct GraspEval {
-  double learned = 0;     // success of the best learned grasp on fresh trials
-  double high_ratio = 0;  // high-probability grasps / grasps after the outlier filter
-  double baseline = 0;
-  bool has_learned = false;
+// One unit of the simulated grasp evaluation (Fig. 14/15/17): an object and
+// a grasp source. Run on a worker thread with that thread's own simulator.
+struct GraspJob {
+  std::string section;                 // "10 objects" | "property objects"
+  std::string label;                   // the object's label (= the model's label)
+  std::string object;                  // simulated object name
+  std::string source;                  // "crowd" | "expert" | "geometric"
+  const ObjectModel* model = nullptr;  // learned sources only (shared read-only)
+  std::uint64_t seed = 0;              // per object, the same for every source
 };
 
-// Trains the object's model grasps with the simulator (Algorithm 2) and
-// tries the best one on `trials` fresh poses.
-GraspEval evaluate_learned(SimGraspTester& tester, const ObjectModel& model,
-                           const EvaluateParams& p, std::uint64_t seed) {
-  GraspEval e;
-  std::vector<learning::ModelGrasp> kept =
-      learning::filter_outlier_grasps(model, model.grasps, learning::kPr2GripperOpening / 2);
-  kept = subset(std::move(kept), p.max_grasps, seed);
-  if (kept.empty()) return e;
-  learning::TrainingParams tp;
-  tp.seed = seed;
-  tp.max_trials = 400;
-  auto rep = learning::train_grasps(model, kept, tester, tp);
-  if (!rep) return e;
-  e.has_learned = true;
-  e.high_ratio = static_cast<double>(rep->high_count) / static_cast<double>(kept.size());
-  if (rep->grasps.empty()) return e;
-  int ok = 0;
-  for (int t = 0; t < p.eval_trials; ++t)
-    ok += tester.run_model_trial(model, rep->grasps.front(), seed * 7777 + 500000 + t).success;
-  e.learned = static_cast<double>(ok) / p.eval_trials;
-  return e;
+TesterStats minus(const TesterStats& a, const TesterStats& b) {
+  TesterStats d;
+  d.trials = a.trials - b.trials;
+  d.placed = a.placed - b.placed;
+  d.recognised = a.recognised - b.recognised;
+  d.reachable = a.reachable - b.reachable;
+  d.succeeded = a.succeeded - b.succeeded;
+  d.total_ms = a.total_ms - b.total_ms;
+  d.place_ms = a.place_ms - b.place_ms;
+  d.segment_ms = a.segment_ms - b.segment_ms;
+  d.recognise_ms = a.recognise_ms - b.recognise_ms;
+  d.execute_ms = a.execute_ms - b.execute_ms;
+  return d;
 }
 
-double evaluate_baseline(SimGraspTester& tester, const std::string& object, int trials,
-                         std::uint64_t seed) {
-  const SimGraspTester::ScenePlanner planner = [](const PlacedObject& placed, sim::Environment&) {
-    std::vector<Eigen::Isometry3d> out;
-    auto grasps = learning::plan_geometric_grasps(placed.cloud);
-    if (grasps)
-      for (const learning::BaselineGrasp& g : *grasps) out.push_back(g.pose);
-    return out;
+void add_to(TesterStats& a, const TesterStats& b) {
+  a.trials += b.trials;
+  a.placed += b.placed;
+  a.recognised += b.recognised;
+  a.reachable += b.reachable;
+  a.succeeded += b.succeeded;
+  a.total_ms += b.total_ms;
+  a.place_ms += b.place_ms;
+  a.segment_ms += b.segment_ms;
+  a.recognise_ms += b.recognise_ms;
+  a.execute_ms += b.execute_ms;
+}
+
+// The geometric baseline: candidates planned on the segmented cloud only.
+std::vector<Eigen::Isometry3d> plan_on_cloud(const PlacedObject& placed, sim::Environment&) {
+  std::vector<Eigen::Isometry3d> out;
+  auto grasps = learning::plan_geometric_grasps(placed.cloud);
+  if (grasps)
+    for (const learning::BaselineGrasp& g : *grasps) out.push_back(g.pose);
+  return out;
+}
+
+// Learned sources: outlier filter, a seeded subset of at most max_grasps,
+// Algorithm 2 with the simulator, then eval_trials fresh poses on which the
+// robot uses its database: the high-probability grasps (all surviving ones
+// when none is high), best first, the first reachable one executed.
+// Geometric: eval_trials fresh poses planned on the segmented cloud.
+GraspObjectResult run_grasp_job(SimGraspTester& tester, const GraspJob& job,
+                                const EvaluateParams& p) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const TesterStats before = tester.stats();
+  GraspObjectResult r;
+  r.section = job.section;
+  r.object = job.label;
+  r.source = job.source;
+  auto tally = [&](const TrialRecord& rec) {
+    ++r.eval_trials;
+    r.eval_successes += rec.success;
+    r.eval_recognised += rec.recognised;
+    r.eval_reachable += rec.reachable;
+    if (!rec.success) {
+      // the reason without numbers, so like failures group together
+      std::string why = rec.note.empty() ? "failed" : rec.note;
+      if (auto cut = why.find(" (error"); cut != std::string::npos) why.resize(cut);
+      ++r.failures[why];
+    }
   };
-  int ok = 0;
-  for (int t = 0; t < trials; ++t)
-    ok += tester.run_planned_trial(object, planner, seed * 7777 + 900000 + t).success;
-  return static_cast<double>(ok) / trials;
+  if (job.source == "geometric") {
+    for (int t = 0; t < p.eval_trials; ++t)
+      tally(tester.run_planned_trial(job.object, plan_on_cloud,
+                                     job.seed * 7777 + 900000 + static_cast<std::uint64_t>(t)));
+  } else {
+    const ObjectModel& model = *job.model;
+    tester.set_object_for_label(model.label, job.object);
+    r.grasps = model.grasps.size();
+    std::vector<learning::ModelGrasp> kept =
+        learning::filter_outlier_grasps(model, model.grasps, learning::kPr2GripperOpening / 2);
+    r.outliers = r.grasps - kept.size();
+    kept = subset(std::move(kept), p.max_grasps, job.seed);
+    r.trained = kept.size();
+    if (kept.empty()) {
+      r.note = "no grasp inside the model's box";
+    } else {
+      learning::TrainingParams tp;
+      tp.seed = job.seed;
+      tp.max_trials = p.max_training_trials;
+      auto rep = learning::train_grasps(model, kept, tester, tp);
+      if (!rep) {
+        r.note = rep.error().to_string();
+      } else {
+        r.has_learned = true;
+        r.high = rep->high_count;
+        r.low = rep->low_count;
+        r.removed = rep->removed.size();
+        r.training_trials = static_cast<int>(rep->trials.size());
+        for (const auto& t : rep->trials) r.training_successes += t.success;
+        std::vector<learning::ModelGrasp> ranked;
+        for (std::size_t i : learning::high_probability(rep->grasps))
+          ranked.push_back(rep->grasps[i]);
+        if (ranked.empty()) ranked = rep->grasps;
+        if (ranked.empty()) r.note = "training removed every grasp";
+        for (int t = 0; ranked.size() > 0 && t < p.eval_trials; ++t)
+          tally(tester.run_ranked_trial(model, ranked,
+                                        job.seed * 7777 + 500000 + static_cast<std::uint64_t>(t)));
+        // no surviving grasp: every fresh attempt fails
+        if (ranked.empty()) r.eval_trials = p.eval_trials;
+      }
+    }
+  }
+  r.stats = minus(tester.stats(), before);
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+// Runs the jobs on `threads` worker threads. Every job gets a simulator of
+// its own (a SimGraspTester made on the worker thread that runs it: one
+// Bullet world and OSMesa context for the job's object), because a world's
+// sensor noise runs on from render to render: a job's figures then depend
+// only on its own seeds, not on the jobs its thread ran before, and are the
+// same for any thread count. Results are in job order.
+std::vector<GraspObjectResult> run_grasp_jobs(const std::vector<GraspJob>& jobs,
+                                              const EvaluateParams& p, const RunProgress& progress,
+                                              std::string& error) {
+  std::vector<GraspObjectResult> results(jobs.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex mu;
+  int done = 0;
+  const int total = static_cast<int>(jobs.size());
+  auto worker = [&]() {
+    try {
+      for (std::size_t i = next++; i < jobs.size(); i = next++) {
+        auto spec = object_by_name(jobs[i].object);
+        if (!spec) throw std::runtime_error(spec.error().to_string());
+        SimGraspTester tester({*spec}, p.tester);
+        results[i] = run_grasp_job(tester, jobs[i], p);
+        std::lock_guard<std::mutex> lock(mu);
+        ++done;
+        if (progress) progress("grasp trials", done, total);
+      }
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(mu);
+      if (error.empty()) error = e.what();
+      next = jobs.size();
+    }
+  };
+  const int n = std::max(1, std::min(p.threads, total));
+  std::vector<std::thread> pool;
+  for (int t = 0; t < n; ++t) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  return results;
+}
+
+std::string grasp_table(const std::vector<GraspObjectResult>& results, const std::string& section) {
+  std::ostringstream o;
+  o << "| object | source | success | grasps (outliers) | trained | high / low / removed | "
+       "training trials (successes) | failures |\n"
+       "|---|---|---|---|---|---|---|---|\n";
+  for (const GraspObjectResult& r : results) {
+    if (r.section != section) continue;
+    o << "| " << r.object << " | " << r.source << " | " << r.eval_successes << "/" << r.eval_trials
+      << " (" << pct(r.success()) << ") | ";
+    if (r.source == "geometric") {
+      o << "– | – | – | – | ";
+    } else {
+      o << r.grasps << " (" << r.outliers << ") | " << r.trained << " | " << r.high << " / "
+        << r.low << " / " << r.removed << " | " << r.training_trials << " (" << r.training_successes
+        << ") | ";
+    }
+    bool first = true;
+    for (const auto& [why, n] : r.failures) {
+      o << (first ? "" : "; ") << n << "× " << why;
+      first = false;
+    }
+    if (!r.note.empty()) o << (first ? "" : "; ") << r.note;
+    o << " |\n";
+  }
+  return o.str();
 }
 
 Result<std::vector<View>> study_views(storage::Store& store, std::optional<std::int64_t> id,
@@ -540,6 +724,11 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     return make_error("invalid_argument", "eval trials must be 1 .. 1000", "eval_trials");
   if (p.folds < 2 || p.folds > 20)
     return make_error("invalid_argument", "folds must be 2 .. 20", "folds");
+  if (p.threads < 1 || p.threads > 16)
+    return make_error("invalid_argument", "threads must be 1 .. 16", "threads");
+  if (p.max_training_trials < 1 || p.max_training_trials > 100000)
+    return make_error("invalid_argument", "max training trials must be 1 .. 100000",
+                      "max_training_trials");
   const auto crowd = study_or(store, p.crowd_study, "simulated crowd (10 objects)");
   const auto expert = study_or(store, p.expert_study, "simulated expert (10 objects)");
   const auto holdout = study_or(store, p.holdout_study, "simulated crowd (29 objects)");
@@ -549,9 +738,15 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
           {"seed", p.seed},
           {"folds", p.folds},
           {"max_pairs", p.max_pairs},
+          {"max_similar_pairs", p.max_similar_pairs},
           {"iterations", p.iterations},
           {"max_grasps", p.max_grasps},
           {"eval_trials", p.eval_trials},
+          {"max_training_trials", p.max_training_trials},
+          {"threads", p.threads},
+          {"settle_seconds", p.tester.scene.settle_seconds},
+          {"hold_seconds", p.tester.hold_seconds},
+          {"cloud_stride", p.tester.scene.cloud_stride},
           {"grasps", p.grasps}};
   using Named = std::pair<const char*, std::optional<std::int64_t>>;
   for (const Named& nv :
@@ -579,33 +774,59 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
                                                 : "none: run 'grasplab learn generate --objects 10 "
                                                   "--profile crowd'"});
 
-  // merge classifier from simulation-labelled pairs (cross-validated)
+  // merge classifier from simulation-labelled pairs (cross-validated):
+  // same-label pairs (correct or failed registrations, mislabels) and
+  // pairs of different but similar objects (always wrong merges)
   learning::MergeDecision decide = learning::threshold_decision();
   std::optional<learning::MergeClassifier> classifier;
   const learning::BuildParams bp;
   if (crowd_truth.size() >= 4) {
-    if (progress) progress("merge pairs (ground truth)", 0, 1);
-    auto pairs = learning::label_pairs_from_truth(crowd_truth, bp, p.max_pairs, p.seed);
+    learning::LoadFilter f;
+    f.study_id = crowd;
+    auto gt_views = load_ground_truth_views(store, f);
+    if (!gt_views) return fail(gt_views.error());
+    MergePairSetParams mp;
+    mp.max_same_label = p.max_pairs;
+    mp.max_similar_object = p.max_similar_pairs;
+    mp.seed = p.seed;
+    mp.threads = p.threads;
+    mp.build = bp;
+    PairSetSummary summary;
+    auto pairs = label_merge_pairs(*gt_views, mp, &summary, [&](int done, int total) {
+      if (progress) progress("merge pairs (ground truth)", done, total);
+    });
     if (!pairs) return fail(pairs.error());
     std::vector<learning::MergeMetrics> m;
     std::vector<bool> c;
-    for (const learning::LabelledPair& lp : *pairs) {
-      m.push_back(lp.metrics);
-      c.push_back(lp.correct);
+    for (const TruthPair& tp : *pairs) {
+      m.push_back(tp.metrics);
+      c.push_back(tp.correct);
     }
     const auto pos = static_cast<std::size_t>(std::count(c.begin(), c.end(), true));
-    if (progress) progress("merge pairs (ground truth)", 1, 1);
+    rd.notes.push_back({"merge pairs", summary.to_string()});
+    rd.notes.push_back(
+        {"merge pair labels",
+         "correct = same object and the recovered transform within " +
+             fixed(mp.tolerance.max_translation * 100, 1) + " cm (at the target centroid) and " +
+             fixed(mp.tolerance.max_rotation * 180 / M_PI, 0) +
+             " degrees of the truth, or (symmetric objects) the moved target within " +
+             fixed(mp.tolerance.max_point_error * 1000, 0) + " mm mean of the truth-moved one"});
     if (pos >= 2 && m.size() - pos >= 2) {
       const int folds = std::min<int>(p.folds, static_cast<int>(std::min(pos, m.size() - pos)));
       auto sel = learning::select_merge_classifier(m, c, folds, p.seed);
       if (!sel) return fail(sel.error());
       classifier = std::move(sel.value());
       decide = learning::tree_decision(*classifier);
-      rd.notes.push_back({"merge pairs", std::to_string(m.size()) + " same-label pairs, " +
-                                             std::to_string(pos) + " correct by ground truth"});
-      out.headline.push_back({"merge tree accuracy (CV)", pct(classifier->cv.accuracy())});
+      out.headline.push_back({"merge pairs (correct / wrong)",
+                              std::to_string(pos) + " / " + std::to_string(m.size() - pos)});
+      out.headline.push_back({"merge tree accuracy (" + std::to_string(folds) + "-fold CV)",
+                              pct(classifier->cv.accuracy())});
       out.headline.push_back(
           {"merge tree false positive rate (CV)", pct(classifier->cv.false_positive_rate())});
+      out.merge_pairs = summary;
+      out.merge_cv = classifier->cv;
+    } else {
+      rd.notes.push_back({"merge tree", "not trained: fewer than 2 pairs of one kind"});
     }
   }
   rd.classifier = classifier ? &*classifier : nullptr;
@@ -657,84 +878,106 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   }
   rd.holdout = hold ? &*hold : nullptr;
 
-  // grasps: crowd vs expert vs the geometric baseline
+  // grasps: crowd vs expert vs the geometric baseline, on worker threads
+  std::vector<GraspObjectResult> grasp_results;
   if (p.grasps) {
-    SimGraspTester tester(twenty_nine_objects());
-    struct Source {
+    const auto t_grasps = std::chrono::steady_clock::now();
+    // models per section and source, built here (the jobs share them read-only)
+    std::vector<std::unique_ptr<ObjectModel>> model_store;
+    std::vector<GraspJob> learned_jobs, geometric_jobs;
+    struct Section {
       const char* name;
-      std::vector<View> views;
+      std::optional<std::int64_t> crowd, expert;
     };
-    auto grasp_rows = [&](std::optional<std::int64_t> crowd_id,
-                          std::optional<std::int64_t> expert_id, const std::string& stage,
-                          std::vector<learning::GraspSuccessRow>& success,
-                          std::vector<learning::GraspSuccessRow>& high) -> Status {
-      std::vector<Source> sources;
+    int object_index = 0;
+    for (const Section& sec :
+         {Section{"10 objects", crowd, expert}, Section{"property objects", pcrowd, pexpert}}) {
+      if (progress) progress("grasp models (" + std::string(sec.name) + ")", 0, 1);
+      std::map<std::string, std::map<std::string, ObjectModel>> models;  // source -> label -> model
+      std::set<std::string> labels;
       using Named = std::pair<const char*, std::optional<std::int64_t>>;
-      for (const Named& nv : {Named{"crowd", crowd_id}, Named{"expert", expert_id}}) {
+      for (const Named& nv : {Named{"crowd", sec.crowd}, Named{"expert", sec.expert}}) {
         auto v = study_views(store, nv.second);
-        if (!v) return v.error();
-        if (!v->empty()) sources.push_back({nv.first, std::move(v.value())});
-      }
-      if (sources.empty()) return ok_status();
-      // objects: every label of the sources that the simulator knows
-      std::set<std::string> objects;
-      for (const Source& s : sources)
-        for (const View& v : s.views)
-          if (object_by_label(v.label)) objects.insert(v.label);
-      std::map<std::string, std::map<std::string, ObjectModel>> models;
-      for (const Source& s : sources) {
+        if (!v) return fail(v.error());
+        if (v->empty()) continue;
+        for (const View& view : *v)
+          if (object_by_label(view.label)) labels.insert(view.label);
         learning::BuildParams b;
         b.seed = p.seed;
-        auto built = learning::build_models(s.views, decide, b);
-        if (!built) return built.error();
-        models[s.name] = largest_per_label(std::move(built.value()));
+        auto built = learning::build_models(*v, decide, b);
+        if (!built) return fail(built.error());
+        models[nv.first] = largest_per_label(std::move(built.value()));
       }
-      const int total = static_cast<int>(objects.size());
-      int done = 0;
-      for (const std::string& label : objects) {
-        learning::GraspSuccessRow row, hrow;
-        row.object = hrow.object = label;
-        const std::uint64_t seed = p.seed * 131 + static_cast<std::uint64_t>(done);
-        for (const Source& s : sources) {
-          auto it = models[s.name].find(label);
-          if (it == models[s.name].end()) continue;
-          const GraspEval e = evaluate_learned(tester, it->second, p, seed);
-          if (!e.has_learned) continue;
-          row.success[s.name] = e.learned;
-          hrow.success[s.name] = e.high_ratio;
-        }
+      if (progress) progress("grasp models (" + std::string(sec.name) + ")", 1, 1);
+      if (models.empty()) continue;
+      for (const std::string& label : labels) {
         auto spec = object_by_label(label);
-        if (spec)
-          row.success["geometric"] = evaluate_baseline(tester, spec->name, p.eval_trials, seed);
-        success.push_back(row);
-        if (!hrow.success.empty()) high.push_back(hrow);
-        if (progress) progress(stage, ++done, total);
+        GraspJob base;
+        base.section = sec.name;
+        base.label = label;
+        base.object = spec->name;
+        base.seed = p.seed * 131 + static_cast<std::uint64_t>(object_index++);
+        for (const char* source : {"crowd", "expert"}) {
+          auto sit = models.find(source);
+          if (sit == models.end()) continue;
+          auto it = sit->second.find(label);
+          GraspJob j = base;
+          j.source = source;
+          if (it == sit->second.end()) continue;  // no model of this object from this source
+          model_store.push_back(std::make_unique<ObjectModel>(it->second));
+          j.model = model_store.back().get();
+          learned_jobs.push_back(j);
+        }
+        GraspJob g = base;
+        g.source = "geometric";
+        geometric_jobs.push_back(g);
       }
-      return ok_status();
-    };
-    std::vector<learning::GraspSuccessRow> high, prop_success, prop_high;
-    if (Status st = grasp_rows(crowd, expert, "grasp trials (10 objects)", rd.grasp_success, high);
-        !st)
-      return fail(st.error());
-    if (Status st =
-            grasp_rows(pcrowd, pexpert, "grasp trials (property objects)", prop_success, prop_high);
-        !st)
-      return fail(st.error());
+    }
+    // the longest jobs (training + evaluation) first, so the threads finish together
+    std::vector<GraspJob> jobs = learned_jobs;
+    jobs.insert(jobs.end(), geometric_jobs.begin(), geometric_jobs.end());
+    std::string worker_error;
+    grasp_results = run_grasp_jobs(jobs, p, progress, worker_error);
+    if (!worker_error.empty())
+      return fail(make_error("internal", "grasp trial worker: " + worker_error, "grasps"));
+    // back into the order of the report: section, object, source
+    std::stable_sort(grasp_results.begin(), grasp_results.end(),
+                     [](const GraspObjectResult& a, const GraspObjectResult& b) {
+                       return std::tie(a.section, a.object) < std::tie(b.section, b.object);
+                     });
+    std::map<std::string, std::vector<learning::GraspSuccessRow>> success_rows, high_rows;
+    for (const GraspObjectResult& r : grasp_results) {
+      auto& rows = success_rows[r.section];
+      if (rows.empty() || rows.back().object != r.object) rows.push_back({r.object, {}});
+      rows.back().success[r.source] = r.success();
+      if (r.source == "geometric" || !r.has_learned) continue;
+      auto& hrows = high_rows[r.section];
+      if (hrows.empty() || hrows.back().object != r.object) hrows.push_back({r.object, {}});
+      hrows.back().success[r.source] = r.high_ratio();
+    }
+    rd.grasp_success = success_rows["10 objects"];
+    const std::vector<learning::GraspSuccessRow>& high = high_rows["10 objects"];
+    const std::vector<learning::GraspSuccessRow>& prop_success = success_rows["property objects"];
     rd.grasp_success_text =
-        "Fig. 14: success of the highest-probability learned grasp on " +
-        std::to_string(p.eval_trials) +
-        " fresh simulated trials per object (object at a new random pose, head-camera "
-        "segmentation, recognition, grasp moved into the scene, reach, approach, close, lift), "
-        "for grasps learned from crowd and expert demonstrations (epsilon-greedy training, at "
-        "most " +
+        "Fig. 14: grasp success per object on " + std::to_string(p.eval_trials) +
+        " fresh simulated trials per object and source (the object at a new random pose, "
+        "head-camera segmentation, recognition, the grasp moved into the scene, reach, approach, "
+        "close, lift 15 cm, hold " +
+        fixed(p.tester.hold_seconds, 1) +
+        " s). Learned sources: models built from the crowd or the expert demonstrations, at most " +
         std::to_string(p.max_grasps) +
-        " grasps per model), and for the geometric baseline planner that sees only the segmented "
-        "cloud.";
+        " grasps per model trained by Algorithm 2 (epsilon 1, x0.975, N = 3, at most " +
+        std::to_string(p.max_training_trials) +
+        " trials), then the high-probability grasps best first, the first reachable one "
+        "executed. Geometric: the baseline planner on the segmented cloud only. The same " +
+        std::to_string(p.eval_trials) + " poses per object for every source.";
     if (!high.empty())
       rd.bar_sections.push_back(
           {"High-probability grasps (Fig. 15)",
-           "Share of each model's grasps (after the outlier filter) whose trained success "
-           "probability is above 0.5.",
+           "Share of each model's trained grasps (after the outlier filter and the subset of at "
+           "most " +
+               std::to_string(p.max_grasps) +
+               ") whose success probability after training is above 0.5.",
            "high_probability.svg", high});
     if (!prop_success.empty())
       rd.bar_sections.push_back(
@@ -742,7 +985,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
            "Grasp success where what matters cannot be seen: the slippery bottle body (grippable "
            "neck), the hammer's heavy head (off-centre mass), the toy's detachable hat, the "
            "flower's fragile blossom and the truck's free wheels. Learned grasps come from the "
-           "demonstrations; the geometric planner sees only the cloud.",
+           "demonstrations; the geometric planner sees only the cloud. Same procedure and trial "
+           "counts as Fig. 14.",
            "property_objects.svg", prop_success});
     auto mean_of = [](const std::vector<learning::GraspSuccessRow>& rows, const std::string& k) {
       double s = 0;
@@ -758,16 +1002,25 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       int over = 0, n = 0;
       for (const auto& r : rd.grasp_success)
         if (auto it = r.success.find(k); it != r.success.end()) ++n, over += it->second >= 0.8;
-      if (n > 0 && std::string(k) != "geometric")
+      if (n > 0)
         out.headline.push_back({std::string("objects with >= 80 % success, ") + k,
                                 std::to_string(over) + " of " + std::to_string(n)});
+    }
+    for (const char* k : {"crowd", "expert"}) {
+      const double m = mean_of(high, k);
+      if (m >= 0)
+        out.headline.push_back(
+            {std::string("high-probability grasp ratio, ") + k + " (mean)", pct(m)});
     }
     for (const char* k : {"crowd", "expert", "geometric"}) {
       const double m = mean_of(prop_success, k);
       if (m >= 0)
         out.headline.push_back({std::string("property objects, ") + k + " (mean)", pct(m)});
     }
-    const TesterStats& ts = tester.stats();
+    TesterStats ts;
+    for (const GraspObjectResult& r : grasp_results) add_to(ts, r.stats);
+    out.grasp_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_grasps).count();
     if (ts.trials > 0) {
       out.headline.push_back({"simulated grasp trials", std::to_string(ts.trials)});
       std::ostringstream ms;
@@ -776,10 +1029,14 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       ms << ts.mean_ms() << " ms (place " << ts.place_ms / ts.trials << ", segment "
          << ts.segment_ms / ts.trials << ", recognise " << ts.recognise_ms / ts.trials
          << ", execute " << ts.execute_ms / ts.trials << ")";
-      out.headline.push_back({"ms per trial", ms.str()});
+      out.headline.push_back({"ms per trial (one thread)", ms.str()});
       out.headline.push_back(
           {"trials recognised", pct(static_cast<double>(ts.recognised) / ts.trials)});
+      out.headline.push_back(
+          {"grasp section wall time",
+           fixed(out.grasp_seconds, 1) + " s on " + std::to_string(p.threads) + " threads"});
     }
+    out.grasps = grasp_results;
   }
   const double secs =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
@@ -792,6 +1049,32 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   auto md = learning::write_report(rd, p.out_dir);
   if (!md) return fail(md.error());
   out.report_markdown = *md;
+  if (!grasp_results.empty()) {
+    // the numbers behind Fig. 14/15/17, next to the paper's
+    std::ostringstream o;
+    o << "\n## Grasp trials in numbers\n\n"
+      << "Per object and source: successes on the fresh evaluation trials; for learned "
+         "sources the model's grasps (outliers removed by the bounding-box filter), the "
+         "subset trained, the split after Algorithm 2 and the training trials. Paper (Kent et "
+         "al. 2016, Fig. 14): at least 80 % success for most objects with grasps learned from "
+         "crowd and from expert data; exceptions the black cup (segmentation failed, all three "
+         "systems), the truck (crowd model incomplete) and the bone (crowd: few "
+         "high-probability grasps). Fig. 15: the expert ratio of high-probability grasps "
+         "clearly above the crowd's. Fig. 17: learned grasps beat the geometric planner on "
+         "every supplemental object (100 % for the bottle).\n\n"
+      << "### 10 objects (Fig. 14, 15)\n\n"
+      << grasp_table(grasp_results, "10 objects") << "\n### Property objects (Fig. 17)\n\n"
+      << grasp_table(grasp_results, "property objects") << "\n"
+      << "Trials: " << p.eval_trials << " evaluation trials per object and source, training "
+      << "at most " << p.max_grasps << " grasps x N = 3 (at most " << p.max_training_trials
+      << " trials per model); " << p.threads << " worker threads, " << fixed(out.grasp_seconds, 1)
+      << " s wall time for the grasp trials.\n";
+    std::ofstream f(p.out_dir + "/report.md", std::ios::app);
+    f << o.str();
+    if (!f)
+      return fail(make_error("io_error", "cannot append to " + p.out_dir + "/report.md", "out"));
+    out.report_markdown += o.str();
+  }
   if (Status st = run.succeed(out.report_markdown); !st) return st.error();
   return out;
 }

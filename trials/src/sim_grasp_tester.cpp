@@ -119,6 +119,12 @@ void SimGraspTester::account(const TrialRecord& rec) {
 TrialRecord SimGraspTester::run_model_trial(const learning::ObjectModel& model,
                                             const learning::ModelGrasp& grasp,
                                             std::uint64_t trial_seed) {
+  return run_ranked_trial(model, {grasp}, trial_seed);
+}
+
+TrialRecord SimGraspTester::run_ranked_trial(const learning::ObjectModel& model,
+                                             const std::vector<learning::ModelGrasp>& ranked,
+                                             std::uint64_t trial_seed) {
   const auto t0 = Clock::now();
   TrialRecord rec;
   rec.seed = trial_seed;
@@ -160,9 +166,19 @@ TrialRecord SimGraspTester::run_model_trial(const learning::ObjectModel& model,
     }
   }
   rec.recognise_ms = ms_since(t1);
-  if (rec.recognised) {
+  if (rec.recognised && ranked.empty()) rec.note = "no grasp to try";
+  if (rec.recognised && !ranked.empty()) {
     Result<sim::Environment*> env = scenes_.environment(*object);
-    if (env) execute(**env, model_to_scene * grasp.pose_in_model, rec);
+    // the first grasp an arm reaches is executed (IK only for the others)
+    const std::size_t n = std::min<std::size_t>(ranked.size(), 20);
+    for (std::size_t i = 0; env && i < n; ++i) {
+      TrialRecord attempt = rec;
+      execute(**env, model_to_scene * ranked[i].pose_in_model, attempt);
+      if (attempt.note != kUnreachable || i + 1 == n) {
+        rec = attempt;
+        break;
+      }
+    }
   }
   rec.total_ms = ms_since(t0);
   account(rec);

@@ -20,6 +20,7 @@
 #include "grasplab/learning/decision_tree.hpp"
 #include "grasplab/learning/grasp_learning.hpp"
 #include "grasplab/learning/model_builder.hpp"
+#include "grasplab/trials/merge_pairs.hpp"
 #include "grasplab/trials/sim_grasp_tester.hpp"
 
 namespace grasplab::storage {
@@ -61,13 +62,19 @@ struct PairsParams {
   learning::LoadFilter filter;
   std::size_t max_pairs = 200;  // 1 .. 100000, seeded sample of same-label pairs
   std::uint64_t seed = 1;
-  bool label_from_truth = false;  // label with simulation ground truth where known
+  // Label with simulation ground truth (views without truth are left out)
+  // and add up to `similar_pairs` pairs of different but similar objects,
+  // wrong merges by definition (merge_pairs.hpp). Otherwise all pairs are
+  // stored unlabelled for the researcher's yes/no.
+  bool label_from_truth = false;
+  std::size_t similar_pairs = 100;  // 0 .. 100000
   learning::TruthTolerance tolerance;
   std::int64_t now_ms = 0;
 };
 struct PairsResult {
   std::int64_t run_id = 0;
   int proposed = 0, correct = 0, wrong = 0, unlabelled = 0;
+  int similar_object = 0, mislabelled = 0;  // of the wrong ones (label_from_truth)
 };
 Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& params,
                                       const RunProgress& progress = {});
@@ -121,20 +128,53 @@ struct EvaluateParams {
   std::string out_dir;
   std::uint64_t seed = 1;
   int folds = 10;
-  std::size_t max_pairs = 300;  // merge pairs labelled from truth for the tree
-  int iterations = 5;           // recognition sub-sampling
-  std::size_t max_grasps = 8;   // grasps trained per model
-  int eval_trials = 8;          // fresh trials per object and grasp source
+  std::size_t max_pairs = 200;          // same-label merge pairs labelled from truth for the tree
+  std::size_t max_similar_pairs = 120;  // pairs of different but similar objects (negatives)
+  int iterations = 5;                   // recognition sub-sampling
+  std::size_t max_grasps = 8;           // grasps trained per model
+  int eval_trials = 8;                  // fresh trials per object and grasp source
   // studies (ids); unset = the `learn generate` studies by name
   std::optional<std::int64_t> crowd_study, expert_study, holdout_study, property_crowd_study,
       property_expert_study;
   bool grasps = true;  // the simulator grasp sections (slowest part)
+  // Grasp sections: Algorithm 2 stops after this many trials per model
+  // (8 grasps x N = 3 take ~36 in expectation), 1 .. 100000.
+  int max_training_trials = 120;
+  // Worker threads for the grasp trials, 1 .. 16: each owns a simulator
+  // (one Bullet world and OSMesa context per object). The figures do not
+  // depend on it: every trial draws its pose from its own seed.
+  int threads = 2;
+  SimTesterParams tester;  // per-trial simulator settings (settle, hold, cloud stride)
   std::int64_t now_ms = 0;
+};
+// One object and grasp source of the grasp sections (Fig. 14/15/17).
+struct GraspObjectResult {
+  std::string section;  // "10 objects" | "property objects"
+  std::string object;   // label
+  std::string source;   // "crowd" | "expert" | "geometric"
+  bool has_learned = false;
+  std::size_t grasps = 0, outliers = 0, trained = 0, high = 0, low = 0, removed = 0;
+  int training_trials = 0, training_successes = 0;
+  int eval_trials = 0, eval_successes = 0, eval_recognised = 0, eval_reachable = 0;
+  std::map<std::string, int> failures;  // why evaluation trials failed -> count
+  std::string note;
+  TesterStats stats;   // every trial of this job (training + evaluation)
+  double seconds = 0;  // wall time of the job on its thread
+  double success() const {
+    return eval_trials > 0 ? static_cast<double>(eval_successes) / eval_trials : 0.0;
+  }
+  double high_ratio() const {
+    return trained > 0 ? static_cast<double>(high) / static_cast<double>(trained) : 0.0;
+  }
 };
 struct EvaluateResult {
   std::int64_t run_id = 0;
   std::string report_markdown;
   std::vector<std::pair<std::string, std::string>> headline;  // figure, value
+  std::vector<GraspObjectResult> grasps;
+  double grasp_seconds = 0;         // wall time of the grasp sections
+  PairSetSummary merge_pairs;       // the tree's training pairs
+  learning::BinaryScores merge_cv;  // cross-validated scores of the chosen tree
 };
 Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams& params,
                                     const RunProgress& progress = {});

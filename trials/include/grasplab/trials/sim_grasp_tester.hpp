@@ -73,6 +73,12 @@ class SimGraspTester : public learning::GraspTester {
   // The same trial with everything it recorded.
   TrialRecord run_model_trial(const learning::ObjectModel& model, const learning::ModelGrasp& grasp,
                               std::uint64_t trial_seed);
+  // A trial the way a robot uses its database: one placement, one
+  // segmentation and recognition, then the first of `ranked` (best first,
+  // model frame) that an arm reaches is executed. At most 20 are checked.
+  TrialRecord run_ranked_trial(const learning::ObjectModel& model,
+                               const std::vector<learning::ModelGrasp>& ranked,
+                               std::uint64_t trial_seed);
 
   // Candidate grasps (tool frame in base_link, best first) for the placed
   // object; the first reachable one is executed. A planner that stands for

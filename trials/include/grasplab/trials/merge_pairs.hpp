@@ -1,0 +1,92 @@
+// Merge-pair training sets labelled from simulation ground truth, for the
+// C4.5 merge classifier (paper §5.2: 174 labelled registrations of both
+// successful and failed merges).
+//
+// Two kinds of pair, both registered exactly as Algorithm 1 registers a
+// candidate edge (the view with more points is the base):
+//   same label     views that Algorithm 1 would try to merge: one label.
+//                  Correct when both show the same object and the recovered
+//                  transform matches the true one (learning::merge_matches_truth:
+//                  within 1 cm at the target centroid and 10 degrees, or for
+//                  symmetric objects the moved target within 5 mm mean of the
+//                  truth); wrong when the registration failed or is off, or
+//                  when a mislabel put two objects under one label.
+//   similar object views of two different objects whose size and colour are
+//                  close (the nearest objects by principal extents and mean
+//                  colour): always a wrong merge, whatever the registration
+//                  found. These are the hard negatives a database meets when
+//                  labels are wrong or models are built over all views.
+// Frames: views in base_link; truth poses object -> base_link.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "grasplab/core/result.hpp"
+#include "grasplab/learning/dataset.hpp"
+#include "grasplab/learning/evaluation.hpp"
+#include "grasplab/learning/model_builder.hpp"
+
+namespace grasplab::storage {
+class Store;
+}
+
+namespace grasplab::trials {
+
+// A view with its ground truth: the simulated object and its pose.
+struct GroundTruthView {
+  learning::View view;
+  std::string object;  // truth object name (not the possibly wrong label)
+  Eigen::Isometry3d object_to_base = Eigen::Isometry3d::Identity();
+};
+
+// Views of one study (or all) that carry simulation ground truth.
+// Errors: storage's.
+Result<std::vector<GroundTruthView>> load_ground_truth_views(storage::Store& store,
+                                                             const learning::LoadFilter& filter);
+
+enum class PairKind { kSameLabel, kSimilarObject };
+const char* to_string(PairKind k);
+
+struct MergePairSetParams {
+  std::size_t max_same_label = 200;      // seeded sample of same-label pairs, 0 = none
+  std::size_t max_similar_object = 100;  // seeded sample of similar-object pairs, 0 = none
+  int similar_objects = 3;               // per object, the nearest other objects used (1 .. 20)
+  std::uint64_t seed = 1;
+  learning::TruthTolerance tolerance;
+  learning::BuildParams build;  // preparation, registration and metric settings
+  int threads = 2;              // registrations run in parallel (1 .. 16)
+};
+
+struct TruthPair {
+  std::int64_t base_view = 0, target_view = 0;
+  std::string base_object, target_object;
+  PairKind kind = PairKind::kSameLabel;
+  learning::MergeMetrics metrics;
+  bool registration_ok = false;
+  bool correct = false;
+};
+
+struct PairSetSummary {
+  int same_label = 0, same_label_correct = 0, mislabelled = 0, similar_object = 0;
+  int correct() const { return same_label_correct; }
+  int wrong() const { return same_label + similar_object - same_label_correct; }
+  std::string to_string() const;
+};
+
+// (done, total) after every registration; called from worker threads, one
+// call at a time.
+using PairProgress = std::function<void(int done, int total)>;
+
+// Samples, registers and labels the pairs. Views whose cloud cannot be
+// prepared are skipped. Deterministic for a seed (any thread count).
+// Errors: invalid_argument naming the parameter.
+Result<std::vector<TruthPair>> label_merge_pairs(const std::vector<GroundTruthView>& views,
+                                                 const MergePairSetParams& params,
+                                                 PairSetSummary* summary = nullptr,
+                                                 const PairProgress& progress = {});
+
+}  // namespace grasplab::trials
