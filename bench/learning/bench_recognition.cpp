@@ -157,9 +157,13 @@ Result<std::vector<TruthView>> study_views(storage::Store& store, const std::str
   return make_error("not_found", "no study named '" + name + "'", "study");
 }
 
+// Views of labels seen at least twice (a label needs a train and a test view).
 std::vector<View> plain(const std::vector<TruthView>& tv) {
+  std::map<std::string, int> count;
+  for (const auto& t : tv) ++count[t.view.label];
   std::vector<View> v;
-  for (const auto& t : tv) v.push_back(t.view);
+  for (const auto& t : tv)
+    if (count[t.view.label] >= 2) v.push_back(t.view);
   return v;
 }
 

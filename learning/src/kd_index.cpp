@@ -1,11 +1,13 @@
-// The only translation unit of learning/ that includes PCL headers.
+// Nearest-neighbour index, normals and FPFH descriptors of learning/; the
+// only translation unit of learning/ that includes PCL headers (FPFH).
 #include "kd_index.hpp"
 
 #include <pcl/features/fpfh.h>
-#include <pcl/features/normal_3d.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/search/kdtree.h>
+
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
@@ -13,23 +15,6 @@
 #include <numeric>
 
 namespace grasplab::learning::detail {
-namespace {
-
-pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Eigen::Matrix3Xf& pts) {
-  auto c = pcl::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
-  c->resize(pts.cols());
-  for (Eigen::Index i = 0; i < pts.cols(); ++i) {
-    (*c)[i].x = pts(0, i);
-    (*c)[i].y = pts(1, i);
-    (*c)[i].z = pts(2, i);
-  }
-  c->width = static_cast<std::uint32_t>(pts.cols());
-  c->height = 1;
-  c->is_dense = true;
-  return c;
-}
-
-}  // namespace
 
 // A static, balanced kd-tree (median split on the widest axis) with leaf
 // buckets; faster than FLANN for our small 3-D clouds because it allocates
@@ -185,28 +170,57 @@ void KdIndex::radius(const Eigen::Vector3f& p, float r, std::vector<int>* idx,
   impl_->radius(p, r * r, 0, static_cast<int>(impl_->ids.size()), idx, sq);
 }
 
-Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, float radius) {
+Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, const KdIndex& index,
+                                  float radius) {
   Eigen::Matrix3Xf out(3, points.cols());
   if (points.cols() == 0) return out;
-  auto cloud = to_pcl(points);
-  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
-  ne.setInputCloud(cloud);
-  auto tree = pcl::make_shared<pcl::search::KdTree<pcl::PointXYZ>>();
-  ne.setSearchMethod(tree);
-  ne.setRadiusSearch(radius);
-  pcl::PointCloud<pcl::Normal> normals;
-  ne.compute(normals);
   const Eigen::Vector3f centroid = points.rowwise().mean();
+  std::vector<int> nb;
+  std::vector<float> sq;
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
-    Eigen::Vector3f n(normals[i].normal_x, normals[i].normal_y, normals[i].normal_z);
-    if (!n.allFinite() || n.norm() < 0.5f) n = Eigen::Vector3f::UnitZ();
+    index.radius(points.col(i), radius, &nb, &sq);
+    Eigen::Vector3f n = Eigen::Vector3f::UnitZ();
+    if (nb.size() >= 3) {
+      // smallest principal direction of the neighbourhood (centred in
+      // double: float cancellation hurts at 1 m from the origin)
+      Eigen::Vector3d m = Eigen::Vector3d::Zero();
+      for (int j : nb) m += points.col(j).cast<double>();
+      m /= static_cast<double>(nb.size());
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (int j : nb) {
+        const Eigen::Vector3d d = points.col(j).cast<double>() - m;
+        cov += d * d.transpose();
+      }
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+      es.computeDirect(cov);
+      const Eigen::Vector3f e = es.eigenvectors().col(0).cast<float>();
+      if (e.allFinite() && e.norm() > 0.5f) n = e.normalized();
+    }
     // orient away from the centroid: consistent for convex-ish objects, for
     // single views and merged models alike
     if (n.dot(points.col(i) - centroid) < 0) n = -n;
-    out.col(i) = n.normalized();
+    out.col(i) = n;
   }
   return out;
 }
+
+namespace {
+
+pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Eigen::Matrix3Xf& pts) {
+  auto c = pcl::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
+  c->resize(pts.cols());
+  for (Eigen::Index i = 0; i < pts.cols(); ++i) {
+    (*c)[i].x = pts(0, i);
+    (*c)[i].y = pts(1, i);
+    (*c)[i].z = pts(2, i);
+  }
+  c->width = static_cast<std::uint32_t>(pts.cols());
+  c->height = 1;
+  c->is_dense = true;
+  return c;
+}
+
+}  // namespace
 
 Eigen::MatrixXf compute_fpfh(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& normals,
                              const std::vector<int>& keypoints, float radius) {

@@ -1,6 +1,6 @@
 // Internal: 3-D nearest-neighbour index over float points (a static kd-tree),
-// plus the PCL-backed normal and FPFH estimation; only kd_index.cpp
-// includes PCL headers.
+// plus normal estimation on it (our own loop: PCL's estimator allocated per
+// query) and FPFH (PCL; only kd_index.cpp includes PCL headers).
 #pragma once
 
 #include <Eigen/Core>
@@ -35,10 +35,11 @@ class KdIndex {
   std::unique_ptr<Impl> impl_;
 };
 
-// Normals by PCA over the radius neighbourhood (PCL NormalEstimation),
-// oriented away from the cloud centroid. Points with < 3 neighbours get the
-// normal (0, 0, 1).
-Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, float radius);
+// Normals by PCA over the radius (m) neighbourhood (index = KdIndex over
+// points), oriented away from the cloud centroid. Points with < 3
+// neighbours get the normal (0, 0, 1).
+Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, const KdIndex& index,
+                                  float radius);
 
 // FPFH (33 bins, PCL) at the given keypoint indices, over the full cloud.
 // Columns are keypoints; non-finite results become zeros.

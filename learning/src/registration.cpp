@@ -193,7 +193,7 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
   }
   const Eigen::Index n = d->xyz.cols();
   d->index = detail::KdIndex(d->xyz);
-  d->normals = detail::estimate_normals(d->xyz, static_cast<float>(params.normal_radius));
+  d->normals = detail::estimate_normals(d->xyz, d->index, static_cast<float>(params.normal_radius));
 
   // uniform keypoints: per cell, the point nearest the cell's mean
   {
@@ -314,20 +314,25 @@ int count_inliers(const std::vector<Match>& m, const Eigen::Matrix3Xf& tp,
 
 // Fitness and RMSE of a transform: target points with a base point nearby.
 // With keypoints_only, only the target's keypoints are scored (fast).
+// With colour_tol > 0, a pair counts only if its RGB distance is below
+// colour_tol as well (tells symmetric poses of differently coloured faces
+// apart).
 void score(const PreparedCloud::Data& base, const PreparedCloud::Data& target,
            const Eigen::Isometry3d& x, double dist, double* fitness, double* rmse,
-           bool keypoints_only = false) {
+           bool keypoints_only = false, double colour_tol = 0) {
   const Eigen::Matrix3f r = x.linear().cast<float>();
   const Eigen::Vector3f t = x.translation().cast<float>();
   const float d2 = static_cast<float>(dist * dist);
+  const float c2 = static_cast<float>(colour_tol * colour_tol);
   int in = 0;
   double s = 0;
   auto one = [&](Eigen::Index i) {
     float sq = 0;
-    if (base.index.nearest_within(r * target.xyz.col(i) + t, d2, &sq) >= 0) {
-      ++in;
-      s += sq;
-    }
+    const int j = base.index.nearest_within(r * target.xyz.col(i) + t, d2, &sq);
+    if (j < 0) return;
+    if (c2 > 0 && (base.rgb.col(j) - target.rgb.col(i)).squaredNorm() > c2) return;
+    ++in;
+    s += sq;
   };
   Eigen::Index n = 0;
   if (keypoints_only) {
@@ -593,7 +598,7 @@ RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Dat
   std::vector<std::pair<double, std::size_t>> ranked;
   for (std::size_t i = 0; i < hyps.size(); ++i) {
     double f = 0, r = 0;
-    score(b, t, hyps[i].t, p.ransac_inlier_distance, &f, &r, true);
+    score(b, t, hyps[i].t, p.ransac_inlier_distance, &f, &r, true, p.colour_tolerance);
     ranked.emplace_back(f, i);
   }
   std::sort(ranked.begin(), ranked.end(), std::greater<>());
@@ -615,10 +620,19 @@ RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Dat
     }
     if (!dup) chosen.push_back(i);
   }
+  // the refined result that explains most target points in shape and
+  // colour wins (shape alone cannot tell a box from its half-turn)
+  double best_score = -1;
   for (std::size_t k = 0; k < chosen.size(); ++k) {
     RegistrationResult r = icp(b, t, hyps[chosen[k]].t, !six_dof, p);
     r.ransac_inliers = hyps[chosen[k]].inliers;
-    if (k == 0 || (r.ok && (!best.ok || r.fitness > best.fitness))) best = r;
+    double sc = r.fitness, rm = 0;
+    if (p.colour_tolerance > 0)
+      score(b, t, r.target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
+    if (k == 0 || (r.ok && (!best.ok || sc > best_score))) {
+      best = r;
+      best_score = sc;
+    }
   }
   best.ms_icp = ms_since(t0);
   best.ms_ransac = res.ms_ransac;

@@ -95,7 +95,11 @@ struct RegistrationParams {
   double icp_tolerance = 1e-5;  // stop when the update's rotation (rad) + translation (m) < this
   double fitness_distance = 0.008;  // m, fitness = share of T points with a B point within this
   double fallback_fitness = 0.6;    // kAuto: run 6-DOF when 4-DOF fitness is below this
-  std::uint64_t seed = 1;           // RANSAC sampling seed (results are deterministic)
+  // RGB distance (0..441.7) under which a point pair also agrees in colour:
+  // hypotheses and refined results are ranked by the share of target points
+  // near a base point of similar colour; 0 = rank by shape alone
+  double colour_tolerance = 30.0;
+  std::uint64_t seed = 1;  // RANSAC sampling seed (results are deterministic)
 };
 
 struct RegistrationResult {
