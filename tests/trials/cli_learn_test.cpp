@@ -113,14 +113,16 @@ TEST(CliLearn, GenerateThenEvaluateWritesAReport) {
   trials::testing::TempDb db;
   ASSERT_TRUE(db.store);
   db.store.reset();
-  CliRun r = learn({"generate", "--db", db.path, "--objects", "10", "--views", "2", "--attempts",
-                    "3", "--profile", "crowd", "--no-images", "--seed", "3"});
+  // the five property objects (half the simulator cost of the ten), named
+  // as the crowd study by id (the first study of a fresh database)
+  CliRun r = learn({"generate", "--db", db.path, "--objects", "properties", "--views", "3",
+                    "--attempts", "3", "--profile", "crowd", "--no-images", "--seed", "3"});
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(r.out.find("simulated crowd (10 objects)"), std::string::npos);
-  EXPECT_NE(r.err.find("demonstrations 20/20"), std::string::npos) << "progress on stderr";
+  EXPECT_NE(r.out.find("simulated crowd (properties)"), std::string::npos);
+  EXPECT_NE(r.err.find("demonstrations 15/15"), std::string::npos) << "progress on stderr";
   const std::string out = (db.dir / "report").string();
   r = learn({"evaluate", "--db", db.path, "--out", out, "--no-grasps", "--iterations", "2",
-             "--max-pairs", "20", "--similar-pairs", "10"});
+             "--max-pairs", "20", "--similar-pairs", "10", "--crowd-study", "1"});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("recognition, 10 objects"), std::string::npos) << r.out;
   // the tree is trained on both kinds: similar-object pairs are wrong merges

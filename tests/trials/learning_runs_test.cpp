@@ -32,6 +32,7 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   gp.objects = objects({"cup", "ball"});
   gp.views_per_object = 3;
   gp.profile = DemoProfile::kExpert;
+  gp.expert_calibration_poses = 1;  // 6 calibration trials per object, not 18
   gp.now_ms = 1000;
   int calls = 0;
   auto gen = generate_demonstrations(*db.store, gp, [&](int done, int total) {
@@ -249,8 +250,8 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
   ep.out_dir = (db.dir / "report2").string();
   ep.iterations = 1;
   ep.max_grasps = 2;
-  ep.eval_trials = 3;
-  ep.max_training_trials = 8;
+  ep.eval_trials = 2;
+  ep.max_training_trials = 7;
   ep.threads = 2;
   int last_done = 0, last_total = 0;
   auto r = run_evaluate(*db.store, ep, [&](const std::string& stage, int done, int total) {
@@ -264,13 +265,13 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
   for (const GraspObjectResult& g : r->grasps) {
     EXPECT_EQ(g.object, "cup");
     EXPECT_EQ(g.section, "10 objects");
-    EXPECT_EQ(g.eval_trials, 3) << g.source;
+    EXPECT_EQ(g.eval_trials, 2) << g.source;
     EXPECT_GT(g.stats.trials, 0) << g.source;
     if (g.source == "crowd") crowd = &g;
   }
   ASSERT_NE(crowd, nullptr);
   EXPECT_TRUE(crowd->has_learned) << crowd->note;
-  EXPECT_LE(crowd->training_trials, 8);
+  EXPECT_LE(crowd->training_trials, 7);
   EXPECT_GE(crowd->training_trials, 3) << "every trained grasp is tried";
   EXPECT_EQ(crowd->stats.trials, crowd->training_trials + crowd->eval_trials);
   EXPECT_GE(crowd->eval_successes, 1) << "a demonstrated cup grasp that lifted the cup once";

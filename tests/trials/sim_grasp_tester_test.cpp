@@ -40,19 +40,19 @@ TEST(SimGraspTester, KnownGoodGraspSucceedsAndFarGraspFails) {
 }
 
 TEST(SimGraspTester, FreshPosePerSeedAndDeterministic) {
-  SimGraspTester a(ten_objects()), b(ten_objects());
+  SimGraspTester a(ten_objects());
   auto p1 = a.scenes().place("ball", 5);
-  auto p2 = b.scenes().place("ball", 5);
   auto p3 = a.scenes().place("ball", 6);
+  auto p2 = a.scenes().place("ball", 5);  // the same seed after another placement
   ASSERT_TRUE(p1 && p2 && p3);
   EXPECT_LT((p1->object_to_base.translation() - p2->object_to_base.translation()).norm(), 1e-6);
   EXPECT_GT((p1->object_to_base.translation() - p3->object_to_base.translation()).norm(), 0.005);
   EXPECT_GT(p1->cloud.size(), 50u);
   EXPECT_GT(p1->truth_fraction, 0.9);
-  // whole trials repeat exactly for one seed
+  // whole trials repeat exactly for one seed, whatever ran before
   const Eigen::Isometry3d g = good_grasp_in_object(a, "ball");
   const TrialRecord r1 = a.run_object_trial("ball", g, 9);
-  const TrialRecord r2 = b.run_object_trial("ball", g, 9);
+  const TrialRecord r2 = a.run_object_trial("ball", g, 9);
   EXPECT_EQ(r1.success, r2.success);
   EXPECT_EQ(r1.note, r2.note);
   EXPECT_LT((r1.grasp_in_scene.translation() - r2.grasp_in_scene.translation()).norm(), 1e-9);

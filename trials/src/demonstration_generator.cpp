@@ -191,6 +191,9 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   if (p.max_attempts_per_view < 1 || p.max_attempts_per_view > 50)
     return make_error("invalid_argument", "attempts per view must be 1 .. 50",
                       "max_attempts_per_view");
+  if (p.expert_calibration_poses < 1 || p.expert_calibration_poses > 10)
+    return make_error("invalid_argument", "expert calibration poses must be 1 .. 10",
+                      "expert_calibration_poses");
   if (p.jpeg_quality < 1 || p.jpeg_quality > 100)
     return make_error("invalid_argument", "JPEG quality must be 1 .. 100", "jpeg_quality");
   const auto t0 = std::chrono::steady_clock::now();
@@ -261,7 +264,9 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   for (std::size_t oi = 0; oi < p.objects.size(); ++oi) {
     const sim::ObjectSpec& spec = p.objects[oi];
     const int strategy =
-        p.profile == DemoProfile::kExpert ? choose_expert_strategy(tester, spec, p.seed + oi) : 0;
+        p.profile == DemoProfile::kExpert
+            ? choose_expert_strategy(tester, spec, p.seed + oi, p.expert_calibration_poses)
+            : 0;
     rep.expert_strategy[spec.name] = strategy;
     for (int v = 0; v < p.views_per_object; ++v) {
       for (int a = 0; a < p.max_attempts_per_view; ++a) {

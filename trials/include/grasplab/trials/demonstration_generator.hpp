@@ -48,8 +48,9 @@ struct GenerateParams {
   int views_per_object = 10;             // demonstrations wanted per object, 1 .. 500
   DemoProfile profile = DemoProfile::kCrowd;
   std::uint64_t seed = 1;
-  double mislabel_rate = 0.0;     // 0 .. 0.5, crowd labels swapped for another object's
-  int max_attempts_per_view = 6;  // pickup attempts per wanted demonstration, 1 .. 50
+  double mislabel_rate = 0.0;        // 0 .. 0.5, crowd labels swapped for another object's
+  int max_attempts_per_view = 6;     // pickup attempts per wanted demonstration, 1 .. 50
+  int expert_calibration_poses = 3;  // expert: placements per strategy when choosing, 1 .. 10
   bool head_image = true;
   int jpeg_quality = 75;
   std::string study_name;  // empty: "simulated <profile> (<N> objects)"
