@@ -291,6 +291,7 @@ int run_db(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // figures appear as they are measured
   Args a;
   int queries = 40;
   for (int i = 1; i < argc; ++i) {
