@@ -3,6 +3,7 @@
 // an arm sweeps the table, plus the time of one grasp trial.
 //   bench_physics [seconds-per-run]
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -20,9 +21,10 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-std::unique_ptr<Environment> make(std::uint64_t seed) {
+std::unique_ptr<Environment> make(std::uint64_t seed, int quiet_iterations = -1) {
   EnvironmentConfig c;
   c.seed = seed;
+  if (quiet_iterations > 0) c.quiet_solver_iterations = quiet_iterations;
   Result<std::unique_ptr<Environment>> env = Environment::create(c);
   if (!env) {
     std::fprintf(stderr, "%s\n", env.error().to_string().c_str());
@@ -43,6 +45,27 @@ int main(int argc, char** argv) {
   env->step(run);
   double wall = seconds_since(t0);
   std::printf("%-34s %12.3f %12.1f\n", "objects at rest (sleeping)", wall, run / wall);
+
+  // what a participant does most of the time: the gripper moves in free air
+  // 30 cm above the table (a circle of 8 cm radius every 2 s, commanded at
+  // 30 Hz), the objects asleep; with the quiet-step solver and, for
+  // comparison, with every step at the full iteration count
+  for (int quiet : {-1, EnvironmentConfig{}.solver_iterations}) {
+    env = make(7, quiet);
+    env->step(2.0);  // let everything fall asleep
+    t0 = Clock::now();
+    for (int i = 0; i < static_cast<int>(run * 30); ++i) {
+      const double phase = 2 * M_PI * i / 60.0;
+      Pose p;
+      p.position = {0.55 + 0.08 * std::cos(phase), -0.25 + 0.08 * std::sin(phase), 1.02};
+      (void)env->set_gripper_target(Arm::kRight, p);
+      env->step(1.0 / 30);
+    }
+    wall = seconds_since(t0);
+    std::printf("%-34s %12.3f %12.1f\n",
+                quiet < 0 ? "gripper in free air" : "... every step at full iterations", wall,
+                run / wall);
+  }
 
   // keep every body awake: sweep the right gripper to and fro over the table
   env = make(7);
@@ -72,7 +95,8 @@ int main(int argc, char** argv) {
     trial_sim += e->sim_time() - start;
   }
   wall = seconds_since(t0);
-  std::printf("%-34s %12.3f %12.1f\n", "5 grasp trials (incl. scene setup)", wall, trial_sim / wall);
+  std::printf("%-34s %12.3f %12.1f\n", "5 grasp trials (incl. scene setup)", wall,
+              trial_sim / wall);
   std::printf("\n%d of 5 scripted grasps succeeded; %.2f wall s per trial\n", ok, wall / 5);
   std::printf("resets (blow-ups) seen: %d\n", env->reset_count());
   return 0;

@@ -218,6 +218,7 @@ struct Environment::Impl {
     PhysicsConfig pc;
     pc.time_step = config.time_step;
     pc.solver_iterations = config.solver_iterations;
+    pc.quiet_solver_iterations = config.quiet_solver_iterations;
     pc.max_speed = config.blowup_speed;
     world = std::make_unique<PhysicsWorld>(config.table, pc);
     for (Arm a : {Arm::kLeft, Arm::kRight}) world->set_force_limit(a, config.gripper_force_limit);

@@ -186,6 +186,7 @@ struct PhysicsWorld::Impl {
   double sim_time = 0;
   std::string fault;
   bool motion = true;
+  bool quiet = false;  // the last step had no gripper contact
 
   Impl(const TableGeometry& t, const PhysicsConfig& c) : table(t), config(c) {
     dispatcher = std::make_unique<btCollisionDispatcher>(&collision_config);
@@ -441,6 +442,7 @@ struct PhysicsWorld::Impl {
     b->setInterpolationAngularVelocity(btVector3(0, 0, 0));
     b->clearForces();
     b->activate(true);
+    quiet = false;  // the next step solves with every iteration
   }
 
   void reset_object(int index, const Eigen::Isometry3d& pose) {
@@ -551,8 +553,12 @@ struct PhysicsWorld::Impl {
       if (g.moved) motion = true;
       g.moved = false;
     }
+    world->getSolverInfo().m_numIterations =
+        quiet ? std::clamp(config.quiet_solver_iterations, 1, config.solver_iterations)
+              : config.solver_iterations;
     world->stepSimulation(btScalar(dt), 0, btScalar(dt));
     sim_time += dt;
+    bool next_quiet = true;
 
     // check for blow-ups
     for (const ObjectEntry& o : objects)
@@ -582,6 +588,11 @@ struct PhysicsWorld::Impl {
       const auto* a = static_cast<const BodyInfo*>(man->getBody0()->getUserPointer());
       const auto* b = static_cast<const BodyInfo*>(man->getBody1()->getUserPointer());
       if (!a || !b) continue;
+      // a gripper near anything (n > 0 means within the contact threshold,
+      // before the touch) gets the full solver from the next step on
+      if (a->kind == BodyKind::kFinger || b->kind == BodyKind::kFinger ||
+          a->kind == BodyKind::kPalm || b->kind == BodyKind::kPalm)
+        next_quiet = false;
       bool swapped = false;
       if (a->kind != BodyKind::kObject && b->kind == BodyKind::kObject) {
         std::swap(a, b);
@@ -674,6 +685,7 @@ struct PhysicsWorld::Impl {
       g.state.opening = std::clamp((p0 - p1).dot(y), 0.0, kGripperMaxOpening + 0.01);
       if (g.fingers[0]->getLinearVelocity().length() > 0.002f) motion = true;
     }
+    quiet = next_quiet;
     return true;
   }
 };

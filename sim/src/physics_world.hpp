@@ -30,18 +30,18 @@ using PadPressure = std::array<float, kPadRows * kPadColumns>;
 struct GripperGeometry {
   // Finger box in the finger's own frame, whose origin is on the inner pad
   // face at the tool frame's x = 0; the finger extends along -x.
-  double finger_length = 0.11;    // m along x, from x = -0.10 to +0.01 of the tool frame
-  double finger_thickness = 0.01; // m along y
-  double finger_height = 0.024;   // m along z
-  double pad_length = 0.04;       // m: the sensing pad covers x in [-0.03, 0.01]
-  double palm_front_x = -0.10;    // m in tool frame: fingers start here
-  double finger_mass = 0.1;       // kg
+  double finger_length = 0.11;     // m along x, from x = -0.10 to +0.01 of the tool frame
+  double finger_thickness = 0.01;  // m along y
+  double finger_height = 0.024;    // m along z
+  double pad_length = 0.04;        // m: the sensing pad covers x in [-0.03, 0.01]
+  double palm_front_x = -0.10;     // m in tool frame: fingers start here
+  double finger_mass = 0.1;        // kg
 };
 
 struct GripperState {
-  double opening = 0.09;         // m between the pads, measured
+  double opening = 0.09;  // m between the pads, measured
   double commanded_opening = 0.09;
-  double force_limit = 40.0;     // N, the motor's maximum squeeze
+  double force_limit = 40.0;          // N, the motor's maximum squeeze
   std::array<PadPressure, 2> pads{};  // [0] = +y finger, [1] = -y finger
   std::array<double, 2> pad_force{};  // N, total normal force per finger
 };
@@ -51,14 +51,14 @@ struct ObjectObservation {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // object frame (root part) in base_link
   Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();
   double angular_speed = 0;
-  double bottom_z = 0;              // lowest point of the object's bounding box, m
+  double bottom_z = 0;  // lowest point of the object's bounding box, m
   bool touches_table = false;
   bool touches_floor = false;
   // contact with the fingers of each arm: [arm][finger]
   std::array<std::array<bool, 2>, 2> finger_contact{};
   std::array<std::array<double, 2>, 2> finger_force{};  // N, normal force
-  bool broken = false;              // a fragile part broke
-  bool detached = false;            // a detachable part came off
+  bool broken = false;                                  // a fragile part broke
+  bool detached = false;                                // a detachable part came off
 };
 
 struct PartState {
@@ -71,6 +71,11 @@ struct PartState {
 struct PhysicsConfig {
   double time_step = 1.0 / 240.0;  // s
   int solver_iterations = 40;
+  // Iterations for a step that follows one in which neither gripper came
+  // within Bullet's contact threshold of anything (the gripper in free air,
+  // objects resting or falling on their own). Bullet's default of 10 holds
+  // resting contacts; the full count is for fingers squeezing an object.
+  int quiet_solver_iterations = 10;
   double max_speed = 20.0;         // m/s: faster = blow-up
   double max_angular_speed = 300;  // rad/s
 };

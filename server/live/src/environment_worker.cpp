@@ -1,6 +1,8 @@
 #include "grasplab/live/environment_worker.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <future>
@@ -73,7 +75,10 @@ struct EnvironmentWorker::Impl {
     int fps = 0;  // 0 = off
     int quality = 75;
     std::uint64_t rendered_version = 0;
-    SteadyClock::time_point last_render{};
+    // Cadence: a frame is due at next_due (wall clock); each frame moves it
+    // on by exactly 1/fps, so the long-run rate never exceeds fps while a
+    // turn that comes a little early (up to half a turn) still renders.
+    SteadyClock::time_point next_due{};
     std::uint32_t sequence = 0;
   };
 
@@ -111,6 +116,9 @@ struct EnvironmentWorker::Impl {
   std::optional<SessionInfo> session;
   std::optional<StudyRules> rules;
   std::uint64_t prev_version = 0;
+  double version_changed_at = 0;  // sim s of the last scene-version change
+  double sim_owed = 0;            // sim s the wall clock owes the world (paced mode), may be < 0
+  SteadyClock::time_point last_turn{};
   std::uint64_t rest_version = 0;  // scene version of the last rest segmentation
   std::vector<sim::ObjectCluster> rest_clusters;
   std::vector<sim::ObjectState> rest_objects;
@@ -375,14 +383,21 @@ struct EnvironmentWorker::Impl {
     notify_frame(FrameKind::kObjectClouds, 0, h.sequence);
   }
 
+  // Wall time between regular turns.
+  SteadyClock::duration turn_period() const {
+    return std::chrono::duration_cast<SteadyClock::duration>(std::chrono::duration<double>(
+        opt.speed > 0 ? opt.chunk_seconds / opt.speed : opt.chunk_seconds));
+  }
+
   void render_subscribed() {
     const std::uint64_t version = env->scene_version();
     const auto now = SteadyClock::now();
     for (int c = 0; c < kCameraCount; ++c) {
       Subscription& s = subs[c];
       if (s.fps <= 0 || s.rendered_version == version) continue;
-      if (s.sequence > 0 && now - s.last_render < std::chrono::duration<double>(1.0 / s.fps))
-        continue;
+      const auto frame_period = std::chrono::duration_cast<SteadyClock::duration>(
+          std::chrono::duration<double>(1.0 / s.fps));
+      if (s.sequence > 0 && now < s.next_due - std::min(frame_period, turn_period()) / 2) continue;
       Result<std::vector<std::uint8_t>> jpeg =
           env->render_jpeg(static_cast<sim::CameraId>(c), s.quality);
       if (!jpeg) {
@@ -391,7 +406,9 @@ struct EnvironmentWorker::Impl {
         continue;
       }
       s.rendered_version = version;
-      s.last_render = now;
+      // on schedule: exactly one period on; late by more than a period (the
+      // scene was at rest, or the machine stalled): a period from now
+      s.next_due = now - s.next_due > frame_period ? now + frame_period : s.next_due + frame_period;
       FrameHeader h;
       h.kind = FrameKind::kCameraJpeg;
       h.camera = static_cast<std::uint8_t>(c);
@@ -526,6 +543,7 @@ struct EnvironmentWorker::Impl {
     s.fps = std::clamp(fps, 0, kMaxFps);
     s.quality = std::clamp(quality, kMinQuality, kMaxQuality);
     s.rendered_version = 0;  // a new subscriber gets a frame at once
+    s.next_due = {};
   }
 
   // ---- session life cycle ----
@@ -644,7 +662,9 @@ struct EnvironmentWorker::Impl {
       items.swap(queue);
       queued_commands = 0;
     }
+    bool had_commands = false;
     for (Item& it : items) {
+      had_commands = had_commands || it.command.has_value();
       try {
         if (it.command)
           handle_command(*it.command, it.reply);
@@ -655,17 +675,21 @@ struct EnvironmentWorker::Impl {
         if (it.command) reply_error(*it.command, it.reply, make_error("internal", ex.what()));
       }
     }
-    env->step(opt.chunk_seconds);
+    env->step(seconds_to_step(had_commands));
     ++loops;
     on_sim_events(env->take_events());
     const std::uint64_t version = env->scene_version();
+    if (version != prev_version) {
+      prev_version = version;
+      version_changed_at = env->sim_time();
+    }
     const sim::GripperReading gl = env->gripper(sim::Arm::kLeft);
     const sim::GripperReading gr = env->gripper(sim::Arm::kRight);
-    // at rest with open grippers: the segmentation a later pickup will use
-    const bool settled =
-        version == prev_version && !gl.closed && !gr.closed && !gl.arm_moving && !gr.arm_moving;
+    // at rest (no visible change for one chunk of simulated time) with open
+    // grippers: the segmentation a later pickup will use
+    const bool settled = env->sim_time() - version_changed_at >= opt.chunk_seconds - 1e-9 &&
+                         !gl.closed && !gr.closed && !gl.arm_moving && !gr.arm_moving;
     if (session && settled && version != rest_version) segment_and_publish();
-    prev_version = version;
     render_subscribed();
     if (session) {
       if (rules) send_study_events(rules->tick());
@@ -701,25 +725,55 @@ struct EnvironmentWorker::Impl {
     snap.event_log_dropped = log_dropped.load();
   }
 
+  // Simulated seconds the coming turn steps. Unpaced (speed 0): one chunk
+  // per turn. Paced: the whole physics steps the wall clock owes since the
+  // last turn; a turn woken by a command steps at least one physics step at
+  // once (so its effect reaches the next frame without waiting for the
+  // tick), borrowing at most one chunk ahead of the wall clock.
+  double seconds_to_step(bool had_commands) {
+    if (opt.speed <= 0) return opt.chunk_seconds;
+    const double dt = env->config().time_step;
+    const auto now = SteadyClock::now();
+    if (last_turn != SteadyClock::time_point{})
+      sim_owed += std::chrono::duration<double>(now - last_turn).count() * opt.speed;
+    last_turn = now;
+    // fell far behind (a stall, a slow machine): drop the debt, keep running
+    sim_owed = std::min(sim_owed, 0.25 * opt.speed + opt.chunk_seconds);
+    long n = static_cast<long>(std::floor(sim_owed / dt + 1e-9));
+    if (n <= 0 && had_commands && sim_owed > -opt.chunk_seconds) n = 1;
+    if (n <= 0) return 0;
+    sim_owed -= static_cast<double>(n) * dt;
+    return static_cast<double>(n) * dt;
+  }
+
   void run() {
-    auto deadline = SteadyClock::now();
+    // Turns come every chunk_seconds / speed of wall time, and earlier when
+    // a command arrives (at most one turn per kMinTurnGap).
+    constexpr auto kMinTurnGap = std::chrono::milliseconds(2);
+    const auto period = std::chrono::duration_cast<SteadyClock::duration>(
+        std::chrono::duration<double>(opt.speed > 0 ? opt.chunk_seconds / opt.speed : 0.0));
+    auto next_tick = SteadyClock::now();
     for (;;) {
       {
         std::lock_guard lock(queue_mutex);
         if (stopping && queue.empty()) break;
       }
+      const auto turn_start = SteadyClock::now();
       try {
         run_turn();
       } catch (const std::exception& ex) {
         emit("warning", {{"what", "worker"}, {"message", ex.what()}}, false);
       }
       if (opt.speed > 0) {
-        deadline += std::chrono::duration_cast<SteadyClock::duration>(
-            std::chrono::duration<double>(opt.chunk_seconds / opt.speed));
-        const auto now = SteadyClock::now();
-        if (deadline < now - std::chrono::milliseconds(250)) deadline = now;  // fell behind
+        auto now = SteadyClock::now();
+        if (now >= next_tick) {
+          next_tick += period;
+          if (next_tick < now - std::chrono::milliseconds(250)) next_tick = now + period;
+        }
         std::unique_lock lock(queue_mutex);
-        queue_cv.wait_until(lock, deadline, [&] { return stopping; });
+        queue_cv.wait_until(lock, std::min(next_tick, turn_start + kMinTurnGap),
+                            [&] { return stopping; });
+        queue_cv.wait_until(lock, next_tick, [&] { return stopping || !queue.empty(); });
       }
     }
     if (session) end("server_stopped");

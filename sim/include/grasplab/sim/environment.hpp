@@ -30,7 +30,8 @@ namespace grasplab::sim {
 
 enum class CameraId { kHead = 0, kLeftForearm = 1, kRightForearm = 2 };
 std::string_view to_string(CameraId c);
-Result<CameraId> camera_from_string(std::string_view name);  // "head", "left_forearm", "right_forearm"
+Result<CameraId> camera_from_string(
+    std::string_view name);  // "head", "left_forearm", "right_forearm"
 
 // The robot's workspace for commanded gripper poses (base_link, metres).
 // Targets outside are rejected with an error naming the coordinate.
@@ -40,19 +41,21 @@ struct Workspace {
 };
 
 struct EnvironmentConfig {
-  std::uint64_t seed = 1;              // placement and sensor noise
-  std::vector<ObjectSpec> objects;     // empty: the paper's ten default objects
+  std::uint64_t seed = 1;           // placement and sensor noise
+  std::vector<ObjectSpec> objects;  // empty: the paper's ten default objects
   TableGeometry table;
   Workspace workspace;
-  double torso_lift = 0.30;            // m, 0 .. 0.33
-  double time_step = 1.0 / 240.0;      // s, physics step
+  double torso_lift = 0.30;        // m, 0 .. 0.33
+  double time_step = 1.0 / 240.0;  // s, physics step
   int solver_iterations = 40;
-  double blowup_speed = 20.0;          // m/s: a body faster than this counts as a blow-up
-  double gripper_force_limit = 40.0;   // N per finger, 1 .. 200
-  double max_tool_speed = 0.5;         // m/s the tool frame moves towards its target
-  double max_tool_turn_rate = 2.0;     // rad/s
-  double head_pan_tilt_step = 0.1;     // rad per head step command (arrow key)
-  int image_width = 640;               // camera images, pixels
+  // while neither gripper is near anything (free air), 1 .. solver_iterations
+  int quiet_solver_iterations = 10;
+  double blowup_speed = 20.0;         // m/s: a body faster than this counts as a blow-up
+  double gripper_force_limit = 40.0;  // N per finger, 1 .. 200
+  double max_tool_speed = 0.5;        // m/s the tool frame moves towards its target
+  double max_tool_turn_rate = 2.0;    // rad/s
+  double head_pan_tilt_step = 0.1;    // rad per head step command (arrow key)
+  int image_width = 640;              // camera images, pixels
   int image_height = 480;
   // Kinect-like depth noise; edge pixels drop out with probability 0.35
   // (thin rims and handles keep enough points to stay one cluster).
@@ -77,33 +80,33 @@ struct EnvironmentConfig {
 
 // Reply to a gripper target: where the arm will go.
 struct ArmCommandReply {
-  bool reachable = false;        // IK met 2 mm / 2 degrees
+  bool reachable = false;           // IK met 2 mm / 2 degrees
   bool raised_above_table = false;  // target lifted so the fingers stay above the table
-  double position_error = 0;     // m between (adjusted) target and reachable pose
-  double orientation_error = 0;  // rad
-  Pose target;                   // the accepted target (after the table adjustment)
-  Pose reachable_pose;           // where the tool frame will end up
+  double position_error = 0;        // m between (adjusted) target and reachable pose
+  double orientation_error = 0;     // rad
+  Pose target;                      // the accepted target (after the table adjustment)
+  Pose reachable_pose;              // where the tool frame will end up
 };
 
 struct GripperReading {
-  double opening = 0;           // m between the pads
-  double commanded_opening = 0; // m
-  bool closed = false;          // last command was "close"
-  double force_limit = 0;       // N
+  double opening = 0;            // m between the pads
+  double commanded_opening = 0;  // m
+  bool closed = false;           // last command was "close"
+  double force_limit = 0;        // N
   // Pressure arrays (N per cell), [0] = finger on the tool frame's +y side.
   // kPadRows x kPadColumns cells, row-major, row 0 nearest the palm.
   static constexpr int kRows = 5;
   static constexpr int kColumns = 3;
   std::array<std::array<float, kRows * kColumns>, 2> pads{};
-  Pose tool_pose;               // tool frame in base_link
-  bool arm_moving = false;      // the arm is still travelling to its target
+  Pose tool_pose;           // tool frame in base_link
+  bool arm_moving = false;  // the arm is still travelling to its target
 };
 
 struct JointState {
   double torso_lift = 0;
   double head_pan = 0, head_tilt = 0;
-  std::array<ArmJoints, 2> arms{};      // [kLeft], [kRight]
-  std::array<double, 2> openings{};     // m
+  std::array<ArmJoints, 2> arms{};   // [kLeft], [kRight]
+  std::array<double, 2> openings{};  // m
 };
 
 // Ground truth of an object, for evaluation and tests only (never shown to
@@ -125,16 +128,16 @@ struct ObjectState {
 struct CameraFrame {
   CameraId camera = CameraId::kHead;
   CameraIntrinsics intrinsics;
-  Pose camera_pose;           // optical frame in base_link
-  RenderedView view;          // rgb (+ depth, labels when asked)
+  Pose camera_pose;   // optical frame in base_link
+  RenderedView view;  // rgb (+ depth, labels when asked)
   double sim_time = 0;
   std::uint64_t scene_version = 0;
 };
 
 // A segmented object cluster from the head camera with its ground truth.
 struct ObjectCluster {
-  SegmentedObject segment;     // cloud in base_link, truth label and share
-  std::string truth_object;    // object name of truth_label, empty if none
+  SegmentedObject segment;   // cloud in base_link, truth label and share
+  std::string truth_object;  // object name of truth_label, empty if none
 };
 
 class Environment {
