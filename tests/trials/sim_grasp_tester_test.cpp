@@ -58,23 +58,31 @@ TEST(SimGraspTester, FreshPosePerSeedAndDeterministic) {
   EXPECT_LT((r1.grasp_in_scene.translation() - r2.grasp_in_scene.translation()).norm(), 1e-9);
 }
 
-TEST(SimGraspTester, ModelGraspGoesThroughSegmentationAndRecognition) {
-  SimGraspTester t(ten_objects());
-  // a one-view model of the cup, its grasp known in the view (= model) frame
+// A one-view model of the cup placed with seed 3, with the top-down grasp
+// the simulator plans for it, known in the view (= model) frame.
+Result<learning::ObjectModel> one_view_cup_model(SimGraspTester& t) {
   auto placed = t.scenes().place("cup", 3);
-  ASSERT_TRUE(placed);
+  if (!placed) return placed.error();
   auto env = t.scenes().environment("cup");
+  if (!env) return env.error();
   auto plan = sim::top_down_grasp_for(**env, "cup");
-  ASSERT_TRUE(plan);
+  if (!plan) return plan.error();
   learning::View v;
   v.id = 1;
   v.label = "cup";
   v.cloud = placed->cloud;
   v.grasps = {plan->grasp};
   auto models = learning::build_models({v}, learning::threshold_decision());
-  ASSERT_TRUE(models) << models.error().to_string();
-  ASSERT_EQ(models->size(), 1u);
-  const learning::ObjectModel& m = models->front();
+  if (!models) return models.error();
+  if (models->size() != 1u) return make_error("internal", "one view gave several models");
+  return models->front();
+}
+
+TEST(SimGraspTester, ModelGraspGoesThroughSegmentationAndRecognition) {
+  SimGraspTester t(ten_objects());
+  Result<learning::ObjectModel> model = one_view_cup_model(t);
+  ASSERT_TRUE(model) << model.error().to_string();
+  const learning::ObjectModel& m = *model;
   ASSERT_EQ(m.grasps.size(), 1u);
   // fresh poses: recognised, the grasp moved into the scene, picked up
   int ok = 0;
@@ -98,19 +106,9 @@ TEST(SimGraspTester, ModelGraspGoesThroughSegmentationAndRecognition) {
 
 TEST(SimGraspTester, RankedTrialExecutesTheFirstReachableGrasp) {
   SimGraspTester t(ten_objects());
-  auto placed = t.scenes().place("cup", 3);
-  ASSERT_TRUE(placed);
-  auto env = t.scenes().environment("cup");
-  auto plan = sim::top_down_grasp_for(**env, "cup");
-  ASSERT_TRUE(plan);
-  learning::View v;
-  v.id = 1;
-  v.label = "cup";
-  v.cloud = placed->cloud;
-  v.grasps = {plan->grasp};
-  auto models = learning::build_models({v}, learning::threshold_decision());
-  ASSERT_TRUE(models && models->size() == 1u);
-  const learning::ObjectModel& m = models->front();
+  Result<learning::ObjectModel> model = one_view_cup_model(t);
+  ASSERT_TRUE(model) << model.error().to_string();
+  const learning::ObjectModel& m = *model;
   // the best-ranked grasp is 1.5 m behind the robot: no arm reaches it, so
   // the robot moves on to the next one instead of failing the trial
   learning::ModelGrasp out_of_reach = m.grasps[0];
