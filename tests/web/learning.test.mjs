@@ -45,7 +45,8 @@ test('a candidate merge is shown in 3D and labelled yes, then no', async () => {
   const first = await page.textContent('main p');
   const pairId = Number(first.match(/Pair (\d+)/)[1]);
   // the 3D view drew points: some canvas pixels differ from the background
-  const drawn = await page.evaluate(() => {
+  // (the two clouds arrive after the page: wait for them to be drawn)
+  const countDrawn = () => page.evaluate(() => {
     const c = document.getElementById('merge-cloud');
     const g = document.createElement('canvas');
     g.width = c.width; g.height = c.height;
@@ -56,6 +57,8 @@ test('a candidate merge is shown in 3D and labelled yes, then no', async () => {
     for (let i = 0; i < d.length; i += 4) if (d[i] > 60 || d[i + 2] > 120) ++n; // blue / orange points on #1b2030
     return n;
   });
+  let drawn = 0;
+  await until('the clouds drawn', async () => (drawn = await countDrawn()) > 50).catch(() => {});
   assert.ok(drawn > 50, `${drawn} point pixels drawn`);
   await screenshot(page, 'researcher-merge-pair');
   await page.click('#merge-yes');
