@@ -32,20 +32,16 @@
 #include "grasplab/learning/synthetic.hpp"
 #include "grasplab/storage/store.hpp"
 
+#include "bench_util.hpp"
+
 using namespace grasplab;
 using namespace grasplab::learning;
-using Clock = std::chrono::steady_clock;
+using bench::Clock;
+using bench::ms;
+using bench::quantile;
 
 namespace {
 
-double ms(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
-}
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
-}
 double mean(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;

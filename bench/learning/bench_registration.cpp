@@ -14,24 +14,20 @@
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/learning/synthetic.hpp"
 
+#include "bench_util.hpp"
+
 using namespace grasplab;
 using namespace grasplab::learning;
-using Clock = std::chrono::steady_clock;
+using bench::Clock;
+using bench::ms;
 
 namespace {
 
-double ms(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
+double median(const std::vector<double>& v) {
+  return bench::quantile(v, 0.5);
 }
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-double pct(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
+double pct(const std::vector<double>& v, double q) {
+  return bench::quantile(v, q);
 }
 
 View view_of(const SyntheticObject& o, std::int64_t id, const ViewParams& vp, std::mt19937_64& rng,
