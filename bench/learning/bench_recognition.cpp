@@ -11,7 +11,10 @@
 //      the confusion pairs. The merge decision is trained like `grasplab
 //      learn evaluate` does (ground-truth labelled pairs, C4.5 selection).
 // usage: bench_recognition [--db FILE] [--queries N] [--no-timing] [--no-accuracy]
-//                          [--study10 NAME] [--study29 NAME] [--max-pairs N]
+//                          [--no-synthetic] [--study10 NAME] [--study29 NAME] [--max-pairs N]
+//                          [--diagnose LABEL] [--old-path]
+// --old-path also times the previous recognition path (see old_path()) in
+// the same run, so before/after share the machine's load.
 #include <sys/sysinfo.h>
 
 #include <algorithm>
@@ -59,18 +62,35 @@ struct Database {
   std::vector<std::pair<std::string, PointCloud>> queries;
 };
 
-void time_queries(const char* title, const std::vector<Database>& dbs) {
+// The previous path (PCL's FPFH estimator, every candidate registered, every
+// refined hypothesis to the end of ICP, no colour yaw sweep) for before/after
+// figures.
+RecognitionParams old_path() {
+  RecognitionParams p;
+  p.prepare.pcl_fpfh = true;
+  p.yaw_sweep = false;
+  p.accept_error = 0;
+  p.registration.icp_coarse_iterations = 0;
+  p.registration.colour_yaw_sweep = false;
+  return p;
+}
+
+void time_queries(const char* title, const std::vector<Database>& dbs,
+                  const RecognitionParams& params = {}) {
   std::printf("== %s\n", title);
   std::printf("%7s %10s %10s %10s %11s %8s %10s %10s %9s\n", "models", "median ms", "p95 ms",
               "mean ms", "prepare ms", "regs", "points q", "points m", "accuracy");
   for (const Database& db : dbs) {
-    Recognizer rec;
+    Recognizer rec(params);
     double model_points = 0;
     for (ObjectModel m : db.models) {
       if (!rec.add_model(std::move(m))) continue;
       model_points += static_cast<double>(rec.model(rec.size() - 1).prepared.size());
     }
     std::vector<double> total, prep, regs, pts;
+    // stage sums (ms) over the queries
+    double s_filter = 0, s_normals = 0, s_desc = 0, s_attr = 0, s_match = 0, s_ransac = 0,
+           s_icp = 0, s_metrics = 0;
     int right = 0;
     for (const auto& [label, cloud] : db.queries) {
       const auto t0 = Clock::now();
@@ -85,11 +105,26 @@ void time_queries(const char* title, const std::vector<Database>& dbs) {
       regs.push_back(static_cast<double>(r->registrations));
       pts.push_back(static_cast<double>(q->size()));
       if (r->label == label) ++right;
+      const PrepareTimes pt = q->times();
+      s_filter += pt.filter;
+      s_normals += pt.normals;
+      s_desc += pt.descriptors;
+      s_attr += pt.attributes;
+      s_match += r->ms_matching;
+      s_ransac += r->ms_ransac;
+      s_icp += r->ms_icp;
+      s_metrics += r->ms_metrics;
     }
     std::printf("%7zu %10.1f %10.1f %10.1f %11.1f %8.1f %10.0f %10.0f %8.1f%%\n", rec.size(),
                 quantile(total, 0.5), quantile(total, 0.95), mean(total), mean(prep), mean(regs),
                 quantile(pts, 0.5), model_points / std::max<std::size_t>(1, rec.size()),
                 100.0 * right / std::max<std::size_t>(1, total.size()));
+    const double nq = static_cast<double>(std::max<std::size_t>(1, total.size()));
+    std::printf(
+        "        mean ms per query: filter %.1f, normals %.1f, descriptors %.1f, attributes %.1f"
+        " | matching %.1f, ransac %.1f, icp %.1f, metrics %.1f\n",
+        s_filter / nq, s_normals / nq, s_desc / nq, s_attr / nq, s_match / nq, s_ransac / nq,
+        s_icp / nq, s_metrics / nq);
   }
   print_load();
   std::printf("(target <= 100 ms per query at 30 models; regs = registrations per query)\n\n");
@@ -135,8 +170,10 @@ struct Args {
   std::string db;
   std::string study10 = "simulated crowd (10 objects)";
   std::string study29 = "simulated crowd (29 objects)";
-  bool timing = true, accuracy = true;
+  bool timing = true, accuracy = true, synthetic = true;
+  bool old_path = false;  // also time the previous path (before/after in one run)
   std::size_t max_pairs = 300;
+  std::string diagnose;  // a label: per test view of it, every model's registration and error
 };
 
 Result<std::vector<TruthView>> study_views(storage::Store& store, const std::string& name) {
@@ -176,6 +213,65 @@ void print_confusions(const ConfusionMatrix& cm) {
               cm.total() - static_cast<int>(cm.accuracy() * cm.total() + 0.5), cm.total());
   for (std::size_t i = 0; i < sorted.size() && i < 15; ++i)
     std::printf("    %-40s %d\n", sorted[i].second.c_str(), sorted[i].first);
+}
+
+// --diagnose LABEL: models from half the 10-object study's views (as the
+// timing part), then for every other view of LABEL each model's candidate
+// status, registration (fitness, 6-DOF) and the recognition error terms.
+void diagnose(const std::vector<TruthView>& tv, const MergeDecision& decide,
+              const std::string& label) {
+  std::vector<View> train;
+  std::vector<const TruthView*> test;
+  std::map<std::string, int> seen;
+  for (const auto& t : tv) {
+    if (seen[t.view.label]++ % 2 == 0)
+      train.push_back(t.view);
+    else if (t.view.label == label)
+      test.push_back(&t);
+  }
+  auto models = build_models(train, decide);
+  if (!models) return;
+  Recognizer rec;
+  for (auto& m : *models) {
+    if (m.label == label)
+      std::printf("model %lld (%s): %zu views, %zu points\n", static_cast<long long>(m.id),
+                  m.label.c_str(), m.member_views.size(), m.cloud.size());
+    if (!rec.add_model(m)) std::printf("  model %s failed to prepare\n", m.label.c_str());
+  }
+  const auto& p = rec.params();
+  for (const TruthView* t : test) {
+    auto q = prepare_cloud(t->view.cloud, p.prepare);
+    if (!q) continue;
+    const Eigen::Vector3d up = t->object_to_base.linear().col(2);
+    const double tilt = std::acos(std::clamp(up.z(), -1.0, 1.0)) * 180 / 3.14159265358979;
+    auto r = rec.recognise(*q);
+    std::printf(
+        "view %lld: %zu points, tilt %.0f deg, colour (%.0f %.0f %.0f), extents %.3f "
+        "%.3f %.3f -> %s err %.3f%s\n",
+        static_cast<long long>(t->view.id), q->size(), tilt, q->colour_mean().x(),
+        q->colour_mean().y(), q->colour_mean().z(), q->extent_sorted()[0], q->extent_sorted()[1],
+        q->extent_sorted()[2], r ? r->label.c_str() : "error", r ? r->error : 0.0,
+        r && r->six_dof_pass ? " (6-DOF pass)" : "");
+    const auto cands = rec.candidates(*q);
+    for (std::size_t i = 0; i < rec.size(); ++i) {
+      const ObjectModel& m = rec.model(i);
+      const bool cand = std::find(cands.begin(), cands.end(), i) != cands.end();
+      if (!cand && m.label != label) continue;
+      for (DofMode mode : {DofMode::kGravity4Dof, DofMode::kFull6Dof}) {
+        RegistrationParams rp = p.registration;
+        rp.mode = mode;
+        auto reg = register_clouds(*q, m.prepared, rp);
+        if (!reg) continue;
+        const MergeMetrics mm = compute_merge_metrics(*q, m.prepared, reg->target_to_base, p.delta);
+        const double err = p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
+                           (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
+        std::printf("   %-8s %s %s fit %.2f ok %d dErr %.4f cErr %5.1f overlap %.2f err %.3f\n",
+                    m.label.c_str(), cand ? "cand" : "----",
+                    mode == DofMode::kGravity4Dof ? "4dof" : "6dof", reg->fitness, reg->ok,
+                    mm.distance_error, mm.colour_error, mm.overlap, err);
+      }
+    }
+  }
 }
 
 int run_db(const Args& a) {
@@ -222,6 +318,10 @@ int run_db(const Args& a) {
     }
   }
 
+  if (!a.diagnose.empty()) {
+    diagnose(*v10, decide, a.diagnose);
+    return 0;
+  }
   if (a.timing && !v10->empty()) {
     // models of the 10 objects from half the views, then recoloured copies
     // to reach 30 and 100 (the index has to sort them out), queries = the
@@ -229,32 +329,49 @@ int run_db(const Args& a) {
     std::vector<View> train, test;
     std::map<std::string, int> seen;
     for (const auto& t : *v10) (seen[t.view.label]++ % 2 == 0 ? train : test).push_back(t.view);
-    auto base = build_models(train, decide);
-    if (!base || base->empty()) return 1;
-    std::stable_sort(base->begin(), base->end(), [](const auto& x, const auto& y) {
-      return x.member_views.size() > y.member_views.size();
-    });
-    std::vector<Database> dbs;
-    for (std::size_t n : {10u, 30u, 100u}) {
-      Database db;
-      for (std::size_t i = 0; i < n; ++i) {
-        ObjectModel m = (*base)[i % base->size()];
-        m.id = static_cast<std::int64_t>(i) + 1;
-        if (i >= base->size()) {
-          for (auto& pt : m.cloud.points) pt.r = static_cast<std::uint8_t>((pt.r + 37 * i) % 256);
-          m.prepared = {};
-          m.label += "_" + std::to_string(i);
+    // the model databases, built with a path's preparation and registration
+    auto databases = [&](const RecognitionParams& path) {
+      BuildParams bp;
+      bp.prepare = path.prepare;
+      bp.registration = path.registration;
+      std::vector<Database> dbs;
+      auto base = build_models(train, decide, bp);
+      if (!base || base->empty()) return dbs;
+      std::stable_sort(base->begin(), base->end(), [](const auto& x, const auto& y) {
+        return x.member_views.size() > y.member_views.size();
+      });
+      for (std::size_t n : {10u, 30u, 100u}) {
+        Database db;
+        for (std::size_t i = 0; i < n; ++i) {
+          ObjectModel m = (*base)[i % base->size()];
+          m.id = static_cast<std::int64_t>(i) + 1;
+          if (i >= base->size()) {
+            for (auto& pt : m.cloud.points) pt.r = static_cast<std::uint8_t>((pt.r + 37 * i) % 256);
+            m.prepared = {};
+            m.label += "_" + std::to_string(i);
+          }
+          db.models.push_back(std::move(m));
         }
-        db.models.push_back(std::move(m));
+        for (const auto& v : test) db.queries.emplace_back(v.label, v.cloud);
+        dbs.push_back(std::move(db));
       }
-      for (const auto& v : test) db.queries.emplace_back(v.label, v.cloud);
-      dbs.push_back(std::move(db));
-    }
-    time_queries("recognition per query, simulator head-camera views", dbs);
+      return dbs;
+    };
+    if (a.old_path)
+      time_queries("recognition per query, simulator head-camera views, PREVIOUS path",
+                   databases(old_path()), old_path());
+    time_queries("recognition per query, simulator head-camera views",
+                 databases(RecognitionParams{}));
   }
 
-  if (a.accuracy) {
+  // accuracy with the given recognition path (models built with its
+  // preparation and registration too)
+  auto accuracy = [&](const RecognitionParams& path, const char* tag) {
     RecognitionEvalParams rp;
+    rp.recognition = path;
+    rp.build.prepare = path.prepare;
+    rp.build.registration = path.registration;
+    std::printf("-- accuracy, %s\n", tag);
     auto t0 = Clock::now();
     auto sub = evaluate_recognition_subsampling(plain(*v10), decide, rp);
     if (sub) {
@@ -279,6 +396,10 @@ int run_db(const Args& a) {
         print_confusions(hold->confusion);
       }
     }
+  };
+  if (a.accuracy) {
+    if (a.old_path) accuracy(old_path(), "PREVIOUS path");
+    accuracy(RecognitionParams{}, "current path");
     print_load();
   }
   return 0;
@@ -304,16 +425,23 @@ int main(int argc, char** argv) {
       queries = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--no-timing"))
       a.timing = false;
+    else if (!std::strcmp(argv[i], "--diagnose") && has)
+      a.diagnose = argv[++i];
+    else if (!std::strcmp(argv[i], "--old-path"))
+      a.old_path = true;
+    else if (!std::strcmp(argv[i], "--no-synthetic"))
+      a.synthetic = false;
     else if (!std::strcmp(argv[i], "--no-accuracy"))
       a.accuracy = false;
     else {
       std::fprintf(stderr,
                    "usage: bench_recognition [--db FILE] [--queries N] [--no-timing] "
-                   "[--no-accuracy] [--study10 NAME] [--study29 NAME] [--max-pairs N]\n");
+                   "[--no-accuracy] [--no-synthetic] [--study10 NAME] [--study29 NAME] "
+                   "[--max-pairs N] [--diagnose LABEL] [--old-path]\n");
       return 2;
     }
   }
-  if (a.timing) {
+  if (a.timing && a.synthetic && a.diagnose.empty()) {
     std::mt19937_64 rng(2026);
     std::vector<Database> dbs;
     for (std::size_t n : {10u, 30u, 100u}) {
@@ -321,6 +449,8 @@ int main(int argc, char** argv) {
       if (static_cast<int>(dbs.back().queries.size()) > queries)
         dbs.back().queries.resize(static_cast<std::size_t>(queries));
     }
+    if (a.old_path)
+      time_queries("recognition per query, synthetic views, PREVIOUS path", dbs, old_path());
     time_queries("recognition per query, synthetic Kinect-like views (one model per object)", dbs);
   }
   if (!a.db.empty()) return run_db(a);

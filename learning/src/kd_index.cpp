@@ -254,4 +254,100 @@ Eigen::MatrixXf compute_fpfh(const Eigen::Matrix3Xf& points, const Eigen::Matrix
   return out;
 }
 
+namespace {
+
+constexpr int kBins = 11;  // per feature: alpha, phi, theta
+constexpr float kPi = 3.14159265358979f;
+
+// Bin of f in [lo, hi] among kBins.
+int bin_of(float f, float lo, float hi) {
+  const int b = static_cast<int>(std::floor(static_cast<float>(kBins) * (f - lo) / (hi - lo)));
+  return std::clamp(b, 0, kBins - 1);
+}
+
+// Adds the pair features of (p, n) and its neighbour (q, m) to h (33 bins:
+// theta, alpha, phi). Source = the point whose normal makes the smaller
+// angle with the line between them; with d the unit line from source to
+// target, Darboux frame u = n_s, v = d x u, w = u x v;
+// alpha = v . n_t, phi = u . d, theta = atan2(w . n_t, u . n_t).
+void add_pair(const Eigen::Vector3f& p, const Eigen::Vector3f& n, const Eigen::Vector3f& q,
+              const Eigen::Vector3f& m, float* h) {
+  Eigen::Vector3f d = q - p;
+  const float len = d.norm();
+  if (len <= 0) return;
+  d /= len;
+  const float cs = n.dot(d), ct = m.dot(d);
+  Eigen::Vector3f u = n, nt = m;
+  float phi = cs;
+  if (std::abs(ct) > std::abs(cs)) {  // the neighbour's normal is closer to the line
+    u = m;
+    nt = n;
+    d = -d;
+    phi = -ct;
+  }
+  Eigen::Vector3f v = d.cross(u);
+  const float vn = v.norm();
+  if (vn <= 1e-12f) return;  // normal along the line: frame undefined
+  v /= vn;
+  const Eigen::Vector3f w = u.cross(v);
+  const float alpha = v.dot(nt);
+  const float theta = std::atan2(w.dot(nt), u.dot(nt));
+  ++h[bin_of(theta, -kPi, kPi)];
+  ++h[kBins + bin_of(alpha, -1, 1)];
+  ++h[2 * kBins + bin_of(phi, -1, 1)];
+}
+
+// Scales each of the three sub-histograms of h (33 bins) to sum to 100.
+void to_percent(float* h) {
+  for (int f = 0; f < 3; ++f) {
+    float s = 0;
+    for (int b = 0; b < kBins; ++b) s += h[f * kBins + b];
+    if (s <= 0) continue;
+    for (int b = 0; b < kBins; ++b) h[f * kBins + b] *= 100.0f / s;
+  }
+}
+
+}  // namespace
+
+Eigen::MatrixXf compute_fpfh_own(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& normals,
+                                 const KdIndex& index, const std::vector<int>& keypoints,
+                                 float radius) {
+  const auto k = static_cast<Eigen::Index>(keypoints.size());
+  Eigen::MatrixXf out = Eigen::MatrixXf::Zero(3 * kBins, k);
+  if (k == 0) return out;
+  const Eigen::Index n = points.cols();
+  // SPFH of every point within radius of a keypoint, computed on demand once
+  Eigen::MatrixXf spfh(3 * kBins, n);
+  std::vector<std::uint8_t> done(static_cast<std::size_t>(n), 0);
+  std::vector<int> nb, nb2;
+  std::vector<float> sq, sq2;
+  auto spfh_of = [&](int i) {
+    if (done[static_cast<std::size_t>(i)]) return;
+    done[static_cast<std::size_t>(i)] = 1;
+    float* h = spfh.col(i).data();
+    std::fill(h, h + 3 * kBins, 0.0f);
+    index.radius(points.col(i), radius, &nb2, &sq2);
+    const Eigen::Vector3f p = points.col(i), np = normals.col(i);
+    for (int j : nb2)
+      if (j != i) add_pair(p, np, points.col(j), normals.col(j), h);
+    to_percent(h);
+  };
+  float acc[3 * kBins];
+  for (Eigen::Index c = 0; c < k; ++c) {
+    const int i = keypoints[static_cast<std::size_t>(c)];
+    index.radius(points.col(i), radius, &nb, &sq);
+    std::fill(acc, acc + 3 * kBins, 0.0f);
+    for (std::size_t a = 0; a < nb.size(); ++a) {
+      const int j = nb[a];
+      if (j == i || sq[a] <= 0) continue;
+      spfh_of(j);
+      const float w = 1.0f / sq[a];  // 1 / squared distance (m^-2)
+      for (int b = 0; b < 3 * kBins; ++b) acc[b] += w * spfh(b, j);
+    }
+    to_percent(acc);
+    for (int b = 0; b < 3 * kBins; ++b) out(b, c) = acc[b];
+  }
+  return out;
+}
+
 }  // namespace grasplab::learning::detail

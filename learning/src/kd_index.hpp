@@ -46,4 +46,17 @@ Eigen::Matrix3Xf estimate_normals(const Eigen::Matrix3Xf& points, const KdIndex&
 Eigen::MatrixXf compute_fpfh(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& normals,
                              const std::vector<int>& keypoints, float radius);
 
+// FPFH (Rusu, Blodow & Beetz, ICRA 2009) on our kd-tree: the simplified
+// point feature histogram (SPFH: theta, alpha, phi of the Darboux frame,
+// 11 bins each, each sub-histogram in percent) of every point within radius
+// (m) of a keypoint, computed once; per keypoint the mean of its neighbours'
+// SPFH weighted by 1 / squared distance, each sub-histogram again in
+// percent. This weighting (not the paper's SPFH(p) + 1/k sum 1/d) is what
+// compute_fpfh (PCL 1.13) outputs: the two agree to float precision on the
+// test clouds, so every threshold tuned on PCL's descriptor holds. Several
+// times cheaper: no per-query allocation, no FLANN.
+Eigen::MatrixXf compute_fpfh_own(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& normals,
+                                 const KdIndex& index, const std::vector<int>& keypoints,
+                                 float radius);
+
 }  // namespace grasplab::learning::detail

@@ -29,6 +29,7 @@ struct PreparedCloud::Data {
   double intensity_mean = 0, intensity_std = 0;
   double spread = 0;
   Eigen::Vector3d extent_sorted = Eigen::Vector3d::Zero();
+  PrepareTimes times;
 };
 
 namespace detail {

@@ -2,11 +2,72 @@
 #include "grasplab/learning/recognition.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <unordered_map>
 
+#include "prepared_data.hpp"
+
 namespace grasplab::learning {
 namespace {
+
+double recognition_error(const RecognitionParams& p, const MergeMetrics& mm) {
+  return p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
+         (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
+}
+
+// Share of query points (a stride of them, at most ~max_points) with a model point
+// within dist (m) of similar colour (RGB distance < colour_tol), the model
+// placed in the scene by model_to_scene.
+double colour_agreement(const PreparedCloud::Data& query, const PreparedCloud::Data& model,
+                        const Eigen::Isometry3d& model_to_scene, double dist, double colour_tol,
+                        Eigen::Index max_points) {
+  const Eigen::Isometry3f inv = model_to_scene.inverse().cast<float>();
+  const float d2 = static_cast<float>(dist * dist);
+  const float c2 = static_cast<float>(colour_tol * colour_tol);
+  const Eigen::Index n = query.xyz.cols();
+  const Eigen::Index stride = std::max<Eigen::Index>(1, n / max_points);
+  int agree = 0, total = 0;
+  for (Eigen::Index i = 0; i < n; i += stride, ++total) {
+    float sq = 0;
+    const int j = model.index.nearest_within(inv * query.xyz.col(i), d2, &sq);
+    if (j >= 0 && (model.rgb.col(j) - query.rgb.col(i)).squaredNorm() < c2) ++agree;
+  }
+  return total > 0 ? static_cast<double>(agree) / total : 0.0;
+}
+
+// The colour yaw sweep of RecognitionParams: the best turn of the model about
+// the vertical axis through its centre (in the scene), by colour agreement.
+Eigen::Isometry3d best_yaw_turn(const PreparedCloud::Data& query, const PreparedCloud::Data& model,
+                                const Eigen::Isometry3d& model_to_scene,
+                                const RecognitionParams& p) {
+  const Eigen::Vector3d c = model_to_scene * model.centroid;
+  const double dist = p.registration.fitness_distance;
+  const double tol = p.registration.colour_tolerance > 0 ? p.registration.colour_tolerance : 30.0;
+  auto turned = [&](double yaw) {
+    Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+    turn.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).matrix();
+    turn.translation() = c - turn.linear() * c;
+    return turn * model_to_scene;
+  };
+  // coarse pass at 3 steps on ~150 query points, then the steps around the
+  // best coarse turn on ~400
+  const double coarse = 3 * p.yaw_sweep_step;
+  const int steps = static_cast<int>(std::ceil(2 * 3.14159265358979 / coarse));
+  double best = -1, best_yaw = 0;
+  for (int k = 0; k < steps; ++k) {
+    const double a = colour_agreement(query, model, turned(k * coarse), dist, tol, 150);
+    if (a > best) best = a, best_yaw = k * coarse;
+  }
+  best = -1;
+  Eigen::Isometry3d best_x = model_to_scene;
+  for (int k = -2; k <= 2; ++k) {
+    const Eigen::Isometry3d x = turned(best_yaw + k * p.yaw_sweep_step);
+    const double a = colour_agreement(query, model, x, dist, tol, 400);
+    if (a > best) best = a, best_x = x;
+  }
+  return best_x;
+}
 
 std::int64_t cell_key(int x, int y, int z) {
   return (static_cast<std::int64_t>(x) << 42) ^ (static_cast<std::int64_t>(y) << 21) ^ z;
@@ -108,16 +169,38 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
       auto reg = register_clouds(q, m.prepared, rp);
       ++best.registrations;
       if (!reg.ok()) return reg.error();
+      best.ms_matching += reg->ms_matching;
+      best.ms_ransac += reg->ms_ransac;
+      best.ms_icp += reg->ms_icp;
       if (!reg->ok) continue;
+      const auto t0 = std::chrono::steady_clock::now();
       const MergeMetrics mm = compute_merge_metrics(q, m.prepared, reg->target_to_base, p.delta);
-      const double err = p.alpha * std::min(mm.distance_error / p.distance_scale, 1.0) +
-                         (1 - p.alpha) * std::min(mm.colour_error / p.colour_scale, 1.0);
+      double err = recognition_error(p, mm);
+      MergeMetrics best_mm = mm;
+      Eigen::Isometry3d x = reg->target_to_base;
+      if (p.yaw_sweep && mm.distance_error < p.yaw_sweep_distance &&
+          mm.colour_error > p.yaw_sweep_colour &&
+          (q.colour_mean() - m.prepared.colour_mean()).norm() < p.yaw_sweep_mean_colour) {
+        ++best.yaw_sweeps;
+        const Eigen::Isometry3d turned = best_yaw_turn(q.data(), m.prepared.data(), x, p);
+        RegistrationParams ip = p.registration;
+        ip.mode = DofMode::kGravity4Dof;
+        auto r = refine_icp(q, m.prepared, turned, ip);
+        if (r.ok() && r->ok) {
+          const MergeMetrics tm = compute_merge_metrics(q, m.prepared, r->target_to_base, p.delta);
+          const double terr = recognition_error(p, tm);
+          if (terr < err) err = terr, best_mm = tm, x = r->target_to_base;
+        }
+      }
+      best.ms_metrics +=
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (err < best_err) {
         best_err = err;
         best_i = i;
-        best.metrics = mm;
-        best.model_to_scene = reg->target_to_base;
+        best.metrics = best_mm;
+        best.model_to_scene = x;
       }
+      if (p.accept_error > 0 && best_err < p.accept_error) break;  // a clear match
     }
     return ok_status();
   };

@@ -143,6 +143,9 @@ double PreparedCloud::spread() const {
 Eigen::Vector3d PreparedCloud::extent_sorted() const {
   return d_ ? d_->extent_sorted : Eigen::Vector3d::Zero();
 }
+PrepareTimes PreparedCloud::times() const {
+  return d_ ? d_->times : PrepareTimes{};
+}
 
 PointCloud PreparedCloud::to_cloud() const {
   PointCloud c;
@@ -176,6 +179,7 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
     rgb.col(static_cast<Eigen::Index>(i)) << p.r, p.g, p.b;
   }
   // downsample, then drop isolated points
+  auto t0 = Clock::now();
   Eigen::Matrix3Xf vx, vc;
   detail::voxel_downsample(xyz, rgb, static_cast<float>(params.voxel_size), &vx, &vc);
   const auto keep = inliers_by_statistics(vx, params.outlier_neighbours, params.outlier_std_mul);
@@ -192,8 +196,12 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
     d->rgb.col(static_cast<Eigen::Index>(i)) = vc.col(keep[i]);
   }
   const Eigen::Index n = d->xyz.cols();
+  d->times.filter = ms_since(t0);
+  t0 = Clock::now();
   d->index = detail::KdIndex(d->xyz);
   d->normals = detail::estimate_normals(d->xyz, d->index, static_cast<float>(params.normal_radius));
+  d->times.normals = ms_since(t0);
+  t0 = Clock::now();
 
   // uniform keypoints: per cell, the point nearest the cell's mean
   {
@@ -223,8 +231,10 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
     }
   }
   // descriptors: FPFH (shape) + mean and sd of neighbourhood colour
-  const Eigen::MatrixXf fpfh = detail::compute_fpfh(d->xyz, d->normals, d->keypoints,
-                                                    static_cast<float>(params.feature_radius));
+  const auto fr = static_cast<float>(params.feature_radius);
+  const Eigen::MatrixXf fpfh =
+      params.pcl_fpfh ? detail::compute_fpfh(d->xyz, d->normals, d->keypoints, fr)
+                      : detail::compute_fpfh_own(d->xyz, d->normals, d->index, d->keypoints, fr);
   const auto k = static_cast<Eigen::Index>(d->keypoints.size());
   d->descriptors.resize(39, k);
   d->descriptors.topRows(33) = fpfh;
@@ -247,6 +257,8 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
     d->descriptors.block(36, j, 3, 1) = w * sd;
   }
   d->descriptor_sqnorm = d->descriptors.colwise().squaredNorm().transpose();
+  d->times.descriptors = ms_since(t0);
+  t0 = Clock::now();
 
   // pre-computable attributes
   const Eigen::Matrix3Xd p = d->xyz.cast<double>();
@@ -265,6 +277,7 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
   Eigen::Vector3d ext = proj.rowwise().maxCoeff() - proj.rowwise().minCoeff();
   std::sort(ext.data(), ext.data() + 3, std::greater<>());
   d->extent_sorted = ext;
+  d->times.attributes = ms_since(t0);
   return PreparedCloud(std::move(d));
 }
 
@@ -375,7 +388,9 @@ std::vector<Hypothesis> ransac(const PreparedCloud::Data& base, const PreparedCl
   const float sim = static_cast<float>(p.edge_similarity);
   const auto& tp = target.xyz;
   const auto& bp = base.xyz;
-  constexpr std::size_t kTop = 20;
+  // kept for the shape+colour re-ranking: 6-DOF keeps more (a box and its
+  // half-turns have near-equal inlier counts; colour tells them apart)
+  const std::size_t kTop = six_dof ? 60 : 20;
   auto keep_top = [&](const Hypothesis& h) {
     top.push_back(h);
     std::sort(top.begin(), top.end(),
@@ -406,7 +421,12 @@ std::vector<Hypothesis> ransac(const PreparedCloud::Data& base, const PreparedCl
       consider(r, bp.col(c.b) - r * tp.col(c.t));
     }
   }
-  for (int it = 0; it < p.ransac_iterations; ++it) {
+  // 4-DOF: ransac_iterations samples. 6-DOF: ransac_iterations samples that
+  // pass the prerejection (most 3-point samples fail it, and a rejected
+  // sample costs a few flops), at most 20 x as many drawn
+  int scored = 0;
+  const int max_draws = six_dof ? 20 * p.ransac_iterations : p.ransac_iterations;
+  for (int it = 0; it < max_draws && (!six_dof || scored < p.ransac_iterations); ++it) {
     const Match& a = m[pick(rng)];
     const Match& b = m[pick(rng)];
     if (a.t == b.t || a.b == b.b) continue;
@@ -445,6 +465,7 @@ std::vector<Hypothesis> ransac(const PreparedCloud::Data& base, const PreparedCl
           min_edge * min_edge * 0.5f)
         continue;
       kabsch(src, dst, &r, &t);
+      ++scored;
     }
     consider(r, t);
   }
@@ -454,13 +475,17 @@ std::vector<Hypothesis> ransac(const PreparedCloud::Data& base, const PreparedCl
 constexpr double kPointWeight = 0.02;
 
 // Point-to-plane ICP, restricted to yaw + translation when four_dof.
+// Runs at most `iterations` (default p.icp_iterations) iterations; with
+// `score_result` false the fitness is left at 0 (a coarse stage).
 RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Data& target,
-                       Eigen::Isometry3d x, bool four_dof, const RegistrationParams& p) {
+                       Eigen::Isometry3d x, bool four_dof, const RegistrationParams& p,
+                       int iterations = -1, bool score_result = true) {
   RegistrationResult res;
   res.reason = StopReason::kMaxIterations;
   const float max2 = static_cast<float>(p.icp_max_distance * p.icp_max_distance);
   const int dof = four_dof ? 4 : 6;
-  for (int it = 0; it < p.icp_iterations; ++it) {
+  if (iterations < 0) iterations = p.icp_iterations;
+  for (int it = 0; it < iterations; ++it) {
     Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();
     int pairs = 0;
@@ -551,7 +576,7 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
   Eigen::Quaterniond qn(x.linear());
   x.linear() = qn.normalized().toRotationMatrix();
   res.target_to_base = x;
-  score(base, target, x, p.fitness_distance, &res.fitness, &res.inlier_rmse);
+  if (score_result) score(base, target, x, p.fitness_distance, &res.fitness, &res.inlier_rmse);
   res.ok = res.reason == StopReason::kConverged || res.reason == StopReason::kMaxIterations;
   return res;
 }
@@ -566,6 +591,9 @@ Status validate_registration(const PreparedCloud& base, const PreparedCloud& tar
                       "ransac_iterations");
   if (p.icp_iterations < 0 || p.icp_iterations > 1000)
     return make_error("invalid_argument", "icp_iterations must be in [0, 1000]", "icp_iterations");
+  if (p.icp_coarse_iterations < 0 || p.icp_coarse_iterations > 1000)
+    return make_error("invalid_argument", "icp_coarse_iterations must be in [0, 1000]",
+                      "icp_coarse_iterations");
   if (p.matches_per_keypoint < 1 || p.matches_per_keypoint > 20)
     return make_error("invalid_argument", "matches_per_keypoint must be in [1, 20]",
                       "matches_per_keypoint");
@@ -577,6 +605,50 @@ Status validate_registration(const PreparedCloud& base, const PreparedCloud& tar
   if (!(p.edge_similarity > 0 && p.edge_similarity < 1))
     return make_error("invalid_argument", "edge_similarity must be in (0, 1)", "edge_similarity");
   return ok_status();
+}
+
+// A rotationally symmetric object (ball, can, bowl) fits its shape at any
+// turn about the vertical; only colour tells the turns apart, and ICP cannot
+// (it sees shape). When the shape fits (fitness >= 0.7) and the colours
+// present agree (mean colours within 40) but fewer than 80 % of the fitting
+// points agree in colour, the target is turned about the vertical axis
+// through its moved centroid (9 degree steps, then 3 around the best, target
+// keypoints scored in shape and colour); the best turn is refined by ICP and
+// replaces the result if it explains more target points in shape and colour.
+void yaw_sweep_by_colour(const PreparedCloud::Data& b, const PreparedCloud::Data& t,
+                         const RegistrationParams& p, RegistrationResult* best) {
+  if (best->fitness < 0.7 || (b.colour_mean - t.colour_mean).norm() > 40.0) return;
+  double sc = 0, rm = 0;
+  score(b, t, best->target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
+  if (sc >= 0.8 * best->fitness) return;
+  const Eigen::Vector3d c = best->target_to_base * t.centroid;
+  auto turned = [&](double yaw) {
+    Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+    turn.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).matrix();
+    turn.translation() = c - turn.linear() * c;
+    return turn * best->target_to_base;
+  };
+  constexpr double kStep = 3.14159265358979 / 60;  // 3 degrees
+  double top = -1, top_yaw = 0, f = 0;
+  for (int k = 1; k < 40; ++k) {
+    score(b, t, turned(3 * k * kStep), p.ransac_inlier_distance, &f, &rm, true, p.colour_tolerance);
+    if (f > top) top = f, top_yaw = 3 * k * kStep;
+  }
+  const double coarse_yaw = top_yaw;
+  for (int k = -2; k <= 2; ++k) {
+    if (k == 0) continue;
+    score(b, t, turned(coarse_yaw + k * kStep), p.ransac_inlier_distance, &f, &rm, true,
+          p.colour_tolerance);
+    if (f > top) top = f, top_yaw = coarse_yaw + k * kStep;
+  }
+  RegistrationResult r = icp(b, t, turned(top_yaw), true, p);
+  if (!r.ok) return;
+  double rsc = 0;
+  score(b, t, r.target_to_base, p.fitness_distance, &rsc, &rm, false, p.colour_tolerance);
+  if (rsc > sc) {
+    r.ransac_inliers = best->ransac_inliers;
+    *best = r;
+  }
 }
 
 RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Data& t,
@@ -621,19 +693,37 @@ RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Dat
     if (!dup) chosen.push_back(i);
   }
   // the refined result that explains most target points in shape and
-  // colour wins (shape alone cannot tell a box from its half-turn)
+  // colour wins (shape alone cannot tell a box from its half-turn). Two
+  // stages: every chosen hypothesis gets icp_coarse_iterations and is
+  // scored; only the best one runs the rest (ICP was two thirds of a
+  // recognition query when all four ran to the end).
+  const int coarse = p.icp_coarse_iterations > 0
+                         ? std::min(p.icp_coarse_iterations, p.icp_iterations)
+                         : p.icp_iterations;
   double best_score = -1;
   for (std::size_t k = 0; k < chosen.size(); ++k) {
-    RegistrationResult r = icp(b, t, hyps[chosen[k]].t, !six_dof, p);
+    RegistrationResult r = icp(b, t, hyps[chosen[k]].t, !six_dof, p, coarse, false);
     r.ransac_inliers = hyps[chosen[k]].inliers;
-    double sc = r.fitness, rm = 0;
-    if (p.colour_tolerance > 0)
-      score(b, t, r.target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
+    double sc = 0, rm = 0;
+    score(b, t, r.target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
     if (k == 0 || (r.ok && (!best.ok || sc > best_score))) {
       best = r;
       best_score = sc;
     }
   }
+  if (best.ok || best.reason == StopReason::kConverged) {
+    const int done = best.iterations;
+    const int inliers = best.ransac_inliers;
+    if (best.reason == StopReason::kConverged) {
+      score(b, t, best.target_to_base, p.fitness_distance, &best.fitness, &best.inlier_rmse);
+    } else {
+      best = icp(b, t, best.target_to_base, !six_dof, p, p.icp_iterations - done);
+      best.iterations += done;
+    }
+    best.ransac_inliers = inliers;
+  }
+  if (!six_dof && best.ok && p.colour_tolerance > 0 && p.colour_yaw_sweep)
+    yaw_sweep_by_colour(b, t, p, &best);
   best.ms_icp = ms_since(t0);
   best.ms_ransac = res.ms_ransac;
   best.used_6dof = six_dof;

@@ -4,9 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "grasplab/learning/model_builder.hpp"
+#include "grasplab/learning/registration.hpp"
 #include "grasplab/learning/synthetic.hpp"
 
 namespace grasplab::learning {
@@ -138,6 +140,96 @@ TEST_F(RecognitionTest, BadQueryIsAnError) {
   auto r = recognizer_->recognise(nan);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, "invalid_argument");
+}
+
+// A 6 cm ball with six coloured stripes (meridian bands, like the
+// simulator's hacky-sack ball): every turn about the vertical fits its
+// shape, only the colour tells them apart. The model is the exact union of
+// eight views (true poses), so only the recogniser is under test.
+class StripedBall : public ::testing::Test {
+ protected:
+  static constexpr double kRadius = 0.03;
+  // stripe colour of a point given the ball's pose
+  static void paint(PointCloud* c, const Eigen::Isometry3d& object_to_base) {
+    const Eigen::Isometry3d inv = object_to_base.inverse();
+    for (auto& pt : c->points) {
+      const Eigen::Vector3d q = inv * Eigen::Vector3d(pt.x, pt.y, pt.z);
+      const double az = std::atan2(q.y(), q.x()) + 3.14159265358979;  // [0, 2 pi]
+      const bool orange = static_cast<int>(az / (3.14159265358979 / 3)) % 2 == 0;
+      pt.r = orange ? 240 : 120;
+      pt.g = orange ? 130 : 40;
+      pt.b = orange ? 30 : 150;
+    }
+  }
+  static SyntheticView view(const SyntheticObject& o, double yaw, std::mt19937_64& rng) {
+    ViewParams vp;
+    vp.spacing = 0.003;
+    Eigen::Isometry3d pose = random_table_pose(o, vp, rng);
+    pose.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    SyntheticView v = render_view(o, pose, vp, rng);
+    paint(&v.cloud, v.object_to_base);
+    return v;
+  }
+  static SyntheticObject ball() {
+    SyntheticObject o;
+    o.name = "striped_ball";
+    Primitive s;
+    s.kind = Primitive::Kind::kSphere;
+    s.size = Eigen::Vector3d(kRadius, 0, 0);
+    s.pose_in_object.translation() = Eigen::Vector3d(0, 0, kRadius);
+    o.parts.push_back(s);
+    return o;
+  }
+  // model frame = the first view's base_link
+  static ObjectModel model(std::mt19937_64& rng) {
+    const SyntheticObject o = ball();
+    ObjectModel m;
+    m.id = 1;
+    m.label = o.name;
+    Eigen::Isometry3d first = Eigen::Isometry3d::Identity();
+    for (int k = 0; k < 8; ++k) {
+      const SyntheticView v = view(o, 0.78 * k, rng);
+      if (k == 0) {
+        first = v.object_to_base;
+        m.cloud = v.cloud;
+      } else {
+        m.cloud = merge_clouds(m.cloud, v.cloud, first * v.object_to_base.inverse(), 0.004);
+      }
+    }
+    return m;
+  }
+};
+
+TEST_F(StripedBall, ColourYawSweepAlignsTheStripes) {
+  std::mt19937_64 rng(5);
+  RecognitionParams with, without;
+  without.yaw_sweep = false;
+  Recognizer rec(with), plain(without);
+  const ObjectModel m = model(rng);
+  ASSERT_TRUE(rec.add_model(m).ok());
+  ASSERT_TRUE(plain.add_model(m).ok());
+  std::uniform_real_distribution<double> yaw(0, 6.283);
+  int known = 0, known_plain = 0;
+  double err = 0, err_plain = 0;
+  constexpr int kQueries = 6;
+  for (int k = 0; k < kQueries; ++k) {
+    const SyntheticView v = view(ball(), yaw(rng), rng);
+    auto r = rec.recognise(v.cloud);
+    auto rp = plain.recognise(v.cloud);
+    ASSERT_TRUE(r.ok() && rp.ok());
+    known += r->known;
+    known_plain += rp->known;
+    err += r->error;
+    err_plain += rp->error;
+    if (r->known) {
+      // the recovered pose puts the stripes where they are: the model
+      // moved into the scene agrees in colour with the view
+      EXPECT_LT(r->metrics.colour_error, 40.0) << "query " << k;
+    }
+  }
+  EXPECT_EQ(known, kQueries);
+  EXPECT_LT(err, err_plain);  // the sweep is what makes the difference
+  RecordProperty("known_without_sweep", known_plain);
 }
 
 }  // namespace

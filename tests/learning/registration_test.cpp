@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <random>
 
 #include "grasplab/learning/synthetic.hpp"
@@ -124,6 +126,44 @@ TEST(Registration6Dof, RecoversTiltedObject) {
                     << " fitness " << r->fitness;
   }
   EXPECT_EQ(good, 4);
+}
+
+// The same 6-DOF fallback on other poses, seeds and a tilt about x (the
+// box leaning sideways): not tuned to one random sequence. Pair 3 (36
+// degrees) is not recovered (4-DOF fitness 0.33 kept, the 6-DOF answer does
+// not beat it), with PCL's FPFH and the one-stage ICP alike: a known limit,
+// hence 3 of 4.
+TEST(Registration6Dof, RecoversObjectTiltedSideways) {
+  const auto& obj = object_named("cereal_box");
+  ViewParams vp;
+  vp.spacing = 0.006;
+  std::mt19937_64 rng(23);
+  int good = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Isometry3d pb = random_table_pose(obj, vp, rng);
+    Eigen::Isometry3d pt = pb;
+    const double tilt = 0.45 + 0.06 * i;
+    pt.linear() =
+        Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix() * pb.linear();
+    pt.translation() += Eigen::Vector3d(-0.02, 0.03, 0.035);
+    const auto vb = render_view(obj, pb, vp, rng);
+    const auto vt = render_view(obj, pt, vp, rng);
+    auto b = prepare_cloud(vb.cloud);
+    auto t = prepare_cloud(vt.cloud);
+    ASSERT_TRUE(b.ok() && t.ok());
+    RegistrationParams rp;
+    rp.mode = DofMode::kAuto;
+    rp.seed = 101 + static_cast<std::uint64_t>(i);
+    auto r = register_clouds(*b, *t, rp);
+    ASSERT_TRUE(r.ok());
+    const double err = alignment_error(vt.cloud, r->target_to_base, pb * pt.inverse());
+    if (r->ok && r->used_6dof && err < 0.01)
+      ++good;
+    else
+      std::printf("sideways pair %d not recovered: align err %.3f, 6dof %d, fitness %.2f\n", i, err,
+                  r->used_6dof, r->fitness);
+  }
+  EXPECT_GE(good, 3);
 }
 
 TEST(Registration, ResultNamesWhyItStopped) {

@@ -39,6 +39,24 @@ struct RecognitionParams {
   double colour_radius = 90.0;  // index: max mean-colour distance of candidates
   double size_slack = 1.3;      // query extent may exceed model extent by this factor + 2 cm
   std::size_t max_candidates = 5;
+  // Candidates are registered best-ranked first; one whose s_err is below
+  // accept_error ends the search (a clear match: the rest are registered
+  // only when it is not). 0 = register every candidate (the previous path).
+  double accept_error = 0.2;
+  // Colour yaw sweep: when a candidate's shape fits (dErr < yaw_sweep_distance)
+  // but its colour does not (cErr > yaw_sweep_colour), the registration may
+  // have found a turn of a rotationally symmetric object (ball, can, bowl)
+  // whose pattern is misaligned; shape cannot tell such turns apart. The
+  // model is then turned about the vertical axis through its centre in
+  // yaw_sweep_step (rad) steps, the turn whose query points agree best in
+  // shape and colour is refined by 4-DOF ICP and kept if s_err drops.
+  // Only when query and model mean colours are within yaw_sweep_mean_colour:
+  // a turn moves the colours, it cannot change which are there.
+  bool yaw_sweep = true;
+  double yaw_sweep_distance = 0.005;    // m
+  double yaw_sweep_colour = 30.0;       // RGB distance
+  double yaw_sweep_mean_colour = 40.0;  // RGB distance of the mean colours
+  double yaw_sweep_step = 0.0524;       // rad (3 degrees; a coarse pass at 3 x this first)
   PrepareParams prepare;
   RegistrationParams registration;
 };
@@ -54,6 +72,9 @@ struct Recognition {
   std::size_t candidates = 0;      // models registered
   int registrations = 0;           // register_clouds calls (4-DOF pass + 6-DOF pass)
   bool six_dof_pass = false;       // the 6-DOF pass ran (nothing recognised with gravity)
+  int yaw_sweeps = 0;              // colour yaw sweeps run (see RecognitionParams)
+  // Stage timings summed over the registrations (ms, for benchmarks).
+  double ms_matching = 0, ms_ransac = 0, ms_icp = 0, ms_metrics = 0;
 };
 
 class Recognizer {

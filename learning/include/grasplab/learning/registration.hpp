@@ -33,6 +33,17 @@ struct PrepareParams {
   double colour_weight = 60.0;  // descriptor weight of colour (0..1 scaled RGB) vs FPFH (0..100)
   std::size_t min_points = 20;  // fewer points after filtering -> error "too_few_points"
   std::size_t max_points = kMaxCloudPoints;  // more input points -> error "too_large"
+  // FPFH by PCL's estimator instead of ours (same definition and scale, ~4x
+  // the cost): the previous path, kept for before/after benchmarks
+  bool pcl_fpfh = false;
+};
+
+// Where prepare_cloud() spent its time (ms), for benchmarks.
+struct PrepareTimes {
+  double filter = 0;       // voxel grid + statistical outlier removal
+  double normals = 0;      // kd-tree + PCA normals
+  double descriptors = 0;  // keypoints + FPFH + colour descriptors
+  double attributes = 0;   // bounds, colour stats, exact diameter, extents
 };
 
 // A cloud prepared for registration: filtered points, normals, keypoints,
@@ -55,6 +66,7 @@ class PreparedCloud {
   double intensity_std() const;           // sd of r+g+b per point (paper eq. 5)
   double spread() const;                  // exact diameter (m) of the filtered cloud
   Eigen::Vector3d extent_sorted() const;  // principal extents (m), descending
+  PrepareTimes times() const;
   // The filtered cloud (frame of the input), e.g. to store or merge.
   PointCloud to_cloud() const;
   const Data& data() const { return *d_; }
@@ -93,6 +105,13 @@ struct RegistrationParams {
   int icp_iterations = 30;
   double icp_max_distance = 0.012;  // m, ICP pair rejection distance
   double icp_tolerance = 1e-5;  // stop when the update's rotation (rad) + translation (m) < this
+  // ICP in two stages: each refined hypothesis gets this many iterations,
+  // only the best (shape+colour) continues to icp_iterations; 0 = every
+  // hypothesis to the end (the previous path, ~2x the ICP cost)
+  int icp_coarse_iterations = 6;
+  // 4-DOF: the colour yaw sweep for rotationally symmetric objects (see
+  // registration.cpp, yaw_sweep_by_colour); false = the previous path
+  bool colour_yaw_sweep = true;
   double fitness_distance = 0.008;  // m, fitness = share of T points with a B point within this
   double fallback_fitness = 0.6;    // kAuto: run 6-DOF when 4-DOF fitness is below this
   // RGB distance (0..441.7) under which a point pair also agrees in colour:
