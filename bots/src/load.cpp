@@ -1,4 +1,5 @@
 #include "grasplab/bots/load.hpp"
+#include "grasplab/core/thread_name.hpp"
 
 #include <unistd.h>
 
@@ -316,6 +317,7 @@ Result<LoadReport> run_load(const LoadOptions& opt) {
     std::vector<std::thread> threads;
     for (int i = 0; i < S; ++i)
       threads.emplace_back([&, i] {
+        set_thread_name("bot-" + std::to_string(i + 1));
         BotOptions b;
         b.endpoint = opt.endpoint;
         b.link_token = (*tokens)[i];

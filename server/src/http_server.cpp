@@ -4,6 +4,7 @@
 // pending operation, one strand per connection, do_x / on_x pairs, one
 // fail() funnel. Unlike the example, everything is bounded (see header).
 #include "grasplab/server/http_server.hpp"
+#include "grasplab/core/thread_name.hpp"
 
 #include "http_shared.hpp"
 #include "ws_connection.hpp"
@@ -498,7 +499,10 @@ Result<std::uint16_t> HttpServer::start() {
   impl_->port = impl_->listener->port();
   impl_->listener->do_accept();
   for (int i = 0; i < opt.io_threads; ++i)
-    impl_->threads.emplace_back([ioc = impl_->ioc.get()] { ioc->run(); });
+    impl_->threads.emplace_back([ioc = impl_->ioc.get()] {
+      set_thread_name("http-io");
+      ioc->run();
+    });
   impl_->running = true;
   return impl_->port;
 }

@@ -3,6 +3,8 @@
 #include <exception>
 #include <vector>
 
+#include "grasplab/core/thread_name.hpp"
+
 namespace grasplab::storage {
 namespace {
 
@@ -21,7 +23,10 @@ DbWriter::DbWriter(std::unique_ptr<Store> store, DbWriterOptions options)
   if (options_.queue_capacity == 0) options_.queue_capacity = 1;
   if (options_.queue_capacity > 1'000'000) options_.queue_capacity = 1'000'000;
   if (options_.max_batch == 0) options_.max_batch = 1;
-  thread_ = std::thread([this] { loop(); });
+  thread_ = std::thread([this] {
+    set_thread_name("db-writer");
+    loop();
+  });
 }
 
 DbWriter::~DbWriter() {

@@ -79,8 +79,13 @@ LiveLab& LabServer::live() {
 void LabServer::stop() {
   if (impl_->stopped) return;
   impl_->stopped = true;
-  impl_->http->stop();
+  // The live lab goes first, while the I/O threads still run: it closes its
+  // sockets, detaches its handlers and joins the worker threads. Only then may
+  // the HTTP server destroy its io_context — a worker that sent a frame to a
+  // connection whose io_context was already gone was a use-after-free.
+  // Upgrades that arrive in between are refused ("the server is stopping").
   impl_->live->stop();
+  impl_->http->stop();
   impl_->live.reset();
   impl_->http.reset();
 }

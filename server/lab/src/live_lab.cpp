@@ -1,5 +1,6 @@
 // LiveLab: environment workers behind the /ws endpoint (see live_lab.hpp).
 #include "grasplab/lab/live_lab.hpp"
+#include "grasplab/core/thread_name.hpp"
 
 #include <algorithm>
 #include <condition_variable>
@@ -578,7 +579,10 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
   auto wstore = storage::open_sqlite_store(impl->opt.db_path, so);
   if (!wstore) return wstore.error();
   impl->writer = std::make_unique<storage::DbWriter>(std::move(*wstore));
-  impl->control = std::thread([raw = impl.get()] { raw->run_control(); });
+  impl->control = std::thread([raw = impl.get()] {
+    set_thread_name("lab-control");
+    raw->run_control();
+  });
 
   std::weak_ptr<Impl> weak = impl;
   app.set_live_session_ender(

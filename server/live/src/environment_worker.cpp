@@ -10,6 +10,7 @@
 #include <mutex>
 #include <thread>
 
+#include "grasplab/core/thread_name.hpp"
 #include "grasplab/live/binary_frames.hpp"
 
 namespace grasplab::live {
@@ -806,6 +807,7 @@ Result<std::unique_ptr<EnvironmentWorker>> EnvironmentWorker::start(WorkerOption
   std::promise<Status> ready;
   std::future<Status> ready_f = ready.get_future();
   p->thread = std::thread([p, &ready] {
+    set_thread_name("env-" + std::to_string(p->opt.environment_id));
     // the Environment (and its OSMesa context) lives on this thread
     Result<std::unique_ptr<sim::Environment>> env = sim::Environment::create(p->opt.environment);
     if (!env) {
