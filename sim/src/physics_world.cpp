@@ -1,10 +1,12 @@
 #include "physics_world.hpp"
 
+#include <BulletCollision/CollisionDispatch/btSimulationIslandManager.h>
 #include <BulletCollision/CollisionShapes/btConvexHullShape.h>
 #include <btBulletDynamicsCommon.h>
 
 #include <algorithm>
 #include <cmath>
+#include <new>
 
 #include "grasplab/core/eigen.hpp"
 
@@ -129,6 +131,59 @@ Eigen::Isometry3d shape_local(const CollisionShape& s) {
   return s.kind == ShapeKind::kConvexHull ? Eigen::Isometry3d::Identity() : to_isometry(s.local);
 }
 
+// Simulation islands joined by touching bodies only. Bullet joins every pair
+// whose bounding boxes overlap (broadphase pairs), and on a table of objects
+// a few centimetres apart those chains joined everything into one island: one
+// body that never rests (a toy truck's wheels, a finger) kept all objects
+// awake and solved on every step. Here two bodies share an island when their
+// contact manifold has a point within Bullet's contact processing threshold
+// (before they actually touch) or when a constraint joins them, which Bullet
+// adds itself. A moving finger still wakes what it comes near: its manifold
+// with the sleeping object gets points before the contact.
+class ContactIslandManager final : public btSimulationIslandManager {
+ public:
+  void updateActivationState(btCollisionWorld* world, btDispatcher* dispatcher) override {
+    // the island tags, as Bullet numbers them: dynamic bodies only
+    int index = 0;
+    btCollisionObjectArray& bodies = world->getCollisionObjectArray();
+    for (int i = 0; i < bodies.size(); ++i) {
+      btCollisionObject* o = bodies[i];
+      if (!o->isStaticOrKinematicObject()) o->setIslandTag(index++);
+      o->setCompanionId(-1);
+      o->setHitFraction(btScalar(1));
+    }
+    initUnionFind(index);
+    for (int m = 0; m < dispatcher->getNumManifolds(); ++m) {
+      const btPersistentManifold* man = dispatcher->getManifoldByIndexInternal(m);
+      if (man->getNumContacts() == 0) continue;
+      const btCollisionObject* a = man->getBody0();
+      const btCollisionObject* b = man->getBody1();
+      if (a->mergesSimulationIslands() && b->mergesSimulationIslands())
+        getUnionFind().unite(a->getIslandTag(), b->getIslandTag());
+    }
+  }
+};
+
+// btDiscreteDynamicsWorld with the contact-joined islands above. The base
+// class owns its island manager and frees it with btAlignedFree.
+class TableWorld final : public btDiscreteDynamicsWorld {
+ public:
+  TableWorld(btDispatcher* dispatcher, btBroadphaseInterface* broadphase,
+             btConstraintSolver* solver, btCollisionConfiguration* config)
+      : btDiscreteDynamicsWorld(dispatcher, broadphase, solver, config) {
+    if (m_ownsIslandManager) {
+      m_islandManager->~btSimulationIslandManager();
+      btAlignedFree(m_islandManager);
+    }
+    void* mem = btAlignedAlloc(sizeof(ContactIslandManager), 16);
+    m_islandManager = new (mem) ContactIslandManager;
+    m_ownsIslandManager = true;
+  }
+};
+
+// N m; a toy truck pushed at 5 cm/s still rolls on for more than 5 cm.
+constexpr double kAxleFrictionTorque = 2e-5;
+
 }  // namespace
 
 struct PhysicsWorld::Impl {
@@ -190,8 +245,7 @@ struct PhysicsWorld::Impl {
 
   Impl(const TableGeometry& t, const PhysicsConfig& c) : table(t), config(c) {
     dispatcher = std::make_unique<btCollisionDispatcher>(&collision_config);
-    world = std::make_unique<btDiscreteDynamicsWorld>(dispatcher.get(), &broadphase, &solver,
-                                                      &collision_config);
+    world = std::make_unique<TableWorld>(dispatcher.get(), &broadphase, &solver, &collision_config);
     world->setGravity(btVector3(0, 0, -9.81f));
     world->getSolverInfo().m_numIterations = c.solver_iterations;
     world->getSolverInfo().m_splitImpulse = 1;
@@ -379,7 +433,12 @@ struct PhysicsWorld::Impl {
           make_body(std::max(mass, 1e-3), own(std::move(compound)), pose * body_in_object, info);
       pb.body->setCollisionFlags(pb.body->getCollisionFlags() |
                                  btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
-      pb.body->setSleepingThresholds(0.03f, 0.1f);
+      // m/s, rad/s below which a body may sleep (after 2 s). A wheel on its
+      // axle rocks on its one or two contact points at up to ~0.3 rad/s
+      // while the truck stands still (< 3 mm/s), so a wheel counts as at
+      // rest below 0.5 rad/s (9 mm/s at its 18 mm radius).
+      const bool wheel = gi > 0 && spec.parts[grp[0]].joint == PartJoint::kHinge;
+      pb.body->setSleepingThresholds(0.03f, wheel ? 0.5f : 0.1f);
       pb.body->setDamping(0.05f, 0.3f);
       pb.body->setRollingFriction(0.0005f);
       pb.body->setSpinningFriction(0.0005f);
@@ -413,6 +472,11 @@ struct PhysicsWorld::Impl {
       const Eigen::Vector3d axis_root = in_root.linear() * axis_body;
       auto h = std::make_unique<btHingeConstraint>(*root.body, *pb.body, bt(pivot_root),
                                                    bt(pivot_body), bt(axis_root), bt(axis_body));
+      // Axle friction: a motor holding zero speed with at most this torque.
+      // Without it a wheel resting on the table creeps (solver noise has
+      // nothing to stop it), and a creeping truck never sleeps and changes
+      // the picture on every frame. A push still sends the truck rolling on.
+      h->enableAngularMotor(true, 0, btScalar(kAxleFrictionTorque * config.time_step));
       pb.constraint = std::move(h);
     } else {
       auto f = std::make_unique<btFixedConstraint>(*root.body, *pb.body, bt(in_root),
