@@ -18,7 +18,17 @@ JpegEncoder::~JpegEncoder() {
 
 Status JpegEncoder::encode_rgb_into(const std::uint8_t* rgb, int width, int height, int quality,
                                     std::vector<std::uint8_t>& out) {
-  if (!rgb) return make_error("invalid_argument", "no pixels given", "rgb");
+  return encode(rgb, width, height, TJPF_RGB, 0, quality, out);
+}
+
+Status JpegEncoder::encode_rgba_bottom_up_into(const std::uint8_t* rgba, int width, int height,
+                                               int quality, std::vector<std::uint8_t>& out) {
+  return encode(rgba, width, height, TJPF_RGBX, TJFLAG_BOTTOMUP, quality, out);
+}
+
+Status JpegEncoder::encode(const std::uint8_t* pixels, int width, int height, int pixel_format,
+                           int flags, int quality, std::vector<std::uint8_t>& out) {
+  if (!pixels) return make_error("invalid_argument", "no pixels given", "rgb");
   if (width < 1 || width > kMaxJpegSide)
     return make_error(
         "invalid_argument",
@@ -33,18 +43,20 @@ Status JpegEncoder::encode_rgb_into(const std::uint8_t* rgb, int width, int heig
                       "quality");
   if (!handle_) return make_error("internal", "TurboJPEG compressor could not be created");
 
-  // compress into a buffer sized for the worst case, so TurboJPEG never reallocates
+  // compress into a scratch buffer sized for the worst case (TurboJPEG never
+  // reallocates it; ~1.5 bytes per pixel), then copy out the few kB used
   const unsigned long cap = tjBufSize(width, height, TJSAMP_420);
-  if (out.size() < cap) out.resize(cap);
-  unsigned char* buf = out.data();
+  if (scratch_.size() < cap) scratch_.resize(cap);
+  unsigned char* buf = scratch_.data();
   unsigned long size = cap;
-  const int rc = tjCompress2(static_cast<tjhandle>(handle_), rgb, width, 0, height, TJPF_RGB, &buf,
-                             &size, TJSAMP_420, quality, TJFLAG_NOREALLOC | TJFLAG_FASTDCT);
+  const int rc =
+      tjCompress2(static_cast<tjhandle>(handle_), pixels, width, 0, height, pixel_format, &buf,
+                  &size, TJSAMP_420, quality, TJFLAG_NOREALLOC | TJFLAG_FASTDCT | flags);
   if (rc != 0) {
     return make_error("internal", std::string("JPEG encoding failed: ") +
                                       tjGetErrorStr2(static_cast<tjhandle>(handle_)));
   }
-  out.resize(size);
+  out.assign(scratch_.begin(), scratch_.begin() + static_cast<std::ptrdiff_t>(size));
   return ok_status();
 }
 
