@@ -18,6 +18,11 @@ option(GRASPLAB_BUILD_BENCH "Build the benchmark programs" ON)
 add_compile_options(-Wall -Wextra)
 if(GRASPLAB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # A Debug sanitizer build compiles at -O1 (with -g), ASan's recommended
+  # setting: at -O0 the Eigen-heavy registration made the learning and
+  # trials suites far too slow for CI; -O1 keeps usable stack traces.
+  # (Compile options come after CMAKE_CXX_FLAGS_DEBUG on the command line.)
+  add_compile_options($<$<CONFIG:Debug>:-O1>)
   add_link_options(-fsanitize=address,undefined)
   # Under ASan, Eigen stops trusting glibc's 16-byte malloc alignment and
   # switches to its own offset allocations, while Debian's PCL binaries free
@@ -62,18 +67,28 @@ if(GRASPLAB_WITH_SERVER)
     endif()
   endforeach()
 
-  # one executable, subcommands (server/src/main.cpp)
-  add_executable(grasplab server/src/main.cpp server/src/cli_sim.cpp server/src/cli_learn.cpp
-                          server/src/cli_bot.cpp)
+  # one executable, subcommands (server/src/main.cpp); the subcommands of a
+  # part come with the part: `learn` with trials, `bot`/`crowd`/`loadtest`
+  # with bots, the live lab behind `serve` with lab. main.cpp sees which
+  # parts are built through GRASPLAB_WITH_LAB / _TRIALS / _BOTS.
+  add_executable(grasplab server/src/main.cpp server/src/cli_sim.cpp)
   set_target_properties(grasplab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/server)
   target_include_directories(grasplab PRIVATE server/src)
   target_link_libraries(grasplab PRIVATE grasplab_server grasplab_sim grasplab_learning
                                          nlohmann_json::nlohmann_json)
-  foreach(lib grasplab_lab grasplab_trials grasplab_bots)
-    if(TARGET ${lib})
-      target_link_libraries(grasplab PRIVATE ${lib})
+  foreach(part lab trials bots)
+    if(TARGET grasplab_${part})
+      target_link_libraries(grasplab PRIVATE grasplab_${part})
+      string(TOUPPER ${part} part_upper)
+      target_compile_definitions(grasplab PRIVATE GRASPLAB_WITH_${part_upper}=1)
     endif()
   endforeach()
+  if(TARGET grasplab_trials)
+    target_sources(grasplab PRIVATE server/src/cli_learn.cpp)
+  endif()
+  if(TARGET grasplab_bots)
+    target_sources(grasplab PRIVATE server/src/cli_bot.cpp)
+  endif()
 endif()
 
 if(GRASPLAB_BUILD_TESTS)

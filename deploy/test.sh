@@ -21,16 +21,19 @@ echo "== web pages: build, unit tests, browser tests (headless Chromium) =="
 tests/web/run.sh build/server/grasplab
 
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
-  echo "== sanitizer build (ASan + UBSan): core, sim, perception, storage and live-lab tests =="
+  echo "== sanitizer build (ASan + UBSan): core, sim, perception, storage, live-lab, learning and trials tests =="
+  # Debug + GRASPLAB_SANITIZE compiles at -O1 -g (CMakeLists.txt): ASan's
+  # recommended setting (at -O0 single trials tests took 90-570 s).
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
   cmake --build build-asan -j "$jobs" --target core_tests core_pcd_tests sim_tests \
-    sim_perception_tests storage_tests lab_tests
+    sim_perception_tests storage_tests lab_tests learning_tests trials_tests
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   # the frame-rate comparison and the flood timing of the live lab mean
-  # nothing in a Debug+ASan build (the workers run ~10x slower)
+  # nothing in a sanitizer build (the workers run several times slower)
   (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
-    -R '^(core|core_pcd|sim|sim_perception|storage|lab)\.' -E 'AClientThatNeverReads|BadInputIsAnswered')
+    -R '^(core|core_pcd|sim|sim_perception|storage|lab|learning|trials)\.' \
+    -E 'AClientThatNeverReads|BadInputIsAnswered')
 fi
 echo "== all tests passed =="

@@ -1,14 +1,25 @@
 // The grasplab binary: one executable, subcommands.
+//
+// The wiring parts (GRASPLAB_PARTS: lab, trials, bots) are optional; the
+// top-level CMakeLists defines GRASPLAB_WITH_LAB / _TRIALS / _BOTS for the
+// parts it builds. Without the live lab `serve` runs the HTTP server alone;
+// a subcommand whose part is not built says so (exit code 2).
 #include <cstdio>
 #include <cstring>
 #include <string>
 
-#include "cli_bot.hpp"
-#include "cli_learn.hpp"
 #include "cli_serve.hpp"
 #include "cli_sim.hpp"
 #include "config.hpp"
+#ifdef GRASPLAB_WITH_BOTS
+#include "cli_bot.hpp"
+#endif
+#ifdef GRASPLAB_WITH_TRIALS
+#include "cli_learn.hpp"
+#endif
+#ifdef GRASPLAB_WITH_LAB
 #include "grasplab/lab/live_lab.hpp"
+#endif
 
 namespace {
 
@@ -28,6 +39,16 @@ void print_usage(std::FILE* out) {
                "  help      this text; 'grasplab <command> --help' for a command\n");
 }
 
+// A subcommand of a part this build leaves out.
+[[maybe_unused]] int not_built(const std::string& command, const char* part) {
+  std::fprintf(stderr,
+               "grasplab: '%s' is not part of this build (configure with %s in "
+               "-DGRASPLAB_PARTS)\n",
+               command.c_str(), part);
+  return 2;
+}
+
+#ifdef GRASPLAB_WITH_LAB
 // `serve` runs the live lab: one environment worker per environment, /ws.
 grasplab::Result<std::shared_ptr<void>> attach_live(grasplab::server::App& app,
                                                     grasplab::server::HttpServer& http,
@@ -41,6 +62,7 @@ grasplab::Result<std::shared_ptr<void>> attach_live(grasplab::server::App& app,
   if (!lab) return lab.error();
   return std::shared_ptr<void>(std::move(*lab));
 }
+#endif
 
 }  // namespace
 
@@ -51,13 +73,31 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const std::string command = argv[1];
+#ifdef GRASPLAB_WITH_LAB
   if (command == "serve") return grasplab::cli::run_serve_command(argc - 1, argv + 1, attach_live);
+#else
+  if (command == "serve") {
+    std::fprintf(stderr,
+                 "grasplab serve: no live lab in this build (lab is not in "
+                 "GRASPLAB_PARTS): HTTP only, no /ws sessions\n");
+    return grasplab::cli::run_serve_command(argc - 1, argv + 1);
+  }
+#endif
   if (command == "admin") return grasplab::cli::run_admin_command(argc - 1, argv + 1);
   if (command == "sim") return grasplab::cli::run_sim_command(argc - 1, argv + 1);
+#ifdef GRASPLAB_WITH_TRIALS
   if (command == "learn") return grasplab::cli::run_learn_command(argc - 1, argv + 1);
+#else
+  if (command == "learn") return not_built(command, "trials");
+#endif
+#ifdef GRASPLAB_WITH_BOTS
   if (command == "bot") return grasplab::cli::run_bot_command(argc - 1, argv + 1);
   if (command == "crowd") return grasplab::cli::run_crowd_command(argc - 1, argv + 1);
   if (command == "loadtest") return grasplab::cli::run_loadtest_command(argc - 1, argv + 1);
+#else
+  if (command == "bot" || command == "crowd" || command == "loadtest")
+    return not_built(command, "bots");
+#endif
   std::fprintf(stderr, "grasplab: unknown command '%s'\n\n", command.c_str());
   print_usage(stderr);
   return 2;
