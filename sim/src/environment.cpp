@@ -941,9 +941,7 @@ struct Environment::Impl {
     return Iso::Identity();
   }
 
-  // rgb false: the colour image stays in the renderer's framebuffer only
-  // (Renderer::framebuffer()); the frame's view.rgb is left empty
-  Result<const CameraFrame*> render(CameraId c, bool depth, bool labels, bool rgb = true) {
+  Result<const CameraFrame*> render(CameraId c, bool depth, bool labels) {
     if (Status s = ensure_renderer(); !s) return s.error();
     collect_draw_items();
     CameraFrame& f = frames[static_cast<int>(c)];
@@ -965,7 +963,6 @@ struct Environment::Impl {
     RenderRequest req;
     req.intrinsics = k;
     req.world_from_camera = pose;
-    req.want_rgb = rgb;
     req.want_depth = depth;
     req.want_labels = labels;
     if (Status s = renderer->render(req, draw_items, f.view); !s) return s.error();
@@ -1139,15 +1136,10 @@ Result<const CameraFrame*> Environment::render(CameraId camera, bool with_depth,
 }
 
 Result<std::vector<std::uint8_t>> Environment::render_jpeg(CameraId camera, int quality) {
-  // encoded straight from OSMesa's buffer: no read-back, no row flip
-  Result<const CameraFrame*> f = impl_->render(camera, false, false, false);
+  Result<const CameraFrame*> f = impl_->render(camera, false, false);
   if (!f) return f.error();
-  const FramebufferView fb = impl_->renderer->framebuffer();
-  if (!fb.rgba) return make_error("unavailable", "the renderer kept no colour image");
-  std::vector<std::uint8_t> out;
-  Status s = impl_->jpeg.encode_rgba_bottom_up_into(fb.rgba, fb.width, fb.height, quality, out);
-  if (!s) return s.error();
-  return out;
+  return impl_->jpeg.encode_rgb((*f)->view.rgb.data(), (*f)->view.width, (*f)->view.height,
+                                quality);
 }
 
 Result<PointCloud> Environment::head_cloud(std::vector<std::uint16_t>* labels) {

@@ -141,29 +141,5 @@ TEST(Sensors, HeadImageChangesWhenTheHeadMovesAndOnlyThen) {
   EXPECT_LT(psnr_rgb(da->rgb, dp->rgb), 25.0);
 }
 
-// The live camera's JPEG (encoded in place from OSMesa's buffer) is the
-// JPEG of the very image render() reads back, for the head and a forearm
-// camera, also right after a depth + label render of the same camera.
-TEST(Sensors, CameraJpegIsTheJpegOfTheRenderedImage) {
-  auto env = make_env(4);
-  ASSERT_TRUE(env);
-  JpegEncoder enc;
-  for (CameraId cam : {CameraId::kHead, CameraId::kLeftForearm}) {
-    for (int round = 0; round < 2; ++round) {
-      if (round == 1) {
-        ASSERT_TRUE(env->render(cam, true, true).ok());  // labels drawn last
-      }
-      Result<std::vector<std::uint8_t>> live = env->render_jpeg(cam, 80);
-      ASSERT_TRUE(live.ok()) << live.error().to_string();
-      Result<const CameraFrame*> frame = env->render(cam, false, false);
-      ASSERT_TRUE(frame.ok());
-      const RenderedView& v = (*frame)->view;
-      Result<std::vector<std::uint8_t>> want = enc.encode_rgb(v.rgb.data(), v.width, v.height, 80);
-      ASSERT_TRUE(want.ok());
-      EXPECT_EQ(*live, *want) << "camera " << static_cast<int>(cam) << " round " << round;
-    }
-  }
-}
-
 }  // namespace
 }  // namespace grasplab::sim

@@ -18,17 +18,7 @@ JpegEncoder::~JpegEncoder() {
 
 Status JpegEncoder::encode_rgb_into(const std::uint8_t* rgb, int width, int height, int quality,
                                     std::vector<std::uint8_t>& out) {
-  return encode(rgb, width, height, TJPF_RGB, 0, quality, out);
-}
-
-Status JpegEncoder::encode_rgba_bottom_up_into(const std::uint8_t* rgba, int width, int height,
-                                               int quality, std::vector<std::uint8_t>& out) {
-  return encode(rgba, width, height, TJPF_RGBX, TJFLAG_BOTTOMUP, quality, out);
-}
-
-Status JpegEncoder::encode(const std::uint8_t* pixels, int width, int height, int pixel_format,
-                           int flags, int quality, std::vector<std::uint8_t>& out) {
-  if (!pixels) return make_error("invalid_argument", "no pixels given", "rgb");
+  if (!rgb) return make_error("invalid_argument", "no pixels given", "rgb");
   if (width < 1 || width > kMaxJpegSide)
     return make_error(
         "invalid_argument",
@@ -49,9 +39,8 @@ Status JpegEncoder::encode(const std::uint8_t* pixels, int width, int height, in
   if (scratch_.size() < cap) scratch_.resize(cap);
   unsigned char* buf = scratch_.data();
   unsigned long size = cap;
-  const int rc =
-      tjCompress2(static_cast<tjhandle>(handle_), pixels, width, 0, height, pixel_format, &buf,
-                  &size, TJSAMP_420, quality, TJFLAG_NOREALLOC | TJFLAG_FASTDCT | flags);
+  const int rc = tjCompress2(static_cast<tjhandle>(handle_), rgb, width, 0, height, TJPF_RGB, &buf,
+                             &size, TJSAMP_420, quality, TJFLAG_NOREALLOC | TJFLAG_FASTDCT);
   if (rc != 0) {
     return make_error("internal", std::string("JPEG encoding failed: ") +
                                       tjGetErrorStr2(static_cast<tjhandle>(handle_)));

@@ -61,7 +61,6 @@ struct Renderer::Impl {
   std::unordered_map<int, GpuMesh> meshes;
   int next_id = 0;
   double draw_ms = 0, readback_ms = 0;
-  FramebufferView colour;  // of the last render, see Renderer::framebuffer()
   std::uint64_t skipped = 0;
 
   ~Impl() {
@@ -245,9 +244,6 @@ void Renderer::remove_mesh(int id) {
 std::size_t Renderer::mesh_count() const {
   return impl_->meshes.size();
 }
-FramebufferView Renderer::framebuffer() const {
-  return impl_->colour;
-}
 double Renderer::last_draw_ms() const {
   return impl_->draw_ms;
 }
@@ -260,7 +256,6 @@ std::uint64_t Renderer::skipped_items() const {
 
 Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> items,
                         RenderedView& out) {
-  impl_->colour = {};
   const CameraIntrinsics& k = req.intrinsics;
   if (!k.valid())
     return make_error("invalid_argument",
@@ -346,17 +341,10 @@ Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> item
   const std::size_t row3 = static_cast<std::size_t>(w) * 3;
   out.width = w;
   out.height = h;
-  if (req.want_rgb) {
-    out.rgb.resize(npix * 3);
-    glReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, impl_->rgb_tmp.data());
-    for (int y = 0; y < h; ++y)
-      std::memcpy(&out.rgb[row3 * y], &impl_->rgb_tmp[row3 * (h - 1 - y)], row3);
-  } else {
-    out.rgb.clear();
-  }
-  // glFinish above has resolved the picture into OSMesa's buffer (RGBA,
-  // OSMESA_Y_UP: bottom row first)
-  impl_->colour = {impl_->framebuffer.data(), w, h};
+  out.rgb.resize(npix * 3);
+  glReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, impl_->rgb_tmp.data());
+  for (int y = 0; y < h; ++y)
+    std::memcpy(&out.rgb[row3 * y], &impl_->rgb_tmp[row3 * (h - 1 - y)], row3);
 
   if (req.want_depth) {
     out.depth_m.resize(npix);
@@ -378,7 +366,6 @@ Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> item
   impl_->readback_ms = ms_since(t1);
 
   if (req.want_labels) {
-    impl_->colour = {};  // the label pass draws over the colour buffer
     // label pass: flat colours encode the label, drawn over the colour
     // pass's depth so only visible surfaces write
     auto t2 = Clock::now();
@@ -411,10 +398,8 @@ Status Renderer::render(const RenderRequest& req, std::span<const DrawItem> item
   }
   glBindBuffer(GL_ARRAY_BUFFER, 0);
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, 0);
-  if (glGetError() != GL_NO_ERROR) {
-    impl_->colour = {};
+  if (glGetError() != GL_NO_ERROR)
     return make_error("unavailable", "OpenGL reported an error while rendering");
-  }
   return ok_status();
 }
 

@@ -39,34 +39,6 @@ TEST(Jpeg, RoundTripKeepsTheImage) {
   EXPECT_GT(hq->size(), jpg->size());
 }
 
-// Bottom-up RGBA (how OSMesa leaves a picture) encodes to the very same
-// JPEG as the flipped RGB image, at odd sizes too.
-TEST(Jpeg, BottomUpRgbaGivesTheSameJpegAsTopDownRgb) {
-  for (const auto& [w, h] : {std::pair{640, 480}, std::pair{37, 23}}) {
-    const auto rgb = gradient_image(w, h);
-    std::vector<std::uint8_t> rgba(static_cast<std::size_t>(w) * h * 4);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        const std::uint8_t* src = &rgb[(static_cast<std::size_t>(y) * w + x) * 3];
-        std::uint8_t* dst = &rgba[(static_cast<std::size_t>(h - 1 - y) * w + x) * 4];
-        dst[0] = src[0];
-        dst[1] = src[1];
-        dst[2] = src[2];
-        dst[3] = static_cast<std::uint8_t>(x * 7);  // alpha must not matter
-      }
-    JpegEncoder enc;
-    auto top_down = enc.encode_rgb(rgb.data(), w, h, 75);
-    ASSERT_TRUE(top_down.ok());
-    std::vector<std::uint8_t> bottom_up;
-    ASSERT_TRUE(enc.encode_rgba_bottom_up_into(rgba.data(), w, h, 75, bottom_up).ok());
-    EXPECT_EQ(bottom_up, *top_down) << w << "x" << h;
-  }
-  JpegEncoder enc;
-  std::vector<std::uint8_t> out;
-  EXPECT_EQ(enc.encode_rgba_bottom_up_into(nullptr, 4, 4, 75, out).error().code,
-            "invalid_argument");
-}
-
 TEST(Jpeg, BadArgumentsAreErrorsNamingTheField) {
   const auto rgb = gradient_image(8, 8);
   JpegEncoder enc;

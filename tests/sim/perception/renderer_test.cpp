@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 #include <thread>
 
 #include "test_shapes.hpp"
@@ -218,53 +217,6 @@ TEST(Renderer, SmallerImagesAndRepeatedRendersReuseTheContext) {
   req.intrinsics = kinect_intrinsics();
   ASSERT_TRUE(r->render(req, {&item, 1}, view).ok());
   EXPECT_EQ(view.rgb[(240 * 640 + 320) * 3 + 1], 200);
-}
-
-// The framebuffer view (what the live camera encodes from) holds exactly
-// the read-back picture, bottom row first, at the request's size; a label
-// render leaves it empty.
-TEST(Renderer, FramebufferHoldsTheReadBackPictureBottomUp) {
-  auto r = make_renderer();
-  ASSERT_TRUE(r);
-  const int a = r->add_mesh(make_box(0.05, 0.05, 0.05, 255, 0, 0));
-  const int b = r->add_mesh(make_box(0.2, 0.2, 0.2, 0, 255, 0));
-  const DrawItem items[] = {{b, translation(2.0, 0.1, 1.1), 2}, {a, translation(1.0, 0, 1), 1}};
-  RenderRequest req;  // lit: the picture has shading, not just flat colours
-  req.world_from_camera = look_at({0, 0, 1}, {1, 0, 1});
-  req.want_depth = false;
-  for (const auto& k :
-       {kinect_intrinsics(), CameraIntrinsics::from_fov(200, 100, 1.0, 0.5, 0.1, 10)}) {
-    req.intrinsics = k;
-    RenderedView view;
-    ASSERT_TRUE(r->render(req, items, view).ok());
-    const FramebufferView fb = r->framebuffer();
-    ASSERT_NE(fb.rgba, nullptr);
-    ASSERT_EQ(fb.width, k.width);
-    ASSERT_EQ(fb.height, k.height);
-    std::size_t differing = 0, coloured = 0;
-    for (int row = 0; row < k.height; ++row)
-      for (int u = 0; u < k.width; ++u) {
-        const std::uint8_t* want = px(view, u, row);
-        const std::uint8_t* got =
-            &fb.rgba[(static_cast<std::size_t>(k.height - 1 - row) * k.width + u) * 4];
-        differing += want[0] != got[0] || want[1] != got[1] || want[2] != got[2];
-        coloured += want[0] > 100 || want[1] > 100;
-      }
-    EXPECT_EQ(differing, 0u) << k.width << "x" << k.height;
-    EXPECT_GT(coloured, 100u);  // the boxes are in the picture
-    // without the copy: RenderedView::rgb stays empty, the framebuffer is the same
-    RenderRequest in_place = req;
-    in_place.want_rgb = false;
-    RenderedView none;
-    ASSERT_TRUE(r->render(in_place, items, none).ok());
-    EXPECT_TRUE(none.rgb.empty());
-    ASSERT_NE(r->framebuffer().rgba, nullptr);
-    EXPECT_EQ(0, std::memcmp(r->framebuffer().rgba, fb.rgba, std::size_t(k.width) * k.height * 4));
-  }
-  req.want_labels = true;
-  RenderedView labelled;
-  ASSERT_TRUE(r->render(req, items, labelled).ok());
-  EXPECT_EQ(r->framebuffer().rgba, nullptr);
 }
 
 TEST(Renderer, TwoRenderersOnTwoThreadsGiveTheSameImagesAsOneThread) {

@@ -32,16 +32,8 @@ class JpegEncoder {
   // Same, into a caller-owned vector (reused; no allocation once sized).
   Status encode_rgb_into(const std::uint8_t* rgb, int width, int height, int quality,
                          std::vector<std::uint8_t>& out);
-  // Encodes RGBA (4 bytes per pixel, alpha ignored) stored bottom row first,
-  // as OpenGL/OSMesa leave a picture (Renderer::framebuffer()). The JPEG is
-  // the same as encode_rgb's of the flipped RGB image. `out` is resized to
-  // the JPEG's size; same errors as encode_rgb.
-  Status encode_rgba_bottom_up_into(const std::uint8_t* rgba, int width, int height, int quality,
-                                    std::vector<std::uint8_t>& out);
 
  private:
-  Status encode(const std::uint8_t* pixels, int width, int height, int pixel_format, int flags,
-                int quality, std::vector<std::uint8_t>& out);
   void* handle_ = nullptr;
   // worst-case-sized output buffer TurboJPEG writes into (never reallocated)
   std::vector<std::uint8_t> scratch_;

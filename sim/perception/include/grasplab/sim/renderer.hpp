@@ -41,20 +41,9 @@ struct Lighting {
 struct RenderRequest {
   CameraIntrinsics intrinsics;  // width/height <= the Renderer's maximum
   Eigen::Isometry3d world_from_camera = Eigen::Isometry3d::Identity();  // optical frame
-  // false: the colour image is not copied into RenderedView::rgb (left
-  // empty); read it in place with Renderer::framebuffer() instead
-  bool want_rgb = true;
   bool want_depth = true;
   bool want_labels = false;
   Lighting lighting;
-};
-
-// The colour image of the last render() where OSMesa drew it: RGBA bytes
-// (alpha unused), rows bottom to top, width x height of that request.
-struct FramebufferView {
-  const std::uint8_t* rgba = nullptr;  // null: no colour image to read
-  int width = 0;
-  int height = 0;
 };
 
 struct RenderedView {
@@ -90,12 +79,6 @@ class Renderer {
   // Errors: "invalid_argument" (intrinsics invalid or larger than maximum,
   // field "intrinsics"), "unavailable" (GL failure).
   Status render(const RenderRequest& request, std::span<const DrawItem> items, RenderedView& out);
-
-  // The last render()'s colour image in place, valid until the next call.
-  // Empty (rgba null) when that render drew labels (the label pass reuses
-  // the colour buffer) or failed. Saves the read-back and row flip for a
-  // consumer such as a JPEG encoder that reads bottom-up RGBA itself.
-  FramebufferView framebuffer() const;
 
   // Timings of the last render() call in milliseconds: drawing (including
   // glFinish) and read-back of colour/depth/labels with conversion.
