@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
-
+#include <functional>
 #include <random>
 
 #include "grasplab/learning/synthetic.hpp"
@@ -93,38 +93,55 @@ INSTANTIATE_TEST_SUITE_P(Objects, Registration4Dof,
                            return info.param.object + (info.param.noise > 0 ? "_noisy" : "_clean");
                          });
 
-TEST(Registration6Dof, RecoversTiltedObject) {
+// Four pairs of the cereal box: one view on its base, one tilted by
+// tilt0 + i * tilt_step about `axis` (leaning over) and shifted by `shift`.
+// Returns how many the auto mode recovers with its 6-DOF fallback within
+// 1 cm; `report` names each pair that was not recovered.
+int recovered_tilted_pairs(std::uint64_t view_seed, std::uint64_t registration_seed,
+                           const Eigen::Vector3d& axis, double tilt0, double tilt_step,
+                           const Eigen::Vector3d& shift,
+                           const std::function<void(const std::string&)>& report) {
   const auto& obj = object_named("cereal_box");
   ViewParams vp;
   vp.spacing = 0.006;
-  std::mt19937_64 rng(7);
+  std::mt19937_64 rng(view_seed);
   int good = 0;
   for (int i = 0; i < 4; ++i) {
     const Eigen::Isometry3d pb = random_table_pose(obj, vp, rng);
-    // tilt the object 30-40 degrees about a horizontal axis (leaning over)
     Eigen::Isometry3d pt = pb;
-    const double tilt = 0.52 + 0.05 * i;
-    pt.linear() =
-        Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitY()).toRotationMatrix() * pb.linear();
-    pt.translation() += Eigen::Vector3d(0.03, -0.02, 0.04);
+    pt.linear() = Eigen::AngleAxisd(tilt0 + tilt_step * i, axis).toRotationMatrix() * pb.linear();
+    pt.translation() += shift;
     const auto vb = render_view(obj, pb, vp, rng);
     const auto vt = render_view(obj, pt, vp, rng);
     auto b = prepare_cloud(vb.cloud);
     auto t = prepare_cloud(vt.cloud);
-    ASSERT_TRUE(b.ok() && t.ok());
+    if (!b.ok() || !t.ok()) {
+      report("pair " + std::to_string(i) + ": a view could not be prepared");
+      continue;
+    }
     RegistrationParams rp;
     rp.mode = DofMode::kAuto;  // 4-DOF cannot explain a tilt: the fallback must kick in
-    rp.seed = 11 + static_cast<std::uint64_t>(i);
+    rp.seed = registration_seed + static_cast<std::uint64_t>(i);
     auto r = register_clouds(*b, *t, rp);
-    ASSERT_TRUE(r.ok());
-    const Eigen::Isometry3d truth = pb * pt.inverse();
-    const double err = alignment_error(vt.cloud, r->target_to_base, truth);
+    if (!r.ok()) {
+      report("pair " + std::to_string(i) + ": " + r.error().to_string());
+      continue;
+    }
+    const double err = alignment_error(vt.cloud, r->target_to_base, pb * pt.inverse());
     if (r->ok && r->used_6dof && err < 0.01)
       ++good;
     else
-      ADD_FAILURE() << "tilt pair " << i << ": align err " << err << " 6dof " << r->used_6dof
-                    << " fitness " << r->fitness;
+      report("pair " + std::to_string(i) + ": align err " + std::to_string(err) + ", 6dof " +
+             std::to_string(r->used_6dof) + ", fitness " + std::to_string(r->fitness));
   }
+  return good;
+}
+
+// The box leaning over by 30-40 degrees about y: every pair recovered.
+TEST(Registration6Dof, RecoversTiltedObject) {
+  const int good = recovered_tilted_pairs(
+      7, 11, Eigen::Vector3d::UnitY(), 0.52, 0.05, Eigen::Vector3d(0.03, -0.02, 0.04),
+      [](const std::string& why) { ADD_FAILURE() << "tilt " << why; });
   EXPECT_EQ(good, 4);
 }
 
@@ -134,35 +151,9 @@ TEST(Registration6Dof, RecoversTiltedObject) {
 // not beat it), with PCL's FPFH and the one-stage ICP alike: a known limit,
 // hence 3 of 4.
 TEST(Registration6Dof, RecoversObjectTiltedSideways) {
-  const auto& obj = object_named("cereal_box");
-  ViewParams vp;
-  vp.spacing = 0.006;
-  std::mt19937_64 rng(23);
-  int good = 0;
-  for (int i = 0; i < 4; ++i) {
-    const Eigen::Isometry3d pb = random_table_pose(obj, vp, rng);
-    Eigen::Isometry3d pt = pb;
-    const double tilt = 0.45 + 0.06 * i;
-    pt.linear() =
-        Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix() * pb.linear();
-    pt.translation() += Eigen::Vector3d(-0.02, 0.03, 0.035);
-    const auto vb = render_view(obj, pb, vp, rng);
-    const auto vt = render_view(obj, pt, vp, rng);
-    auto b = prepare_cloud(vb.cloud);
-    auto t = prepare_cloud(vt.cloud);
-    ASSERT_TRUE(b.ok() && t.ok());
-    RegistrationParams rp;
-    rp.mode = DofMode::kAuto;
-    rp.seed = 101 + static_cast<std::uint64_t>(i);
-    auto r = register_clouds(*b, *t, rp);
-    ASSERT_TRUE(r.ok());
-    const double err = alignment_error(vt.cloud, r->target_to_base, pb * pt.inverse());
-    if (r->ok && r->used_6dof && err < 0.01)
-      ++good;
-    else
-      std::printf("sideways pair %d not recovered: align err %.3f, 6dof %d, fitness %.2f\n", i, err,
-                  r->used_6dof, r->fitness);
-  }
+  const int good = recovered_tilted_pairs(
+      23, 101, Eigen::Vector3d::UnitX(), 0.45, 0.06, Eigen::Vector3d(-0.02, 0.03, 0.035),
+      [](const std::string& why) { std::printf("sideways %s not recovered\n", why.c_str()); });
   EXPECT_GE(good, 3);
 }
 
