@@ -177,7 +177,8 @@ Result<MergeMetrics> metrics_from_json(const std::string& text) {
 Result<std::int64_t> store_merge_pair(storage::Store& store, std::int64_t base_demo,
                                       std::int64_t target_demo, const MergeMetrics& m,
                                       std::optional<bool> correct, bool from_simulation,
-                                      std::int64_t now_ms) {
+                                      std::int64_t now_ms,
+                                      const std::optional<Eigen::Isometry3d>& target_to_base) {
   storage::NewMergePair p;
   p.a = {storage::CloudKind::demonstration, base_demo};
   p.b = {storage::CloudKind::demonstration, target_demo};
@@ -186,6 +187,8 @@ Result<std::int64_t> store_merge_pair(storage::Store& store, std::int64_t base_d
                      : (*correct ? storage::MergeLabel::yes : storage::MergeLabel::no);
   p.source = from_simulation ? storage::LabelSource::simulation : storage::LabelSource::researcher;
   p.created_at_ms = now_ms;
+  // demonstration clouds are stored in base_link of their view
+  if (target_to_base) p.b_to_a = to_pose(*target_to_base, kBaseFrame);
   auto r = store.models().add_merge_pair(p);
   if (!r.ok()) return r.error();
   return r->id;

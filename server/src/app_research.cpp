@@ -88,11 +88,38 @@ json cloud_ref_json(const storage::CloudRef& c) {
                              std::to_string(c.id) + "/cloud"}};
 }
 
+// The recovered registration of cloud b onto cloud a: the pose (position in
+// metres, unit quaternion w x y z, frame = a's cloud frame) and the same as a
+// 4x4 row-major matrix M with p_a = M [p_b; 1]. null on pairs stored without
+// one (databases written before schema v5).
+json pair_transform_json(const std::optional<Pose>& b_to_a) {
+  if (!b_to_a) return nullptr;
+  const Pose& t = *b_to_a;
+  Quaternion q = t.orientation;
+  const double n = std::sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z);
+  if (n > 0) q = {q.w / n, q.x / n, q.y / n, q.z / n};
+  const double r[3][3] = {
+      {1 - 2 * (q.y * q.y + q.z * q.z), 2 * (q.x * q.y - q.w * q.z), 2 * (q.x * q.z + q.w * q.y)},
+      {2 * (q.x * q.y + q.w * q.z), 1 - 2 * (q.x * q.x + q.z * q.z), 2 * (q.y * q.z - q.w * q.x)},
+      {2 * (q.x * q.z - q.w * q.y), 2 * (q.y * q.z + q.w * q.x), 1 - 2 * (q.x * q.x + q.y * q.y)}};
+  const double tr[3] = {t.position.x, t.position.y, t.position.z};
+  json m = json::array();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) m.push_back(r[i][j]);
+    m.push_back(tr[i]);
+  }
+  for (double v : {0.0, 0.0, 0.0, 1.0}) m.push_back(v);
+  json out = pose_json(t);
+  out["matrix"] = m;
+  return out;
+}
+
 json merge_pair_json(const storage::MergePair& p) {
   return {{"id", p.id},
           {"a", cloud_ref_json(p.a)},
           {"b", cloud_ref_json(p.b)},
           {"metrics", payload_value(p.metrics_json)},
+          {"b_to_a", pair_transform_json(p.b_to_a)},
           {"label", std::string(storage::to_string(p.label))},
           {"source", std::string(storage::to_string(p.source))},
           {"created_at_ms", p.created_at_ms},

@@ -240,6 +240,20 @@ constexpr const char* kV4 = R"SQL(
 CREATE INDEX participant_sessions_study_id ON participant_sessions(study_id, id);
 )SQL";
 
+// v5: merge pairs keep the registration's transform of cloud b onto cloud a
+// (pose columns, NULL on older rows: the merge page then says it overlays the
+// clouds at their centroids).
+constexpr const char* kV5 = R"SQL(
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_frame TEXT;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_px REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_py REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_pz REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_qw REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_qx REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_qy REAL;
+ALTER TABLE merge_pairs ADD COLUMN b_to_a_qz REAL;
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -251,8 +265,9 @@ constexpr Migration kMigrations[] = {
     {2, "demonstrations and ground truth", kV2},
     {3, "object models, grasps, merge pairs, learning runs", kV3},
     {4, "index sessions by study and id", kV4},
+    {5, "merge pairs keep the registration's transform", kV5},
 };
-static_assert(std::size(kMigrations) == 4, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 5, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;

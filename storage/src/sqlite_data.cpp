@@ -266,7 +266,8 @@ Result<ModelGrasp> read_grasp(const Stmt& s) {
 constexpr const char* kPairSelect =
     "SELECT id, a_kind, coalesce(a_demonstration_id, a_model_id, 0), b_kind, "
     "coalesce(b_demonstration_id, b_model_id, 0), metrics_json, label, source, created_at_ms, "
-    "updated_at_ms FROM merge_pairs";
+    "updated_at_ms, b_to_a_frame, b_to_a_px, b_to_a_py, b_to_a_pz, b_to_a_qw, b_to_a_qx, "
+    "b_to_a_qy, b_to_a_qz FROM merge_pairs";
 
 Result<MergePair> read_pair(const Stmt& s) {
   MergePair p;
@@ -284,6 +285,7 @@ Result<MergePair> read_pair(const Stmt& s) {
   p.source = *source;
   p.created_at_ms = s.i64(8);
   p.updated_at_ms = s.i64(9);
+  if (!s.is_null(10)) p.b_to_a = read_pose(s, 10);
   return p;
 }
 
@@ -472,12 +474,14 @@ class SqliteModels final : public ModelRepository {
     GL_TRY(check_id("a.id", p.a.id));
     GL_TRY(check_id("b.id", p.b.id));
     GL_TRY(check_json("metrics_json", p.metrics_json, kMaxJson));
+    if (p.b_to_a) GL_TRY(check_pose("b_to_a", *p.b_to_a));
     GL_LOCK(db_);
     return db_.write("add merge pair", [&]() -> Result<MergePair> {
       GL_PREPARE(s, db_,
                  "INSERT INTO merge_pairs(a_kind, a_demonstration_id, a_model_id, b_kind, "
                  "b_demonstration_id, b_model_id, metrics_json, label, source, created_at_ms, "
-                 "updated_at_ms) VALUES(?,?,?,?,?,?,?,?,?,?,?)");
+                 "updated_at_ms, b_to_a_frame, b_to_a_px, b_to_a_py, b_to_a_pz, b_to_a_qw, "
+                 "b_to_a_qx, b_to_a_qy, b_to_a_qz) VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
       auto bind_ref = [&](int first, const CloudRef& r) {
         s.bind(first, to_string(r.kind));
         if (r.kind == CloudKind::demonstration) {
@@ -490,6 +494,11 @@ class SqliteModels final : public ModelRepository {
       bind_ref(4, p.b);
       s.bind(7, p.metrics_json).bind(8, to_string(p.label)).bind(9, to_string(p.source));
       s.bind(10, p.created_at_ms).bind(11, p.created_at_ms);
+      if (p.b_to_a) {
+        bind_pose(s, 12, *p.b_to_a);
+      } else {
+        for (int c = 12; c < 20; ++c) s.bind_null(c);
+      }
       if (Status st = s.run("add merge pair"); !st.ok()) {
         Error e = st.error();
         if (e.code == "not_found") e.message = "a referenced demonstration or model does not exist";

@@ -165,6 +165,19 @@ TEST(Dataset, MergePairsRoundTripWithLabels) {
   MergeMetrics m{0.8, 0.002, 12, 30, 4, 100, 0.01};
   ASSERT_TRUE(store_merge_pair(*db.store, demos[0], demos[1], m, true, true, 1).ok());
   ASSERT_TRUE(store_merge_pair(*db.store, demos[1], demos[0], m, std::nullopt, false, 1).ok());
+  // with the registration: stored as b_to_a (target demo onto base demo)
+  const Eigen::Isometry3d t =
+      Eigen::Translation3d(0.02, -0.01, 0.004) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ());
+  auto with_t = store_merge_pair(*db.store, demos[0], demos[1], m, std::nullopt, false, 2, t);
+  ASSERT_TRUE(with_t.ok()) << with_t.error().to_string();
+  auto stored = db.store->models().get_merge_pair(*with_t);
+  ASSERT_TRUE(stored.ok());
+  EXPECT_EQ(stored->a.id, demos[0]);
+  EXPECT_EQ(stored->b.id, demos[1]);
+  ASSERT_TRUE(stored->b_to_a.has_value());
+  EXPECT_EQ(stored->b_to_a->frame, "base_link");
+  EXPECT_TRUE(to_isometry(*stored->b_to_a).isApprox(t, 1e-12));
+  EXPECT_FALSE(db.store->models().get_merge_pair(*with_t - 1)->b_to_a.has_value());
   auto pairs = load_labelled_merge_pairs(*db.store);
   ASSERT_TRUE(pairs.ok()) << pairs.error().to_string();
   ASSERT_EQ(pairs->size(), 1u);

@@ -71,6 +71,8 @@ Seeded seed(TestServer& srv) {
   p.a = {storage::CloudKind::demonstration, s.demo_cup};
   p.b = {storage::CloudKind::model, s.model};
   p.metrics_json = R"({"overlap":0.8})";
+  // the registration of b onto a: a quarter turn about z, then 1 / -2 / 3 cm
+  p.b_to_a = Pose{{0.01, -0.02, 0.03}, {0.7071067811865476, 0, 0, 0.7071067811865476}, "base_link"};
   s.pair = db->models().add_merge_pair(p).value().id;
   storage::NewLearningRun run;
   run.kind = "build_models";
@@ -215,6 +217,15 @@ TEST_F(ResearchRoutesTest, MergePairIsLabelledByAResearcherAndLeavesThePendingLi
   EXPECT_EQ(p["a"]["cloud_path"], "/api/demonstrations/" + std::to_string(ids.demo_cup) + "/cloud");
   EXPECT_EQ(p["b"]["kind"], "model");
   EXPECT_EQ(p["metrics"]["overlap"], 0.8);
+  // the stored transform: pose and the 4x4 row-major matrix p_a = M [p_b; 1]
+  ASSERT_TRUE(p["b_to_a"].is_object()) << p.dump();
+  EXPECT_EQ(p["b_to_a"]["frame"], "base_link");
+  EXPECT_DOUBLE_EQ(p["b_to_a"]["position"]["y"].get<double>(), -0.02);
+  EXPECT_DOUBLE_EQ(p["b_to_a"]["orientation"]["z"].get<double>(), 0.7071067811865476);
+  const std::vector<double> expected = {0, -1, 0, 0.01, 1, 0, 0, -0.02, 0, 0, 1, 0.03, 0, 0, 0, 1};
+  ASSERT_EQ(p["b_to_a"]["matrix"].size(), 16u);
+  for (std::size_t i = 0; i < 16; ++i)
+    EXPECT_NEAR(p["b_to_a"]["matrix"][i].get<double>(), expected[i], 1e-12) << "element " << i;
   const std::string path = "/api/merge-pairs/" + std::to_string(ids.pair) + "/label";
   auto bad = r->post(path, json{{"label", "maybe"}});
   EXPECT_EQ(bad.status, 422);
@@ -231,6 +242,19 @@ TEST_F(ResearchRoutesTest, MergePairIsLabelledByAResearcherAndLeavesThePendingLi
   // stored: a second connection reads the label back
   auto db = srv.open_db();
   EXPECT_EQ(db->models().get_merge_pair(ids.pair).value().label, storage::MergeLabel::yes);
+}
+
+TEST_F(ResearchRoutesTest, MergePairWithoutTransformSaysSoWithNull) {
+  // a pair stored without a registration (as rows from before schema v5 read)
+  auto db = srv.open_db();
+  storage::NewMergePair p;
+  p.a = {storage::CloudKind::demonstration, ids.demo_cup};
+  p.b = {storage::CloudKind::demonstration, ids.demo_other};
+  const auto id = db->models().add_merge_pair(p).value().id;
+  auto one = r->get("/api/merge-pairs/" + std::to_string(id));
+  ASSERT_EQ(one.status, 200) << one.body;
+  ASSERT_TRUE(one.j()["merge_pair"].contains("b_to_a"));
+  EXPECT_TRUE(one.j()["merge_pair"]["b_to_a"].is_null());
 }
 
 TEST_F(ResearchRoutesTest, ParticipantsCannotReadResearchData) {

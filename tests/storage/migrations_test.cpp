@@ -113,6 +113,44 @@ TEST(MigrationsTest, UpgradesFromEveryEarlierVersion) {
   }
 }
 
+// A merge pair written by a v4 grasplab (no transform columns) stays readable
+// after the v5 upgrade, without a transform; new pairs keep theirs.
+TEST(MigrationsTest, V4MergePairIsReadWithoutTransformAfterUpgrade) {
+  TempDir dir;
+  const std::string path = dir.file("v4.db");
+  ASSERT_TRUE(migrate_to_version(path, 4).ok());
+  raw_exec(path,
+           "INSERT INTO merge_pairs(id, a_kind, a_demonstration_id, a_model_id, b_kind, "
+           "b_demonstration_id, b_model_id, metrics_json, label, source, created_at_ms, "
+           "updated_at_ms) VALUES(7, 'demonstration', NULL, NULL, 'demonstration', NULL, NULL, "
+           "'{\"overlap\":0.5}', 'unknown', 'researcher', 3, 3)");
+  auto s = open_or_die(path);
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->schema_version().value(), kSchemaVersion);
+  auto old = s->models().get_merge_pair(7);
+  ASSERT_TRUE(old.ok()) << old.error().to_string();
+  EXPECT_EQ(old->metrics_json, R"({"overlap":0.5})");
+  EXPECT_FALSE(old->b_to_a.has_value());
+  auto f = make_session(*s);
+  auto demo = s->demonstrations().add(make_demo(f.session_id, 1));
+  ASSERT_TRUE(demo.ok());
+  NewMergePair p;
+  p.a = {CloudKind::demonstration, *demo};
+  p.b = {CloudKind::demonstration, *demo};
+  p.b_to_a =
+      Pose{{0.01, -0.02, 0.003}, {0.7071067811865476, 0, 0, 0.7071067811865476}, "base_link"};
+  auto added = s->models().add_merge_pair(p);
+  ASSERT_TRUE(added.ok()) << added.error().to_string();
+  ASSERT_TRUE(added->b_to_a.has_value());
+  EXPECT_DOUBLE_EQ(added->b_to_a->position.y, -0.02);
+  auto listed = s->models().list_merge_pairs(std::nullopt, 0, 10);
+  ASSERT_TRUE(listed.ok());
+  ASSERT_EQ(listed->size(), 2u);
+  EXPECT_FALSE((*listed)[0].b_to_a.has_value());
+  EXPECT_TRUE((*listed)[1].b_to_a.has_value());
+  EXPECT_EQ(s->integrity_check().value(), "ok");
+}
+
 TEST(MigrationsTest, FileFromNewerGrasplabIsRefused) {
   TempDir dir;
   const std::string path = dir.file("new.db");

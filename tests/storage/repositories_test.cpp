@@ -409,6 +409,30 @@ TEST_F(RepositoriesTest, ModelsGraspsMergePairsAndRuns) {
   ASSERT_EQ(yes->size(), 1u);
   EXPECT_EQ(yes->front().source, LabelSource::simulation);
   EXPECT_EQ(store_->models().list_merge_pairs(MergeLabel::no, 0, 10)->size(), 0u);
+  EXPECT_FALSE(pair->b_to_a.has_value());  // stored without a registration
+  // with the registration's transform of b onto a: every field round-trips
+  NewMergePair registered{{CloudKind::demonstration, *demo_a},
+                          {CloudKind::demonstration, *demo_a},
+                          "{}",
+                          MergeLabel::unknown,
+                          LabelSource::simulation,
+                          70};
+  registered.b_to_a =
+      Pose{{0.012, -0.034, 0.0056}, {0.9238795325112867, 0, 0, 0.3826834323650898}, "base_link"};
+  auto with_t = store_->models().add_merge_pair(registered);
+  ASSERT_TRUE(with_t.ok()) << with_t.error().to_string();
+  auto read_t = store_->models().get_merge_pair(with_t->id);
+  ASSERT_TRUE(read_t.ok());
+  ASSERT_TRUE(read_t->b_to_a.has_value());
+  EXPECT_EQ(read_t->b_to_a->frame, "base_link");
+  EXPECT_DOUBLE_EQ(read_t->b_to_a->position.x, 0.012);
+  EXPECT_DOUBLE_EQ(read_t->b_to_a->position.y, -0.034);
+  EXPECT_DOUBLE_EQ(read_t->b_to_a->position.z, 0.0056);
+  EXPECT_DOUBLE_EQ(read_t->b_to_a->orientation.w, 0.9238795325112867);
+  EXPECT_DOUBLE_EQ(read_t->b_to_a->orientation.z, 0.3826834323650898);
+  // a transform that is not rigid is refused, naming the field
+  registered.b_to_a->orientation = {2, 0, 0, 0};
+  EXPECT_EQ(store_->models().add_merge_pair(registered).error().field, "b_to_a.orientation");
   auto bad_ref = store_->models().add_merge_pair(
       {{CloudKind::demonstration, 999}, {CloudKind::model, 1}, "{}", {}, {}, 0});
   EXPECT_EQ(bad_ref.error().code, "not_found");

@@ -44,6 +44,14 @@ test('a candidate merge is shown in 3D and labelled yes, then no', async () => {
   await page.waitForSelector('#merge-yes');
   const first = await page.textContent('main p');
   const pairId = Number(first.match(/Pair (\d+)/)[1]);
+  // `learn pairs` stores the registration with the pair: the page overlays
+  // the clouds by it (not at their centroids) and says so
+  const api = new Api(server.base);
+  await api.login();
+  const shown = (await api.get(`/api/merge-pairs/${pairId}`)).merge_pair;
+  assert.equal(shown.b_to_a?.matrix?.length, 16, JSON.stringify(shown.b_to_a));
+  assert.equal(await page.getAttribute('#merge-overlay', 'data-overlay'), 'registration');
+  assert.match(await page.textContent('#merge-overlay'), /recovered registration/);
   // the 3D view drew points: some canvas pixels differ from the background
   // (the two clouds arrive after the page: wait for them to be drawn)
   const countDrawn = () => page.evaluate(() => {
@@ -65,8 +73,6 @@ test('a candidate merge is shown in 3D and labelled yes, then no', async () => {
   await until('the next pair', async () => !((await page.textContent('main')) || '').includes(`Pair ${pairId}:`));
   assert.match(await page.textContent('#flash'), new RegExp(`Pair ${pairId} labelled yes`));
   // stored: the API says so
-  const api = new Api(server.base);
-  await api.login();
   const p = await api.get(`/api/merge-pairs/${pairId}`);
   assert.equal(p.merge_pair.label, 'yes');
   assert.equal(p.merge_pair.source, 'researcher');

@@ -154,6 +154,7 @@ Result<std::vector<TruthPair>> label_merge_pairs(const std::vector<GroundTruthVi
         continue;
       }
       tp.registration_ok = reg->ok;
+      tp.target_to_base = reg->target_to_base;
       tp.metrics = learning::compute_merge_metrics(prepared[c.base], prepared[c.target],
                                                    reg->target_to_base, p.build.delta);
       // the true target -> base transform exists only for one object

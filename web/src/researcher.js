@@ -525,8 +525,15 @@ async function mergePage() {
       flash(errorText(e), 'error');
     }
   };
+  // the recovered registration of b onto a: a 4x4 row-major matrix, p_a = M [p_b; 1] (metres)
+  const T = p.b_to_a?.matrix;
+  const registered = Array.isArray(T) && T.length === 16;
   main.replaceChildren(h('h2', {}, 'Merge labels'),
-    h('p', {}, `Pair ${p.id}: ${p.a.kind} ${p.a.id} (blue) and ${p.b.kind} ${p.b.id} (orange), overlaid (by the stored alignment, or at their centroids). Are they views of the same object? ${pending.merge_pairs.length} waiting, ${done} labelled.`),
+    h('p', {}, `Pair ${p.id}: ${p.a.kind} ${p.a.id} (blue) and ${p.b.kind} ${p.b.id} (orange). Are they views of the same object? ${pending.merge_pairs.length} waiting, ${done} labelled.`),
+    h('p', { id: 'merge-overlay', class: registered ? '' : 'muted', 'data-overlay': registered ? 'registration' : 'centroids' },
+      registered
+        ? 'Overlaid by the recovered registration: the orange cloud moved onto the blue one as the merge would place it.'
+        : 'No registration stored with this pair (proposed before transforms were kept): the clouds are overlaid at their centroids, so their alignment says nothing about the merge.'),
     canvas,
     h('div', { class: 'answer' }, h('button', { type: 'button', class: 'primary', id: 'merge-yes', onclick: () => answer('yes') }, 'Yes, merge'), h('button', { type: 'button', id: 'merge-no', onclick: () => answer('no') }, 'No')),
     h('h3', {}, 'Merge metrics'),
@@ -534,11 +541,9 @@ async function mergePage() {
   const [a, b] = await Promise.all([getBinary(p.a.cloud_path), getBinary(p.b.cloud_path)]);
   const viewer = new CloudViewer(canvas);
   onCleanup(() => viewer.dispose());
-  // the candidate alignment, when the metrics carry one: a 4x4 row-major matrix applied to b
   const objsA = decodeCloudFrame(a).objects;
   const objsB = decodeCloudFrame(b).objects;
-  const T = p.metrics?.transform;
-  if (Array.isArray(T) && T.length === 16)
+  if (registered)
     for (const o of objsB)
       for (let i = 0; i < o.positions.length; i += 3) {
         const [x, y, z] = [o.positions[i], o.positions[i + 1], o.positions[i + 2]];

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "grasplab/core/result.hpp"
 #include "grasplab/learning/evaluation.hpp"
 #include "grasplab/learning/metrics.hpp"
@@ -59,10 +61,14 @@ Result<MergeMetrics> metrics_from_json(const std::string& json);
 
 // A merge pair between two demonstrations with its metrics; `correct`
 // empty = not labelled yet (a researcher labels it on the web page).
-Result<std::int64_t> store_merge_pair(storage::Store& store, std::int64_t base_demo,
-                                      std::int64_t target_demo, const MergeMetrics& m,
-                                      std::optional<bool> correct, bool from_simulation,
-                                      std::int64_t now_ms);
+// `target_to_base`: the registration that produced the metrics (target view
+// coordinates -> base view coordinates, metres), stored as the pair's b_to_a
+// (a = base, b = target, frame = the base view's cloud frame) so the merge
+// page overlays the clouds as registered; empty = no registration.
+Result<std::int64_t> store_merge_pair(
+    storage::Store& store, std::int64_t base_demo, std::int64_t target_demo, const MergeMetrics& m,
+    std::optional<bool> correct, bool from_simulation, std::int64_t now_ms,
+    const std::optional<Eigen::Isometry3d>& target_to_base = std::nullopt);
 // Every labelled (yes/no) merge pair: metrics and label.
 Result<std::vector<std::pair<MergeMetrics, bool>>> load_labelled_merge_pairs(storage::Store& store);
 

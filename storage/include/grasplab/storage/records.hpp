@@ -447,6 +447,12 @@ struct NewMergePair {
   MergeLabel label = MergeLabel::unknown;
   LabelSource source = LabelSource::researcher;
   std::int64_t created_at_ms = 0;
+  // The registration's rigid transform of cloud b onto cloud a (Algorithm 1's
+  // target_to_base with a = base, b = target): a point p of b's cloud lies at
+  // R p + t in a's cloud, R = orientation, t = position in metres; `frame`
+  // names a's cloud frame (normally base_link of a's view). Empty: none was
+  // recovered (rows written before schema v5, or no registration).
+  std::optional<Pose> b_to_a{};
 };
 
 struct MergePair {
@@ -458,6 +464,7 @@ struct MergePair {
   LabelSource source = LabelSource::researcher;
   std::int64_t created_at_ms = 0;
   std::int64_t updated_at_ms = 0;
+  std::optional<Pose> b_to_a{};  // as NewMergePair::b_to_a; empty on pre-v5 rows
 };
 
 struct NewLearningRun {

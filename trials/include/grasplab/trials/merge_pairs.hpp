@@ -66,6 +66,10 @@ struct TruthPair {
   std::string base_object, target_object;
   PairKind kind = PairKind::kSameLabel;
   learning::MergeMetrics metrics;
+  // the recovered registration: target view coordinates -> base view
+  // coordinates (both base_link of their view), metres; what `metrics` and
+  // `correct` were computed with. Identity when the registration failed.
+  Eigen::Isometry3d target_to_base = Eigen::Isometry3d::Identity();
   bool registration_ok = false;
   bool correct = false;
 };
