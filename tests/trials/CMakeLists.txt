@@ -6,6 +6,7 @@ grasplab_add_test(trials_tests
     object_sets_test.cpp
     sim_grasp_tester_test.cpp
     learning_runs_test.cpp
+    ungraspable_test.cpp
     cli_learn_test.cpp
     ${PROJECT_SOURCE_DIR}/server/src/cli_learn.cpp
   LIBS grasplab_trials)

@@ -5,8 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 
+#include "grasplab/core/eigen.hpp"
 #include "grasplab/learning/dataset.hpp"
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/sim/object_catalog.hpp"
@@ -162,6 +164,41 @@ TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
   ASSERT_TRUE(stored);
   EXPECT_EQ(static_cast<int>(stored->size()), pairs->proposed);
   for (const auto& p : *stored) EXPECT_EQ(p.source, storage::LabelSource::simulation);
+  // Every pair keeps the registration it was measured with (b = target view
+  // moved onto a = base view): recomputing the metrics with the stored
+  // transform gives the stored metrics, and on a pair labelled correct the
+  // stored transform brings the target onto the base as the truth does.
+  auto gt = load_ground_truth_views(*db.store, {});
+  ASSERT_TRUE(gt) << gt.error().to_string();
+  std::map<std::int64_t, const GroundTruthView*> by_id;
+  for (const GroundTruthView& v : *gt) by_id[v.view.id] = &v;
+  const learning::BuildParams bp;
+  int checked_correct = 0, identity_worse = 0;
+  for (const auto& p : *stored) {
+    ASSERT_TRUE(p.b_to_a.has_value()) << "pair " << p.id;
+    EXPECT_EQ(p.b_to_a->frame, "base_link");
+    ASSERT_TRUE(by_id.count(p.a.id) && by_id.count(p.b.id));
+    const GroundTruthView& base = *by_id[p.a.id];
+    const GroundTruthView& target = *by_id[p.b.id];
+    auto pb = learning::prepare_cloud(base.view.cloud, bp.prepare);
+    auto pt = learning::prepare_cloud(target.view.cloud, bp.prepare);
+    ASSERT_TRUE(pb && pt);
+    const Eigen::Isometry3d t = to_isometry(*p.b_to_a);
+    const learning::MergeMetrics again = learning::compute_merge_metrics(*pb, *pt, t, bp.delta);
+    auto kept = learning::metrics_from_json(p.metrics_json);
+    ASSERT_TRUE(kept);
+    EXPECT_NEAR(again.overlap, kept->overlap, 0.01) << "pair " << p.id;
+    EXPECT_NEAR(again.distance_error, kept->distance_error, 2e-4) << "pair " << p.id;
+    if (p.label != storage::MergeLabel::yes) continue;
+    const Eigen::Isometry3d truth = base.object_to_base * target.object_to_base.inverse();
+    EXPECT_TRUE(learning::merge_matches_truth(*pb, *pt, t, truth)) << "pair " << p.id;
+    ++checked_correct;
+    const learning::MergeMetrics unmoved =
+        learning::compute_merge_metrics(*pb, *pt, Eigen::Isometry3d::Identity(), bp.delta);
+    identity_worse += unmoved.overlap < again.overlap;
+  }
+  EXPECT_GE(checked_correct, 1);
+  EXPECT_EQ(identity_worse, checked_correct) << "views at other poses do not overlap unmoved";
   // without truth the pairs wait for a researcher's yes/no
   PairsParams unl;
   unl.max_pairs = 2;
@@ -253,6 +290,7 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
   ep.eval_trials = 2;
   ep.max_training_trials = 7;
   ep.threads = 2;
+  ep.every_set_object = false;  // the cup only (every object: EvaluateHasARowForTheBook...)
   int last_done = 0, last_total = 0;
   auto r = run_evaluate(*db.store, ep, [&](const std::string& stage, int done, int total) {
     if (stage == "grasp trials") last_done = done, last_total = total;
@@ -297,6 +335,50 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
     EXPECT_EQ(one->grasps[i].training_trials, r->grasps[i].training_trials);
     EXPECT_EQ(one->grasps[i].high, r->grasps[i].high);
   }
+}
+
+// Fig. 14 covers every object of the ten: the book, which no profile can
+// demonstrate (tests/trials/ungraspable_test.cpp), still gets its row (the
+// geometric planner tries it) and the caption says why there is no learned
+// one; fair coverage spends its bounded extra attempts on it.
+TEST(LearningRuns, EvaluateHasARowForTheBookAndSaysWhyItIsNotLearned) {
+  testing::TempDb db;
+  ASSERT_TRUE(db.store);
+  GenerateParams gp;
+  gp.objects = objects({"cup", "book"});
+  gp.views_per_object = 2;
+  gp.profile = DemoProfile::kCrowd;
+  gp.head_image = false;
+  gp.seed = 5;
+  gp.min_per_object = 2;
+  gp.extra_attempts_per_object = 3;
+  gp.study_name = "simulated crowd (10 objects)";
+  auto gen = generate_demonstrations(*db.store, gp);
+  ASSERT_TRUE(gen) << gen.error().to_string();
+  ASSERT_GE(gen->per_object["cup"], 1);
+  EXPECT_EQ(gen->per_object["book"], 0);
+  EXPECT_EQ(gen->attempts_per_object["book"], 2 * gp.max_attempts_per_view + 3)
+      << "every wanted view's attempts, then the bounded extra ones";
+  EvaluateParams ep;
+  ep.out_dir = (db.dir / "report").string();
+  ep.iterations = 1;
+  ep.max_grasps = 1;
+  ep.eval_trials = 1;
+  ep.max_training_trials = 3;
+  auto r = run_evaluate(*db.store, ep);
+  ASSERT_TRUE(r) << r.error().to_string();
+  std::set<std::string> geometric_rows;
+  for (const GraspObjectResult& g : r->grasps) {
+    if (g.source == "geometric") geometric_rows.insert(g.object);
+    if (g.object == "book") {
+      EXPECT_EQ(g.source, "geometric") << "no learned source can have a book model";
+    }
+  }
+  EXPECT_EQ(geometric_rows.size(), 10u) << "a row for every object of the ten";
+  EXPECT_TRUE(geometric_rows.count("book"));
+  EXPECT_NE(r->report_markdown.find("Not learned: book: no crowd model"), std::string::npos)
+      << r->report_markdown;
+  EXPECT_NE(r->report_markdown.find("wider than the gripper's 9.0 cm opening"), std::string::npos);
 }
 
 TEST(LearningRuns, BadParametersAreNamed) {

@@ -1,5 +1,6 @@
 #include "grasplab/trials/demonstration_generator.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
@@ -194,6 +195,11 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   if (p.expert_calibration_poses < 1 || p.expert_calibration_poses > 10)
     return make_error("invalid_argument", "expert calibration poses must be 1 .. 10",
                       "expert_calibration_poses");
+  if (p.min_per_object < 0 || p.min_per_object > 500)
+    return make_error("invalid_argument", "minimum per object must be 0 .. 500", "min_per_object");
+  if (p.extra_attempts_per_object < 0 || p.extra_attempts_per_object > 500)
+    return make_error("invalid_argument", "extra attempts per object must be 0 .. 500",
+                      "extra_attempts_per_object");
   if (p.jpeg_quality < 1 || p.jpeg_quality > 100)
     return make_error("invalid_argument", "JPEG quality must be 1 .. 100", "jpeg_quality");
   const auto t0 = std::chrono::steady_clock::now();
@@ -263,13 +269,27 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   int done = 0;
   for (std::size_t oi = 0; oi < p.objects.size(); ++oi) {
     const sim::ObjectSpec& spec = p.objects[oi];
-    const int strategy =
+    int strategy =
         p.profile == DemoProfile::kExpert
             ? choose_expert_strategy(tester, spec, p.seed + oi, p.expert_calibration_poses)
             : 0;
     rep.expert_strategy[spec.name] = strategy;
-    for (int v = 0; v < p.views_per_object; ++v) {
+    rep.per_object[spec.name] = 0;
+    const int wanted_min = std::min(p.min_per_object, p.views_per_object);
+    int extra_left = p.extra_attempts_per_object;
+    // views past views_per_object exist only for fair coverage (bounded by
+    // extra_left); their trial seeds continue the sequence, so the wanted
+    // views draw the same poses and grasps as without it
+    for (int v = 0;; ++v) {
+      const bool extra = v >= p.views_per_object;
+      if (extra && (rep.per_object[spec.name] >= wanted_min || extra_left <= 0)) break;
+      // an expert whose grasp kind has not lifted the object in any view
+      // tries the next kind (a 3-pose calibration can pick a kind that fails
+      // everywhere when every kind failed on those poses: seen on the dragon)
+      if (extra && p.profile == DemoProfile::kExpert && rep.per_object[spec.name] == 0)
+        strategy = (strategy + 1) % kExpertStrategies;
       for (int a = 0; a < p.max_attempts_per_view; ++a) {
+        if (extra && extra_left-- <= 0) break;
         const std::uint64_t trial_seed =
             ((p.seed * 1009 + oi) * 1013 + static_cast<std::uint64_t>(v)) * 64 +
             static_cast<std::uint64_t>(a);
@@ -286,6 +306,8 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
         };
         const TrialRecord rec = tester.run_planned_trial(spec.name, planner, trial_seed);
         ++rep.attempts;
+        ++rep.attempts_per_object[spec.name];
+        rep.extra_attempts += extra;
         if (!rec.success) {
           if (rec.reachable) ++rep.failed_pickups;
           continue;
@@ -323,6 +345,7 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
         ++rep.per_object[spec.name];
         break;
       }
+      if (extra) continue;
       ++done;
       if (progress) progress(done, total);
     }

@@ -244,7 +244,7 @@ Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& 
     if (!pairs) return fail(pairs.error());
     for (const TruthPair& tp : *pairs) {
       auto id = learning::store_merge_pair(store, tp.base_view, tp.target_view, tp.metrics,
-                                           tp.correct, true, p.now_ms);
+                                           tp.correct, true, p.now_ms, tp.target_to_base);
       if (!id) return fail(id.error());
       ++out.proposed;
       ++(tp.correct ? out.correct : out.wrong);
@@ -290,8 +290,8 @@ Result<PairsResult> run_propose_pairs(storage::Store& store, const PairsParams& 
     const std::optional<bool> correct;  // for the researcher's yes/no page
     const View& va = loaded->views[a];
     const View& vb = loaded->views[b];
-    auto id =
-        learning::store_merge_pair(store, va.id, vb.id, m, correct, correct.has_value(), p.now_ms);
+    auto id = learning::store_merge_pair(store, va.id, vb.id, m, correct, correct.has_value(),
+                                         p.now_ms, reg->target_to_base);
     if (!id) return fail(id.error());
     ++out.proposed;
     if (!correct)
@@ -747,7 +747,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
           {"settle_seconds", p.tester.scene.settle_seconds},
           {"hold_seconds", p.tester.hold_seconds},
           {"cloud_stride", p.tester.scene.cloud_stride},
-          {"grasps", p.grasps}};
+          {"grasps", p.grasps},
+          {"every_set_object", p.every_set_object}};
   using Named = std::pair<const char*, std::optional<std::int64_t>>;
   for (const Named& nv :
        {Named{"crowd_study", crowd}, Named{"expert_study", expert}, Named{"holdout_study", holdout},
@@ -890,6 +891,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       std::optional<std::int64_t> crowd, expert;
     };
     int object_index = 0;
+    // objects of a section without a learned row, and why (for the caption)
+    std::map<std::string, std::vector<std::string>> missing_learned;
     for (const Section& sec :
          {Section{"10 objects", crowd, expert}, Section{"property objects", pcrowd, pexpert}}) {
       if (progress) progress("grasp models (" + std::string(sec.name) + ")", 0, 1);
@@ -910,6 +913,25 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       }
       if (progress) progress("grasp models (" + std::string(sec.name) + ")", 1, 1);
       if (models.empty()) continue;
+      // every object of the section's set has a row, also one no
+      // demonstration shows (the geometric planner still tries it)
+      if (p.every_set_object) {
+        const std::vector<sim::ObjectSpec> set =
+            std::string(sec.name) == "10 objects" ? ten_objects() : property_objects();
+        for (const sim::ObjectSpec& o : set) labels.insert(o.label);
+      }
+      for (const std::string& label : labels) {
+        auto spec = object_by_label(label);
+        std::vector<std::string> without;
+        for (const auto& [source, per_label] : models)
+          if (!per_label.count(label)) without.push_back(source);
+        if (without.empty()) continue;
+        std::string note = label + ": no " + without[0];
+        for (std::size_t k = 1; k < without.size(); ++k) note += " or " + without[k];
+        note += " model (no demonstration of it recorded: only successful pickups are)";
+        if (auto why = why_gripper_cannot_hold(*spec)) note += "; the reason: the " + *why;
+        missing_learned[sec.name].push_back(note);
+      }
       for (const std::string& label : labels) {
         auto spec = object_by_label(label);
         GraspJob base;
@@ -971,6 +993,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
         " trials), then the high-probability grasps best first, the first reachable one "
         "executed. Geometric: the baseline planner on the segmented cloud only. The same " +
         std::to_string(p.eval_trials) + " poses per object for every source.";
+    for (const std::string& note : missing_learned["10 objects"])
+      rd.grasp_success_text += " Not learned: " + note + ".";
     if (!high.empty())
       rd.bar_sections.push_back(
           {"High-probability grasps (Fig. 15)",
@@ -986,7 +1010,13 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
            "neck), the hammer's heavy head (off-centre mass), the toy's detachable hat, the "
            "flower's fragile blossom and the truck's free wheels. Learned grasps come from the "
            "demonstrations; the geometric planner sees only the cloud. Same procedure and trial "
-           "counts as Fig. 14.",
+           "counts as Fig. 14." +
+               [&] {
+                 std::string t;
+                 for (const std::string& n : missing_learned["property objects"])
+                   t += " Not learned: " + n + ".";
+                 return t;
+               }(),
            "property_objects.svg", prop_success});
     auto mean_of = [](const std::vector<learning::GraspSuccessRow>& rows, const std::string& k) {
       double s = 0;

@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/sim/mesh_builder.hpp"
 #include "grasplab/sim/object_catalog.hpp"
+#include "grasplab/sim/pr2_kinematics.hpp"
 
 namespace grasplab::trials {
 namespace {
@@ -210,6 +212,25 @@ Result<sim::ObjectSpec> object_by_name(const std::string& name) {
   for (sim::ObjectSpec& o : twenty_nine_objects())
     if (o.name == name) return std::move(o);
   return make_error("not_found", "no object named '" + name + "'", "object");
+}
+
+std::optional<std::string> why_gripper_cannot_hold(const sim::ObjectSpec& spec) {
+  if (spec.parts.size() != 1 || spec.parts[0].shapes.size() != 1) return std::nullopt;
+  // resting poses keep the object's z vertical (upright, or flipped about x)
+  const sim::ObjectExtent e = sim::object_extent(spec);
+  const double sx = e.max.x - e.min.x, sy = e.max.y - e.min.y, sz = e.max.z - e.min.z;
+  const double narrow = std::min(sx, sy);
+  if (narrow <= sim::kGripperMaxOpening) return std::nullopt;
+  auto cm = [](double m) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f", 100 * m);
+    return std::string(b);
+  };
+  return spec.name + " (" + cm(std::max(sx, sy)) + " x " + cm(narrow) + " x " + cm(sz) +
+         " cm, one rigid body) is wider than the gripper's " + cm(sim::kGripperMaxOpening) +
+         " cm opening along both horizontal axes; its only narrow dimension (" + cm(sz) +
+         " cm) is vertical with its lower face on the table, so a parallel-jaw grasp cannot "
+         "close on it from above, from the side or across its thickness";
 }
 
 Result<sim::ObjectSpec> object_by_label(const std::string& label) {

@@ -48,8 +48,19 @@ struct GenerateParams {
   int views_per_object = 10;             // demonstrations wanted per object, 1 .. 500
   DemoProfile profile = DemoProfile::kCrowd;
   std::uint64_t seed = 1;
-  double mislabel_rate = 0.0;        // 0 .. 0.5, crowd labels swapped for another object's
-  int max_attempts_per_view = 6;     // pickup attempts per wanted demonstration, 1 .. 50
+  double mislabel_rate = 0.0;     // 0 .. 0.5, crowd labels swapped for another object's
+  int max_attempts_per_view = 6;  // pickup attempts per wanted demonstration, 1 .. 50
+  // Fair coverage: an object with fewer than min(min_per_object,
+  // views_per_object) demonstrations after its wanted views gets up to
+  // `extra_attempts_per_object` more pickup attempts (fresh poses, the same
+  // profile), stopping as soon as it has that many. An object the profile
+  // rarely lifts (the crowd's dragon) then still gets a model; one the
+  // gripper cannot pick up at all (the book) costs the bounded extra attempts
+  // and stays at 0. An expert with no demonstration of the object yet moves
+  // on to the next grasp kind for each extra view (its calibrated kind failed
+  // on every wanted view). 0 .. 500 each; 0 = off.
+  int min_per_object = 3;
+  int extra_attempts_per_object = 30;
   int expert_calibration_poses = 3;  // expert: placements per strategy when choosing, 1 .. 10
   bool head_image = true;
   int jpeg_quality = 75;
@@ -61,8 +72,10 @@ struct GenerateParams {
 struct GenerateReport {
   std::int64_t study_id = 0, condition_id = 0, session_id = 0;
   int demonstrations = 0, attempts = 0, failed_pickups = 0, mislabelled = 0;
-  std::map<std::string, int> per_object;       // demonstrations recorded
-  std::map<std::string, int> expert_strategy;  // expert profile: the grasp kind chosen
+  std::map<std::string, int> per_object;           // demonstrations recorded
+  std::map<std::string, int> attempts_per_object;  // pickup attempts, extra ones included
+  int extra_attempts = 0;                          // attempts spent on fair coverage
+  std::map<std::string, int> expert_strategy;      // expert profile: the grasp kind chosen
   double seconds = 0;
 };
 

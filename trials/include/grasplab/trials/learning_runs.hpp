@@ -137,6 +137,11 @@ struct EvaluateParams {
   std::optional<std::int64_t> crowd_study, expert_study, holdout_study, property_crowd_study,
       property_expert_study;
   bool grasps = true;  // the simulator grasp sections (slowest part)
+  // Grasp sections: a row for every object of the section's set
+  // (ten_objects() for Fig. 14, property_objects() for Fig. 17), also one no
+  // study demonstrates (geometric only; the caption says why the learned
+  // sources are missing); false = only the labels the studies demonstrate.
+  bool every_set_object = true;
   // Grasp sections: Algorithm 2 stops after this many trials per model
   // (8 grasps x N = 3 take ~36 in expectation), 1 .. 100000.
   int max_training_trials = 120;

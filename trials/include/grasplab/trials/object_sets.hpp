@@ -11,14 +11,18 @@
 //                         blue bowl, thin red notebook, big orange ball,
 //                         white phablet, big blue duck, small pink bone,
 //                         short green bottle). Every object has a distinct
-//                         name and label; sizes are real-world (metres) and
-//                         every one fits the PR2 gripper (<= 9 cm) one way.
+//                         name and label; sizes are real-world (metres).
+//                         All but the book (23 x 16 x 3 cm) and its notebook
+//                         variant fit the PR2 gripper (<= 9 cm) one way: the
+//                         flat books lie on a cover, wider than the opening
+//                         along both horizontal axes (why_gripper_cannot_hold).
 //   property_objects()    the objects whose grasp success depends on
 //                         non-visual properties (bottle: slippery body,
 //                         hammer: off-centre mass, toy: detachable hat,
 //                         flower: fragile blossom) plus the truck (wheels).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,6 +40,16 @@ std::vector<sim::ObjectSpec> property_objects();
 Result<sim::ObjectSpec> object_by_name(const std::string& name);
 // The object whose label (or name) is `label`; not_found when none.
 Result<sim::ObjectSpec> object_by_label(const std::string& label);
+
+// Why the PR2 gripper cannot hold `spec` as it rests on the table, or empty
+// when this check finds no such reason. Decided only for objects made of one
+// convex collision shape (one part, one shape): if it is wider than the
+// gripper's full opening (sim::kGripperMaxOpening, 0.09 m) along both
+// horizontal axes of its resting pose, the fingers cannot straddle it from
+// above or from the side, and closing across its vertical thickness would put
+// a finger through the table. The sim's book (23 x 16 x 3 cm, lying flat on
+// either cover) is such an object. Text in words with the widths in cm.
+std::optional<std::string> why_gripper_cannot_hold(const sim::ObjectSpec& spec);
 
 // A copy of `spec` scaled uniformly by `scale` (0.3 .. 3: shapes, meshes,
 // part poses, centre of mass; masses by scale^3) whose colours have their
