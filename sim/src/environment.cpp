@@ -220,6 +220,7 @@ struct Environment::Impl {
     pc.solver_iterations = config.solver_iterations;
     pc.quiet_solver_iterations = config.quiet_solver_iterations;
     pc.max_speed = config.blowup_speed;
+    pc.contact_islands = config.contact_islands;
     world = std::make_unique<PhysicsWorld>(config.table, pc);
     for (Arm a : {Arm::kLeft, Arm::kRight}) world->set_force_limit(a, config.gripper_force_limit);
   }
@@ -971,15 +972,28 @@ struct Environment::Impl {
     return &f;
   }
 
-  Result<PointCloud> head_cloud(std::vector<std::uint16_t>* labels) {
+  Result<HeadViewCapture> capture_head() {
     Result<const CameraFrame*> fr = render(CameraId::kHead, true, true);
     if (!fr) return fr.error();
-    CameraFrame& f = frames[static_cast<int>(CameraId::kHead)];
-    apply_depth_noise(f.view.depth_m, f.intrinsics, config.depth_noise,
-                      config.seed * 1000003ull + noise_counter++);
+    HeadViewCapture c;
+    c.frame = **fr;
+    c.noise_seed = config.seed * 1000003ull + noise_counter++;
+    c.depth_noise = config.depth_noise;
+    c.segmentation = config.segmentation;
+    c.cloud_stride = config.cloud_stride;
+    c.object_names.reserve(world->object_count());
+    for (int i = 0; i < world->object_count(); ++i)
+      c.object_names.push_back(world->object_spec(i).name);
+    return c;
+  }
+
+  // The noisy cloud of a capture (robot points removed), labels per point.
+  static PointCloud capture_cloud(HeadViewCapture& c, std::vector<std::uint16_t>* labels) {
+    CameraFrame& f = c.frame;
+    apply_depth_noise(f.view.depth_m, f.intrinsics, c.depth_noise, c.noise_seed);
     std::vector<std::uint16_t> point_labels;
     PointCloud cloud = depth_to_cloud(f.view, f.intrinsics, to_isometry(f.camera_pose),
-                                      config.cloud_stride, &point_labels);
+                                      c.cloud_stride, &point_labels);
     // robot self-filter: drop points on the robot's own body
     std::size_t w = 0;
     for (std::size_t i = 0; i < cloud.points.size(); ++i) {
@@ -992,6 +1006,12 @@ struct Environment::Impl {
     point_labels.resize(w);
     if (labels) *labels = std::move(point_labels);
     return cloud;
+  }
+
+  Result<PointCloud> head_cloud(std::vector<std::uint16_t>* labels) {
+    Result<HeadViewCapture> c = capture_head();
+    if (!c) return c.error();
+    return capture_cloud(*c, labels);
   }
 };
 
@@ -1073,6 +1093,9 @@ int Environment::reset_count() const {
 std::uint64_t Environment::scene_version() const {
   return impl_->version;
 }
+int Environment::awake_object_bodies() const {
+  return impl_->world->awake_object_bodies();
+}
 
 JointState Environment::joint_state() const {
   JointState j;
@@ -1147,17 +1170,30 @@ Result<PointCloud> Environment::head_cloud(std::vector<std::uint16_t>* labels) {
 }
 
 Result<std::vector<ObjectCluster>> Environment::segment_objects() {
+  Result<HeadViewCapture> c = impl_->capture_head();
+  if (!c) return c.error();
+  return segment_head_view(std::move(*c));
+}
+
+Result<HeadViewCapture> Environment::capture_head_view() {
+  return impl_->capture_head();
+}
+
+Result<std::vector<ObjectCluster>> Environment::segment_head_view(HeadViewCapture capture) {
+  const int n = static_cast<int>(capture.object_names.size());
+  const CameraFrame& f = capture.frame;
+  const std::size_t pixels = static_cast<std::size_t>(f.view.width) * f.view.height;
+  if (f.view.depth_m.size() != pixels || f.view.labels.size() != pixels)
+    return make_error("invalid_argument", "capture lacks depth or label images", "capture");
   std::vector<std::uint16_t> labels;
-  Result<PointCloud> cloud = impl_->head_cloud(&labels);
-  if (!cloud) return cloud.error();
-  Result<std::vector<SegmentedObject>> seg =
-      segment_tabletop(*cloud, labels, impl_->config.segmentation);
+  PointCloud cloud = Impl::capture_cloud(capture, &labels);
+  Result<std::vector<SegmentedObject>> seg = segment_tabletop(cloud, labels, capture.segmentation);
   if (!seg) return seg.error();
   std::vector<ObjectCluster> out;
   for (SegmentedObject& s : *seg) {
     ObjectCluster c;
-    if (s.truth_label >= 1 && s.truth_label <= impl_->world->object_count())
-      c.truth_object = impl_->world->object_spec(s.truth_label - 1).name;
+    if (s.truth_label >= 1 && s.truth_label <= n)
+      c.truth_object = capture.object_names[s.truth_label - 1];
     c.segment = std::move(s);
     out.push_back(std::move(c));
   }

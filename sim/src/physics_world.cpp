@@ -245,7 +245,12 @@ struct PhysicsWorld::Impl {
 
   Impl(const TableGeometry& t, const PhysicsConfig& c) : table(t), config(c) {
     dispatcher = std::make_unique<btCollisionDispatcher>(&collision_config);
-    world = std::make_unique<TableWorld>(dispatcher.get(), &broadphase, &solver, &collision_config);
+    if (c.contact_islands)
+      world =
+          std::make_unique<TableWorld>(dispatcher.get(), &broadphase, &solver, &collision_config);
+    else
+      world = std::make_unique<btDiscreteDynamicsWorld>(dispatcher.get(), &broadphase, &solver,
+                                                        &collision_config);
     world->setGravity(btVector3(0, 0, -9.81f));
     world->getSolverInfo().m_numIterations = c.solver_iterations;
     world->getSolverInfo().m_splitImpulse = 1;
@@ -853,6 +858,14 @@ const ObjectObservation& PhysicsWorld::observation(int i) const {
 const std::string& PhysicsWorld::fault() const {
   return impl_->fault;
 }
+int PhysicsWorld::awake_object_bodies() const {
+  int n = 0;
+  for (const Impl::ObjectEntry& o : impl_->objects)
+    for (const Impl::PartBody& b : o.bodies)
+      if (b.body && b.body->isActive()) ++n;
+  return n;
+}
+
 bool PhysicsWorld::take_motion_flag() {
   const bool m = impl_->motion;
   impl_->motion = false;

@@ -78,6 +78,9 @@ struct PhysicsConfig {
   int quiet_solver_iterations = 10;
   double max_speed = 20.0;         // m/s: faster = blow-up
   double max_angular_speed = 300;  // rad/s
+  // Simulation islands joined only by bodies in contact (objects at rest
+  // sleep); false = Bullet's default, joined by overlapping bounding boxes.
+  bool contact_islands = true;
 };
 
 class PhysicsWorld {
@@ -122,6 +125,8 @@ class PhysicsWorld {
   // True when any object body is awake (moving) or a gripper moved since the
   // last call; used to decide whether a new frame must be rendered.
   bool take_motion_flag();
+  // Object bodies (parts included) Bullet still solves: not asleep.
+  int awake_object_bodies() const;
 
   // World poses of every part body of an object, in PartSpec order.
   void part_poses(int index, std::vector<Eigen::Isometry3d>& out) const;

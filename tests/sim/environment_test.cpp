@@ -37,7 +37,8 @@ TEST(Environment, FreshSceneHasTenObjectsRestingApartOnTheTable) {
   const std::vector<ObjectState> objs = env->objects();
   ASSERT_EQ(objs.size(), 10u);
   for (const ObjectState& o : objs) {
-    EXPECT_TRUE(o.on_table) << o.name << " at " << o.pose.position.x << " " << o.pose.position.y << " " << o.pose.position.z;
+    EXPECT_TRUE(o.on_table) << o.name << " at " << o.pose.position.x << " " << o.pose.position.y
+                            << " " << o.pose.position.z;
     EXPECT_GE(o.section, 0) << o.name;
     EXPECT_EQ(o.held_by, -1);
   }
@@ -94,8 +95,14 @@ TEST(Environment, RestoreRejectsBadStateAndChangesNothing) {
   ASSERT_TRUE(env);
   const std::string before = env->save_state();
   EXPECT_FALSE(env->restore_state("{not json").ok());
-  EXPECT_FALSE(env->restore_state(R"({"version":1,"objects":[{"name":"unicorn","pose":{"p":[0,0,0],"q":[1,0,0,0]}}]})").ok());
-  EXPECT_FALSE(env->restore_state(R"({"version":1,"objects":[{"name":"cup","pose":{"p":[0,"x",0],"q":[1,0,0,0]}}]})").ok());
+  EXPECT_FALSE(
+      env->restore_state(
+             R"({"version":1,"objects":[{"name":"unicorn","pose":{"p":[0,0,0],"q":[1,0,0,0]}}]})")
+          .ok());
+  EXPECT_FALSE(
+      env->restore_state(
+             R"({"version":1,"objects":[{"name":"cup","pose":{"p":[0,"x",0],"q":[1,0,0,0]}}]})")
+          .ok());
   EXPECT_FALSE(env->restore_state(R"({"version":2,"objects":[]})").ok());
   EXPECT_EQ(env->save_state(), before);
 }
@@ -146,7 +153,8 @@ TEST(Environment, TargetsBelowTheTableTopAreRaised) {
   ASSERT_TRUE(env);
   Pose p;
   p.position = {0.55, -0.3, 0.60};  // 10 cm below the table top
-  p.orientation = from_eigen(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())));
+  p.orientation =
+      from_eigen(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())));
   Result<ArmCommandReply> r = env->set_gripper_target(Arm::kRight, p);
   ASSERT_TRUE(r.ok());
   EXPECT_TRUE(r->raised_above_table);
@@ -228,7 +236,8 @@ TEST(Environment, PlacementIsDetectedInTheRightSection) {
   Eigen::Vector2d lo, hi;
   tb.section_bounds(target, lo, hi);
   Eigen::Isometry3d over = plan->grasp;
-  over.translation() = Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), tb.top_z + 0.05);
+  over.translation() =
+      Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), tb.top_z + 0.05);
   Result<ArmCommandReply> r = env->set_gripper_target(plan->arm, to_pose(over));
   ASSERT_TRUE(r.ok());
   env->step(3.0);
@@ -332,6 +341,47 @@ TEST(Environment, InvalidConfigIsRejected) {
   Result<std::unique_ptr<Environment>> r = Environment::create(c);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().message.find("duplicate"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace grasplab::sim
+
+namespace grasplab::sim {
+namespace {
+
+// Objects at rest sleep: on the lab's seeded scenes (the default ten
+// objects, environment seeds 1..4 as the demo study has them) no object
+// body is still solved once the table settled. With Bullet's default islands
+// (any two overlapping bounding boxes joined) a chain of neighbours kept
+// everything awake, and eight live environments spent a third of the CPU
+// in the solver (docs/architecture.md).
+TEST(Environment, ObjectsAtRestOnTheLabsScenesFallAsleep) {
+  int awake_with_bullet_islands = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    for (bool contact_islands : {true, false}) {
+      EnvironmentConfig c;
+      c.seed = seed;
+      c.contact_islands = contact_islands;
+      Result<std::unique_ptr<Environment>> env = Environment::create(c);
+      ASSERT_TRUE(env.ok()) << env.error().to_string();
+      (*env)->step(6.0);  // Bullet puts a body to sleep after 2 s below its thresholds
+      const int awake = (*env)->awake_object_bodies();
+      if (contact_islands) {
+        EXPECT_EQ(awake, 0) << "seed " << seed << ": object bodies still awake at rest";
+        // and asleep means no new frames: the scene version stands still
+        const std::uint64_t v = (*env)->scene_version();
+        (*env)->step(1.0);
+        EXPECT_EQ((*env)->scene_version(), v) << "seed " << seed;
+      } else {
+        awake_with_bullet_islands += awake;
+      }
+    }
+  }
+  // the cause is still there: without contact islands the same tables stay
+  // awake (28 bodies of the 4 x 14 in Bullet 3.24); if this fails, Bullet's
+  // own islands now let them sleep and ContactIslandManager can go
+  EXPECT_GT(awake_with_bullet_islands, 0);
+  RecordProperty("awake_with_bullet_islands", awake_with_bullet_islands);
 }
 
 }  // namespace

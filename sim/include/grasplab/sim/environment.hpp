@@ -50,7 +50,11 @@ struct EnvironmentConfig {
   int solver_iterations = 40;
   // while neither gripper is near anything (free air), 1 .. solver_iterations
   int quiet_solver_iterations = 10;
-  double blowup_speed = 20.0;         // m/s: a body faster than this counts as a blow-up
+  double blowup_speed = 20.0;  // m/s: a body faster than this counts as a blow-up
+  // Simulation islands joined only by bodies in contact, so objects at rest
+  // sleep (docs/architecture.md); false = Bullet's default islands (every
+  // pair of overlapping bounding boxes), for comparison.
+  bool contact_islands = true;
   double gripper_force_limit = 40.0;  // N per finger, 1 .. 200
   double max_tool_speed = 0.5;        // m/s the tool frame moves towards its target
   double max_tool_turn_rate = 2.0;    // rad/s
@@ -134,6 +138,20 @@ struct CameraFrame {
   std::uint64_t scene_version = 0;
 };
 
+// What the table-top segmentation needs from one head-camera render, copied
+// out so that the expensive half (depth noise, depth -> cloud, PCL
+// segmentation: 40-80 ms on this machine) can run on another thread while
+// the environment's own thread goes on (Environment::capture_head_view,
+// segment_head_view).
+struct HeadViewCapture {
+  CameraFrame frame;                      // head camera, with depth and labels
+  std::uint64_t noise_seed = 0;           // depth noise of this capture
+  DepthNoiseModel depth_noise;            // the environment's
+  SegmentationParams segmentation;        // the environment's
+  int cloud_stride = 1;                   // the environment's
+  std::vector<std::string> object_names;  // by truth label - 1
+};
+
 // A segmented object cluster from the head camera with its ground truth.
 struct ObjectCluster {
   SegmentedObject segment;   // cloud in base_link, truth label and share
@@ -179,6 +197,9 @@ class Environment {
   // Increases whenever something visible changed (an object moved, the
   // robot moved); a stream renders only when this differs from its last.
   std::uint64_t scene_version() const;
+  // Object bodies (an object's parts count one each) the physics still
+  // solves, i.e. not asleep; 0 on a table at rest.
+  int awake_object_bodies() const;
 
   // --- state ---
   JointState joint_state() const;
@@ -196,6 +217,13 @@ class Environment {
   // Head camera depth with Kinect noise -> cloud -> robot self-filter ->
   // table-top segmentation. One cluster per visible object.
   Result<std::vector<ObjectCluster>> segment_objects();
+  // segment_objects() in two halves: capture_head_view() renders on this
+  // environment's thread (the GL context's) and advances the noise seed
+  // exactly as segment_objects() does; segment_head_view() runs on any
+  // thread, touches no environment, and returns what segment_objects()
+  // would have.
+  Result<HeadViewCapture> capture_head_view();
+  static Result<std::vector<ObjectCluster>> segment_head_view(HeadViewCapture capture);
   // The noisy head-camera point cloud of the whole scene (base_link), the
   // input of segment_objects; labels per point when asked.
   Result<PointCloud> head_cloud(std::vector<std::uint16_t>* labels = nullptr);
