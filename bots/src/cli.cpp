@@ -449,6 +449,8 @@ int loadtest_main(int argc, char** argv) {
     o.researcher_username = host->researcher_username();
     o.researcher_password = host->researcher_password();
     o.server_pid = static_cast<int>(::getpid());
+    LabHost* raw_host = host.get();
+    o.server_note = [raw_host] { return raw_host->server_note(); };
     print_line("server in this process on " + o.endpoint.origin() +
                " (CPU and RSS are this process's: server and bots together)");
 #else

@@ -2,10 +2,14 @@
 
 #include <stdlib.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <random>
 
+#include "grasplab/bots/load.hpp"
 #include "grasplab/lab/lab_server.hpp"
+#include "grasplab/lab/live_lab.hpp"
+#include "grasplab/live/environment_worker.hpp"
 #include "grasplab/server/app.hpp"
 
 namespace grasplab::bots {
@@ -62,6 +66,31 @@ LabHost::~LabHost() {
     std::error_code ec;
     std::filesystem::remove_all(temp_dir_, ec);
   }
+}
+
+std::string LabHost::server_note() {
+  lab::LiveLab& live = impl_->server->live();
+  std::string out;
+  char buf[400];
+  const std::vector<live::ResponseTiming> t = live.take_response_timings();
+  if (!t.empty()) {
+    auto pct = [&](auto field) {
+      std::vector<double> v;
+      for (const live::ResponseTiming& r : t) v.push_back(field(r));
+      return std::make_pair(percentile(v, 0.5), percentile(v, 0.95));
+    };
+    const auto total = pct([](const live::ResponseTiming& r) { return r.total_ms(); });
+    const auto q = pct([](const live::ResponseTiming& r) { return r.queued_ms; });
+    const auto turn = pct([](const live::ResponseTiming& r) { return r.turn_ms; });
+    const auto render = pct([](const live::ResponseTiming& r) { return r.render_ms; });
+    std::snprintf(buf, sizeof buf,
+                  "     server side of %zu responses, p50/p95 ms: command -> frame published "
+                  "%.1f/%.1f = queued %.1f/%.1f + turn %.1f/%.1f + render %.1f/%.1f",
+                  t.size(), total.first, total.second, q.first, q.second, turn.first, turn.second,
+                  render.first, render.second);
+    out += buf;
+  }
+  return out;
 }
 
 Endpoint LabHost::endpoint() const {

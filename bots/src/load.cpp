@@ -304,6 +304,7 @@ Result<LoadReport> run_load(const LoadOptions& opt) {
   out("S  extras  fps/session min/mean  total fps  cmd->frame p50/p95/p99 ms  clouds  errors  "
       "server RSS MB start/peak/end  CPU %  bare fps  ratio");
   for (const auto& [S, extras] : steps) {
+    if (opt.server_note) (void)opt.server_note();  // what came before this step
     Result<std::vector<std::string>> tokens =
         res.links(*study, S + (extras && opt.hostile ? 1 : 0));
     if (!tokens) return tokens.error();
@@ -448,6 +449,10 @@ Result<LoadReport> run_load(const LoadOptions& opt) {
       out(line);
     }
     if (!row.extras_note.empty()) out("     extras: " + row.extras_note);
+    if (opt.server_note) {
+      const std::string note = opt.server_note();
+      if (!note.empty()) out(note);
+    }
     if (samples.size() > 2) {
       std::string series = "     server RSS MB / CPU % over time:";
       for (std::size_t i = 1; i < samples.size();

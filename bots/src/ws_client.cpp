@@ -210,6 +210,9 @@ Result<std::unique_ptr<WsClient>> WsClient::connect(WsOptions options) {
   if (ec)
     return make_error(ec == beast::error::timeout ? "timeout" : "io_error",
                       "connect " + m.opt.endpoint.host_port() + ": " + ec.message());
+  // as browsers do: commands go out at once, not after the server's delayed ACK
+  beast::error_code nd;
+  stream.socket().set_option(tcp::no_delay(true), nd);
 
   // upgrade, with the browser's headers
   m.ws.set_option(websocket::stream_base::decorator([&m, origin](websocket::request_type& req) {

@@ -376,6 +376,10 @@ class Listener : public std::enable_shared_from_this<Listener> {
       socket.close(ignored);
     } else {
       beast::error_code rec;
+      // No Nagle: a camera frame written right after a small reply (the
+      // command's ack) would otherwise wait for the client's delayed ACK,
+      // 40 ms on Linux, in every command -> frame round.
+      socket.set_option(tcp::no_delay(true), rec);
       auto ep = socket.remote_endpoint(rec);
       std::string remote = rec ? std::string("?") : ep.address().to_string();
       shared_->connections++;

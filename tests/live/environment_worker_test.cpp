@@ -267,8 +267,13 @@ TEST(EnvironmentWorker, HeadCameraFramesDecodeAndChangeAfterAGripperMove) {
   Result<sim::DecodedImage> img1 = sim::decode_jpeg(*decode_camera_frame(*later.bytes));
   ASSERT_TRUE(img1.ok());
   EXPECT_LT(sim::psnr_rgb(img0->rgb, img1->rgb), 40.0);  // visibly different
-  // the object clouds were published at session start
-  PublishedFrame clouds = f.session->next_clouds(0);
+  // the object clouds of the scene at session start (segmented off the
+  // worker thread: they come a little later)
+  PublishedFrame clouds;
+  for (int i = 0; i < 20000 && !clouds.bytes; ++i) {
+    clouds = f.session->next_clouds(0);
+    if (!clouds.bytes) std::this_thread::sleep_for(1ms);
+  }
   ASSERT_TRUE(clouds.bytes);
   Result<std::vector<FrameObject>> objs = decode_cloud_frame(*clouds.bytes);
   ASSERT_TRUE(objs.ok());

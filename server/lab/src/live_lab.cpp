@@ -629,6 +629,17 @@ Result<live::EnvironmentWorker*> LiveLab::worker(std::int64_t environment_id) {
   return (*env)->worker.get();
 }
 
+std::vector<live::ResponseTiming> LiveLab::take_response_timings() {
+  std::lock_guard lock(impl_->mu);
+  std::vector<live::ResponseTiming> out;
+  for (const auto& [id, env] : impl_->envs)
+    if (env->worker) {
+      std::vector<live::ResponseTiming> t = env->worker->take_response_timings();
+      out.insert(out.end(), t.begin(), t.end());
+    }
+  return out;
+}
+
 std::vector<EnvironmentLiveStatus> LiveLab::status() const {
   std::lock_guard lock(impl_->mu);
   std::vector<EnvironmentLiveStatus> out;

@@ -10,6 +10,10 @@
 #include <mutex>
 #include <thread>
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include "grasplab/core/thread_name.hpp"
 #include "grasplab/live/binary_frames.hpp"
 
@@ -67,6 +71,7 @@ struct EnvironmentWorker::Impl {
     std::optional<Command> command;
     TextSink reply;
     std::function<void()> control;
+    SteadyClock::time_point received{};
   };
   struct Listener {
     TextSink events;
@@ -81,6 +86,7 @@ struct EnvironmentWorker::Impl {
     // turn that comes a little early (up to half a turn) still renders.
     SteadyClock::time_point next_due{};
     std::uint32_t sequence = 0;
+    SteadyClock::time_point last_frame_at{};  // wall time of the last frame published
   };
 
   WorkerOptions opt;
@@ -121,6 +127,24 @@ struct EnvironmentWorker::Impl {
   double sim_owed = 0;            // sim s the wall clock owes the world (paced mode), may be < 0
   SteadyClock::time_point last_turn{};
   std::uint64_t rest_version = 0;  // scene version of the last rest segmentation
+  // The rest segmentation runs in two halves: the capture (a render) on this
+  // thread, the rest (depth noise, cloud, PCL: 40-80 ms, more under load) on
+  // the worker's segmentation thread, so commands and frames go on. A
+  // pickup waits for one that is out (its demonstration needs the cluster).
+  bool segmentation_pending = false;
+  std::uint64_t segmentation_epoch = 0;  // bumped at a reset: late results are dropped
+  struct SegmentationJob {
+    sim::HeadViewCapture capture;
+    std::vector<sim::ObjectState> objects;  // poses at the capture
+    std::uint64_t scene_version = 0;
+    double sim_time = 0;
+    std::uint64_t epoch = 0;
+  };
+  std::thread segmentation_thread;
+  std::mutex segmentation_mutex;
+  std::condition_variable segmentation_cv;
+  std::optional<SegmentationJob> segmentation_job;  // guarded by segmentation_mutex
+  bool segmentation_stop = false;                   // guarded by segmentation_mutex
   std::vector<sim::ObjectCluster> rest_clusters;
   std::vector<sim::ObjectState> rest_objects;
   int pending_commits = 0;
@@ -132,6 +156,9 @@ struct EnvironmentWorker::Impl {
   std::uint64_t state_version = 0;
   std::uint32_t cloud_sequence = 0;
   std::uint64_t frames_rendered = 0, clouds_published = 0, loops = 0;
+  // the oldest command since the last head frame, and when its turn began
+  SteadyClock::time_point oldest_command{}, oldest_command_turn{};
+  std::vector<ResponseTiming> response_timings;  // guarded by snapshot_mutex
 
   std::int64_t now_ms() const { return clock->now_ms(); }
 
@@ -245,6 +272,9 @@ struct EnvironmentWorker::Impl {
   void on_sim_events(std::vector<sim::SimEvent> evs) {
     for (sim::SimEvent& e : evs) {
       if (!session) continue;
+      // a pickup's demonstration takes its cluster from the rest
+      // segmentation, and the gripper state from now
+      if (e.type == sim::SimEventType::kPickupSucceeded) wait_for_segmentation();
       if (pending_commits > 0) {
         deferred.push_back(std::move(e));
         continue;
@@ -308,6 +338,30 @@ struct EnvironmentWorker::Impl {
                  const std::string& error) {
     --pending_commits;
     if (session) apply_pickup(e, demo, error);
+    release_deferred();
+  }
+
+  // Runs what the DbWriter and the segmentation thread handed back, waiting
+  // for something to arrive (at most until `deadline`).
+  void process_inbox_until(SteadyClock::time_point deadline) {
+    std::unique_lock lock(inbox->mutex);
+    inbox->cv.wait_until(lock, deadline, [&] { return !inbox->items.empty(); });
+    std::deque<std::function<void()>> items;
+    items.swap(inbox->items);
+    lock.unlock();
+    for (auto& f : items) f();
+  }
+
+  // Blocks (at most 5 s) until the rest segmentation that is out returns.
+  // Rare: it runs while the scene rests with open grippers and a pickup
+  // takes a close and a lift after that.
+  void wait_for_segmentation() {
+    const auto deadline = SteadyClock::now() + std::chrono::seconds(5);
+    while (segmentation_pending && SteadyClock::now() < deadline) process_inbox_until(deadline);
+  }
+
+  // Sim events that waited for pending commits, in order, once none is out.
+  void release_deferred() {
     while (pending_commits == 0 && !deferred.empty()) {
       sim::SimEvent next = std::move(deferred.front());
       deferred.pop_front();
@@ -351,15 +405,75 @@ struct EnvironmentWorker::Impl {
   }
 
   // ---- perception publishing ----
+  // Starts the rest segmentation: the capture now, the rest on the
+  // segmentation thread; on_segmented() takes the result on this thread.
   void segment_and_publish() {
-    Result<std::vector<sim::ObjectCluster>> clusters = env->segment_objects();
-    if (!clusters) {
-      emit("warning", {{"what", "segmentation"}, {"message", clusters.error().to_string()}}, false);
+    if (segmentation_pending) return;
+    Result<sim::HeadViewCapture> capture = env->capture_head_view();
+    if (!capture) {
+      emit("warning", {{"what", "segmentation"}, {"message", capture.error().to_string()}}, false);
       return;
     }
-    rest_clusters = std::move(*clusters);
-    rest_objects = env->objects();
-    rest_version = env->scene_version();
+    SegmentationJob job;
+    job.capture = std::move(*capture);
+    job.objects = env->objects();
+    job.scene_version = env->scene_version();
+    job.sim_time = env->sim_time();
+    job.epoch = segmentation_epoch;
+    {
+      std::lock_guard lock(segmentation_mutex);
+      segmentation_job = std::move(job);
+    }
+    segmentation_cv.notify_one();
+    segmentation_pending = true;
+  }
+
+  // The segmentation thread: one job at a time, at a lower CPU priority
+  // than the worker (nice +5 for this thread only: Linux keeps nice per
+  // thread), so rendering and commands go first.
+  void run_segmentation() {
+    set_thread_name("seg-" + std::to_string(opt.environment_id));
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)),
+                      getpriority(PRIO_PROCESS, 0) + 5);
+    for (;;) {
+      SegmentationJob job;
+      {
+        std::unique_lock lock(segmentation_mutex);
+        segmentation_cv.wait(lock, [&] { return segmentation_stop || segmentation_job; });
+        if (segmentation_stop) return;
+        job = std::move(*segmentation_job);
+        segmentation_job.reset();
+      }
+      auto result = std::make_shared<Result<std::vector<sim::ObjectCluster>>>(
+          sim::Environment::segment_head_view(std::move(job.capture)));
+      auto done = std::make_shared<SegmentationJob>(std::move(job));
+      inbox->post([this, result, done] { on_segmented(std::move(*result), std::move(*done)); });
+    }
+  }
+
+  void stop_segmentation_thread() {
+    {
+      std::lock_guard lock(segmentation_mutex);
+      segmentation_stop = true;
+    }
+    segmentation_cv.notify_all();
+    if (segmentation_thread.joinable()) segmentation_thread.join();
+  }
+
+  void on_segmented(Result<std::vector<sim::ObjectCluster>> clusters, SegmentationJob job) {
+    if (job.epoch != segmentation_epoch) return;  // from before a reset
+    segmentation_pending = false;
+    if (!clusters) {
+      emit("warning", {{"what", "segmentation"}, {"message", clusters.error().to_string()}}, false);
+    } else {
+      rest_clusters = std::move(*clusters);
+      rest_objects = std::move(job.objects);
+      rest_version = job.scene_version;
+      publish_clouds(job.sim_time);
+    }
+  }
+
+  void publish_clouds(double sim_time) {
     std::vector<FrameObject> objs;
     for (const sim::ObjectCluster& c : rest_clusters) {
       FrameObject o;
@@ -373,7 +487,7 @@ struct EnvironmentWorker::Impl {
     FrameHeader h;
     h.kind = FrameKind::kObjectClouds;
     h.sequence = ++cloud_sequence;
-    h.sim_time = env->sim_time();
+    h.sim_time = sim_time;
     h.scene_version = rest_version;
     auto bytes = std::make_shared<const std::vector<std::uint8_t>>(encode_cloud_frame(h, objs));
     {
@@ -399,6 +513,11 @@ struct EnvironmentWorker::Impl {
       const auto frame_period = std::chrono::duration_cast<SteadyClock::duration>(
           std::chrono::duration<double>(1.0 / s.fps));
       if (s.sequence > 0 && now < s.next_due - std::min(frame_period, turn_period()) / 2) continue;
+      // a response: the first frame after the camera was quiet for 250 ms
+      // (what a participant who just moved a gripper waits for)
+      const bool response =
+          s.sequence == 0 || now - s.last_frame_at > std::chrono::milliseconds(250);
+      const auto render_start = SteadyClock::now();
       Result<std::vector<std::uint8_t>> jpeg =
           env->render_jpeg(static_cast<sim::CameraId>(c), s.quality);
       if (!jpeg) {
@@ -407,6 +526,7 @@ struct EnvironmentWorker::Impl {
         continue;
       }
       s.rendered_version = version;
+      s.last_frame_at = SteadyClock::now();
       // on schedule: exactly one period on; late by more than a period (the
       // scene was at rest, or the machine stalled): a period from now
       s.next_due = now - s.next_due > frame_period ? now + frame_period : s.next_due + frame_period;
@@ -423,6 +543,20 @@ struct EnvironmentWorker::Impl {
       }
       ++frames_rendered;
       notify_frame(FrameKind::kCameraJpeg, c, h.sequence);
+      if (c == static_cast<int>(sim::CameraId::kHead) &&
+          oldest_command != SteadyClock::time_point{}) {
+        if (response) {
+          using Ms = std::chrono::duration<double, std::milli>;
+          ResponseTiming t;
+          t.queued_ms = Ms(oldest_command_turn - oldest_command).count();
+          t.turn_ms = Ms(render_start - oldest_command_turn).count();
+          t.render_ms = Ms(SteadyClock::now() - render_start).count();
+          std::lock_guard lock(snapshot_mutex);
+          if (response_timings.size() >= 4096) response_timings.erase(response_timings.begin());
+          response_timings.push_back(t);
+        }
+        oldest_command = {};
+      }
     }
   }
 
@@ -578,14 +712,7 @@ struct EnvironmentWorker::Impl {
     if (!session) return;
     // a pickup being committed is still announced before the end
     const auto deadline = SteadyClock::now() + std::chrono::seconds(10);
-    while (pending_commits > 0 && SteadyClock::now() < deadline) {
-      std::unique_lock lock(inbox->mutex);
-      inbox->cv.wait_until(lock, deadline, [&] { return !inbox->items.empty(); });
-      std::deque<std::function<void()>> items;
-      items.swap(inbox->items);
-      lock.unlock();
-      for (auto& f : items) f();
-    }
+    while (pending_commits > 0 && SteadyClock::now() < deadline) process_inbox_until(deadline);
     json body = {{"reason", reason}, {"completion_code", session->completion_code}};
     if (rules->level() != FeedbackLevel::none) {
       body["score"] = rules->score();
@@ -642,6 +769,9 @@ struct EnvironmentWorker::Impl {
     rules.reset();
     deferred.clear();
     pending_commits = 0;
+    segmentation_pending = false;
+    ++segmentation_epoch;
+    oldest_command = {};
     task_demo_id.reset();
     for (Subscription& s : subs) s.fps = 0;
   }
@@ -664,8 +794,16 @@ struct EnvironmentWorker::Impl {
       queued_commands = 0;
     }
     bool had_commands = false;
+    const auto turn_start = SteadyClock::now();
     for (Item& it : items) {
       had_commands = had_commands || it.command.has_value();
+      const bool moves = it.command && (it.command->type == CommandType::kSetGripperTarget ||
+                                        it.command->type == CommandType::kGripper ||
+                                        it.command->type == CommandType::kHead);
+      if (moves && oldest_command == SteadyClock::time_point{}) {
+        oldest_command = it.received;
+        oldest_command_turn = turn_start;
+      }
       try {
         if (it.command)
           handle_command(*it.command, it.reply);
@@ -690,7 +828,8 @@ struct EnvironmentWorker::Impl {
     // grippers: the segmentation a later pickup will use
     const bool settled = env->sim_time() - version_changed_at >= opt.chunk_seconds - 1e-9 &&
                          !gl.closed && !gr.closed && !gl.arm_moving && !gr.arm_moving;
-    if (session && settled && version != rest_version) segment_and_publish();
+    if (session && settled && version != rest_version && !segmentation_pending)
+      segment_and_publish();
     render_subscribed();
     if (session) {
       if (rules) send_study_events(rules->tick());
@@ -816,8 +955,10 @@ Result<std::unique_ptr<EnvironmentWorker>> EnvironmentWorker::start(WorkerOption
     }
     p->env = std::move(*env);
     p->prev_version = p->env->scene_version();
+    p->segmentation_thread = std::thread([p] { p->run_segmentation(); });
     ready.set_value(ok_status());
     p->run();
+    p->stop_segmentation_thread();
     p->env.reset();
   });
   Status st = ready_f.get();
@@ -851,7 +992,7 @@ Status EnvironmentWorker::submit(const Command& command, TextSink reply) {
                           std::to_string(impl_->opt.queue_capacity) + "); retry shortly",
                       "type");
   }
-  impl_->queue.push_back(Impl::Item{command, std::move(reply), nullptr});
+  impl_->queue.push_back(Impl::Item{command, std::move(reply), nullptr, SteadyClock::now()});
   ++impl_->queued_commands;
   impl_->queue_cv.notify_all();
   return ok_status();
@@ -918,6 +1059,11 @@ PublishedFrame EnvironmentWorker::latest_clouds() const {
 WorkerSnapshot EnvironmentWorker::snapshot() const {
   std::lock_guard lock(impl_->snapshot_mutex);
   return impl_->snap;
+}
+
+std::vector<ResponseTiming> EnvironmentWorker::take_response_timings() {
+  std::lock_guard lock(impl_->snapshot_mutex);
+  return std::exchange(impl_->response_timings, {});
 }
 
 void EnvironmentWorker::drain() {

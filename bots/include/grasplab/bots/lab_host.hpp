@@ -34,6 +34,11 @@ class LabHost {
   const std::string& researcher_password() const { return password_; }
   const std::string& db_path() const { return db_path_; }
 
+  // Since the previous call: where the response frames' time went on the
+  // server (live::ResponseTiming percentiles), as an indented report line;
+  // empty when there was none.
+  std::string server_note();
+
   struct Impl;
 
  private:

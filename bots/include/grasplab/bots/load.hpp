@@ -38,6 +38,10 @@ struct LoadOptions {
   // over `seconds` (provided by a caller that links the simulator; may be
   // empty: no ratio is printed).
   std::function<double(int threads, double seconds)> bare_loop;
+  // Report lines of server-side figures since the last call (where the
+  // response frames' time went), printed after each step (optional: needs
+  // the server in this process).
+  std::function<std::string()> server_note;
   std::function<void(const std::string&)> out;  // report lines as they come
   std::function<void(const std::string&)> log;  // progress (optional)
 };

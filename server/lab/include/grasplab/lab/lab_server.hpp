@@ -49,7 +49,8 @@ class LabServer {
   std::string base_url() const;  // "http://127.0.0.1:<port>"
   server::App& app();
   LiveLab& live();
-  // Stops HTTP (closing WebSockets), then the live lab. Idempotent.
+  // Stops the live lab (ends sessions, closes its WebSockets, joins the
+  // workers), then HTTP, whose io_context the connections used. Idempotent.
   void stop();
 
   struct Impl;

@@ -47,6 +47,7 @@ class HttpServer;
 namespace grasplab::live {
 class EnvironmentWorker;
 struct WorkerSnapshot;
+struct ResponseTiming;
 }  // namespace grasplab::live
 
 namespace grasplab::lab {
@@ -93,6 +94,9 @@ class LiveLab {
   // invalid_argument (unknown object set), simulator errors.
   Result<live::EnvironmentWorker*> worker(std::int64_t environment_id);
   std::vector<EnvironmentLiveStatus> status() const;
+
+  // Every running worker's response timings since the last call.
+  std::vector<live::ResponseTiming> take_response_timings();
 
   // Ends bound sessions (status "aborted" is not used: they end as
   // "server_stopped" and are completed by the App), stops the workers,

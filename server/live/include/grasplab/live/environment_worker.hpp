@@ -93,6 +93,15 @@ struct WorkerSnapshot {
   std::uint64_t event_log_dropped = 0;  // event log writes refused by a busy DbWriter
 };
 
+// Where the time of a response went: a command that moved a scene at rest,
+// from its arrival in submit() to its frame in the camera's slot (ms, wall).
+struct ResponseTiming {
+  double queued_ms = 0;  // submit() -> the worker's turn took it
+  double turn_ms = 0;    // -> the render began (the command, the physics step)
+  double render_ms = 0;  // -> rendered, encoded and published
+  double total_ms() const { return queued_ms + turn_ms + render_ms; }
+};
+
 class EnvironmentWorker {
  public:
   using TextSink = std::function<void(const std::string& json)>;
@@ -138,6 +147,9 @@ class EnvironmentWorker {
   PublishedFrame latest_clouds() const;
 
   WorkerSnapshot snapshot() const;
+  // Timings of the response frames since the last call (at most the last
+  // 4096; benchmarks split the command -> frame latency with them).
+  std::vector<ResponseTiming> take_response_timings();
   // Blocks until every command and control message submitted before the
   // call was handled (tests, shutdown).
   void drain();
