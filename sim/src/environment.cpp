@@ -1183,7 +1183,7 @@ Result<std::vector<ObjectCluster>> Environment::segment_head_view(HeadViewCaptur
   const int n = static_cast<int>(capture.object_names.size());
   const CameraFrame& f = capture.frame;
   const std::size_t pixels = static_cast<std::size_t>(f.view.width) * f.view.height;
-  if (f.view.depth_m.size() != pixels || f.view.labels.size() != pixels)
+  if (pixels == 0 || f.view.depth_m.size() != pixels || f.view.labels.size() != pixels)
     return make_error("invalid_argument", "capture lacks depth or label images", "capture");
   std::vector<std::uint16_t> labels;
   PointCloud cloud = Impl::capture_cloud(capture, &labels);

@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <set>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -382,6 +383,55 @@ TEST(Environment, ObjectsAtRestOnTheLabsScenesFallAsleep) {
   // own islands now let them sleep and ContactIslandManager can go
   EXPECT_GT(awake_with_bullet_islands, 0);
   RecordProperty("awake_with_bullet_islands", awake_with_bullet_islands);
+}
+
+}  // namespace
+}  // namespace grasplab::sim
+
+namespace grasplab::sim {
+namespace {
+
+// The two halves give what segment_objects() gives, with the CPU half on
+// another thread (the live worker's segmentation thread does this).
+TEST(Environment, SegmentingACaptureOnAnotherThreadEqualsSegmentObjects) {
+  std::unique_ptr<Environment> a = make_env(5), b = make_env(5);
+  ASSERT_TRUE(a && b);
+  Result<std::vector<ObjectCluster>> direct = a->segment_objects();
+  ASSERT_TRUE(direct.ok()) << direct.error().to_string();
+  Result<HeadViewCapture> capture = b->capture_head_view();
+  ASSERT_TRUE(capture.ok()) << capture.error().to_string();
+  Result<std::vector<ObjectCluster>> split = make_error("unset", "");
+  std::thread t([&] { split = Environment::segment_head_view(std::move(*capture)); });
+  t.join();
+  ASSERT_TRUE(split.ok()) << split.error().to_string();
+  ASSERT_EQ(split->size(), direct->size());
+  ASSERT_GE(direct->size(), 5u);
+  for (std::size_t i = 0; i < direct->size(); ++i) {
+    EXPECT_EQ((*split)[i].truth_object, (*direct)[i].truth_object);
+    ASSERT_EQ((*split)[i].segment.cloud.points.size(), (*direct)[i].segment.cloud.points.size());
+    const auto& p = (*split)[i].segment.cloud.points.front();
+    const auto& q = (*direct)[i].segment.cloud.points.front();
+    EXPECT_EQ(p.x, q.x);
+    EXPECT_EQ(p.y, q.y);
+    EXPECT_EQ(p.z, q.z);
+  }
+  // the noise seed moved on as segment_objects() moves it: the next
+  // captures of both agree again
+  Result<std::vector<ObjectCluster>> direct2 = a->segment_objects();
+  Result<std::vector<ObjectCluster>> split2 =
+      Environment::segment_head_view(std::move(*b->capture_head_view()));
+  ASSERT_TRUE(direct2.ok() && split2.ok());
+  ASSERT_EQ(split2->size(), direct2->size());
+  for (std::size_t i = 0; i < direct2->size(); ++i)
+    EXPECT_EQ((*split2)[i].segment.cloud.points.size(), (*direct2)[i].segment.cloud.points.size());
+}
+
+TEST(Environment, ACaptureWithoutDepthOrLabelsIsRejected) {
+  HeadViewCapture empty;
+  Result<std::vector<ObjectCluster>> r = Environment::segment_head_view(empty);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, "invalid_argument");
+  EXPECT_EQ(r.error().field, "capture");
 }
 
 }  // namespace
