@@ -27,6 +27,19 @@ std::vector<sim::ObjectSpec> objects(std::initializer_list<const char*> names) {
   return v;
 }
 
+// Crowd (novice) demonstrations without head images: what most tests here
+// need.
+GenerateParams crowd_views(std::initializer_list<const char*> names, int views,
+                           std::uint64_t seed) {
+  GenerateParams gp;
+  gp.objects = objects(names);
+  gp.views_per_object = views;
+  gp.profile = DemoProfile::kCrowd;
+  gp.head_image = false;
+  gp.seed = seed;
+  return gp;
+}
+
 TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
@@ -141,12 +154,7 @@ TEST(LearningRuns, AutoLabellingMarksCorrectMergeCorrectAndWrongOneWrong) {
 TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
-  GenerateParams gp;
-  gp.objects = objects({"cup", "bone"});
-  gp.views_per_object = 4;
-  gp.profile = DemoProfile::kCrowd;
-  gp.head_image = false;
-  gp.seed = 4;
+  GenerateParams gp = crowd_views({"cup", "bone"}, 4, 4);
   auto gen = generate_demonstrations(*db.store, gp);
   ASSERT_TRUE(gen) << gen.error().to_string();
   PairsParams pp;
@@ -273,12 +281,7 @@ TEST(LearningRuns, MergePairsAreLabelledFromTruthWithSimilarObjectNegatives) {
 TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
-  GenerateParams gp;
-  gp.objects = objects({"cup"});
-  gp.views_per_object = 2;
-  gp.profile = DemoProfile::kCrowd;
-  gp.head_image = false;
-  gp.seed = 5;
+  GenerateParams gp = crowd_views({"cup"}, 2, 5);
   gp.study_name = "simulated crowd (10 objects)";
   auto gen = generate_demonstrations(*db.store, gp);
   ASSERT_TRUE(gen) << gen.error().to_string();
@@ -344,12 +347,7 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
 TEST(LearningRuns, EvaluateHasARowForTheBookAndSaysWhyItIsNotLearned) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
-  GenerateParams gp;
-  gp.objects = objects({"cup", "book"});
-  gp.views_per_object = 2;
-  gp.profile = DemoProfile::kCrowd;
-  gp.head_image = false;
-  gp.seed = 5;
+  GenerateParams gp = crowd_views({"cup", "book"}, 2, 5);
   gp.min_per_object = 2;
   gp.extra_attempts_per_object = 3;
   gp.study_name = "simulated crowd (10 objects)";
