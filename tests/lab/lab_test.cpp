@@ -598,13 +598,16 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
   wa->send_text(std::string(100'000, ' '));
   EXPECT_TRUE(wa->wait_closed());
   EXPECT_EQ(wa->close_code(), 1009);
-  // ... the other participant never noticed (frames render on change: look around)
-  const std::uint64_t nb = wb->binary_count(1);
-  for (int i = 0; i < 3; ++i)
+  // ... the other participant never noticed (frames render on change: look
+  // around, one head step per frame — steps sent faster than the frame
+  // period share a frame, latest wins)
+  for (int i = 0; i < 3; ++i) {
+    const std::uint64_t nb = wb->binary_count(1);
     EXPECT_EQ((*wb->request(
                   {{"type", "head"}, {"pan_steps", i % 2 ? -1 : 1}, {"tilt_steps", 0}}))["type"],
               "ack");
-  ASSERT_TRUE(wb->wait_binary(1, nb + 3));
+    ASSERT_TRUE(wb->wait_binary(1, nb + 1)) << "no frame after head step " << i;
+  }
   auto hb2 = wb->request({{"type", "heartbeat"}});
   ASSERT_TRUE(hb2.has_value());
   EXPECT_EQ((*hb2)["type"], "ack");

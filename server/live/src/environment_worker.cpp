@@ -16,6 +16,7 @@
 
 #include "grasplab/core/thread_name.hpp"
 #include "grasplab/live/binary_frames.hpp"
+#include "grasplab/live/rest_views.hpp"
 
 namespace grasplab::live {
 namespace {
@@ -146,7 +147,8 @@ struct EnvironmentWorker::Impl {
   std::optional<SegmentationJob> segmentation_job;  // guarded by segmentation_mutex
   bool segmentation_stop = false;                   // guarded by segmentation_mutex
   std::vector<sim::ObjectCluster> rest_clusters;
-  std::vector<sim::ObjectState> rest_objects;
+  // each object's newest rest view, kept while it is hidden but unmoved
+  RestViews rest_views;
   int pending_commits = 0;
   std::deque<sim::SimEvent> deferred;
   std::optional<std::int64_t> task_demo_id;  // demonstration awaiting the label
@@ -372,13 +374,13 @@ struct EnvironmentWorker::Impl {
   // The demonstration of a pickup: the object's cluster from the last
   // segmentation taken while the scene was at rest with open grippers.
   Result<storage::NewDemonstration> build_demonstration(const sim::SimEvent& e) {
-    const sim::ObjectCluster* cluster = nullptr;
-    for (const sim::ObjectCluster& c : rest_clusters)
-      if (c.truth_object == e.object && !c.segment.cloud.points.empty()) cluster = &c;
-    if (!cluster)
+    const RestView* view = rest_views.find(e.object);
+    if (!view)
       return make_error("not_found",
-                        "the picked object was not visible in the last head-camera segmentation",
+                        "the picked object was not visible in any head-camera segmentation since "
+                        "it last moved",
                         "cloud");
+    const sim::ObjectCluster* cluster = &view->cluster;
     storage::NewDemonstration d;
     d.session_id = session->session_id;
     d.user_id = session->user_id;
@@ -398,8 +400,7 @@ struct EnvironmentWorker::Impl {
     gt.object_id = e.object;
     gt.object_name = e.object;
     gt.object_pose = e.object_pose;
-    for (const sim::ObjectState& o : rest_objects)
-      if (o.name == e.object) gt.object_pose = o.pose;  // pose matching the cloud
+    gt.object_pose = view->object.pose;  // the pose matching the cloud
     d.ground_truth = gt;
     return d;
   }
@@ -467,7 +468,7 @@ struct EnvironmentWorker::Impl {
       emit("warning", {{"what", "segmentation"}, {"message", clusters.error().to_string()}}, false);
     } else {
       rest_clusters = std::move(*clusters);
-      rest_objects = std::move(job.objects);
+      rest_views.update(rest_clusters, job.objects);
       rest_version = job.scene_version;
       publish_clouds(job.sim_time);
     }
@@ -769,6 +770,7 @@ struct EnvironmentWorker::Impl {
     rules.reset();
     deferred.clear();
     pending_commits = 0;
+    rest_views.clear();  // the next session's scene is rearranged
     segmentation_pending = false;
     ++segmentation_epoch;
     oldest_command = {};
