@@ -174,13 +174,18 @@ ObjectSpec cup() {  // mug-sized cup, 8 cm across, 10 cm tall, with a handle
   return make_object("cup", "cup", {p.take()});
 }
 
-ObjectSpec book() {  // children's dinosaur book: 23 x 16 x 3 cm
-  PartBuilder p("book", 0.35);
+ObjectSpec book() {
+  // Children's dinosaur board book, 15 x 7.5 x 2.5 cm (a pocket "little
+  // library" volume): thick card pages, so it is one rigid body. Its short
+  // side fits the PR2 gripper's 9 cm opening with 7.5 mm to spare each side,
+  // so it can be lifted from above like the paper's book (Table 2: 10 crowd
+  // grasps); a 23 x 16 cm picture book lying flat could not be.
+  PartBuilder p("book", 0.16);
   const Rgb pages{238, 236, 222}, front{40, 150, 70}, back{225, 200, 60};
-  p.box_faces({0.115, 0.08, 0.015}, at(0, 0, 0.015), {pages, front, pages, pages, front, back});
+  p.box_faces({0.075, 0.0375, 0.0125}, at(0, 0, 0.0125), {pages, front, pages, pages, front, back});
   // a dinosaur silhouette on the cover (visual only): darker green blobs
-  append_ellipsoid(p.spec().visual, {0.05, 0.025, 0.001}, at(0.01, 0, 0.0305), {20, 90, 35});
-  append_ellipsoid(p.spec().visual, {0.018, 0.012, 0.001}, at(0.07, 0.02, 0.0305), {20, 90, 35});
+  append_ellipsoid(p.spec().visual, {0.035, 0.014, 0.001}, at(0.005, 0, 0.0255), {20, 90, 35});
+  append_ellipsoid(p.spec().visual, {0.012, 0.008, 0.001}, at(0.048, 0.012, 0.0255), {20, 90, 35});
   return make_object("book", "book", {p.take()});
 }
 
@@ -189,7 +194,7 @@ ObjectSpec dragon() {  // plush dragon toy, ~18 cm long
   const Rgb green{60, 170, 60}, purple{130, 60, 160}, yellow{230, 210, 50};
   p.ellipsoid({0.065, 0.032, 0.03}, at(0, 0, 0.029), green, 0.8, 0.1);
   p.sphere(0.024, at(0.07, 0, 0.06), green);
-  p.box({0.012, 0.008, 0.006}, at(0.095, 0, 0.055), yellow);  // snout
+  p.box({0.012, 0.008, 0.006}, at(0.095, 0, 0.055), yellow);                      // snout
   p.box({0.04, 0.01, 0.008}, at_rot(-0.085, 0, 0.025, V3::UnitY(), 0.3), green);  // tail
   p.box({0.03, 0.035, 0.003}, at_rot(-0.005, 0.04, 0.06, V3::UnitX(), 0.5), purple);
   p.box({0.03, 0.035, 0.003}, at_rot(-0.005, -0.04, 0.06, V3::UnitX(), -0.5), purple);
@@ -208,8 +213,7 @@ ObjectSpec duck() {  // rubber duck, ~9 cm long
 ObjectSpec phone() {  // smartphone 13.8 x 6.7 x 1.2 cm, black screen, silver back
   PartBuilder p("phone", 0.14);
   const Rgb edge{90, 90, 100}, screen{18, 20, 28}, back{185, 185, 195};
-  p.box_faces({0.069, 0.0335, 0.006}, at(0, 0, 0.006), {edge, edge, edge, edge, screen, back},
-              0.6);
+  p.box_faces({0.069, 0.0335, 0.006}, at(0, 0, 0.006), {edge, edge, edge, edge, screen, back}, 0.6);
   return make_object("phone", "phone", {p.take()});
 }
 
@@ -242,7 +246,7 @@ ObjectSpec basket() {  // woven basket 26 x 18 x 9 cm, two dividers, arched hand
   p.box({hx, t / 2, h / 2}, at(0, -hy + t / 2, h / 2), tan);
   p.box({t / 2, hy, h / 2}, at(hx - t / 2, 0, h / 2), tan);
   p.box({t / 2, hy, h / 2}, at(-hx + t / 2, 0, h / 2), tan);
-  p.box({t / 2, hy, h * 0.4}, at(hx / 3, 0, h * 0.4), dark);   // dividers
+  p.box({t / 2, hy, h * 0.4}, at(hx / 3, 0, h * 0.4), dark);  // dividers
   p.box({t / 2, hy, h * 0.4}, at(-hx / 3, 0, h * 0.4), dark);
   // handle: an arch over the long axis, from one short wall to the other
   const int n = 7;
@@ -330,7 +334,9 @@ std::vector<ObjectSpec> default_objects() {
   return {bowl(), cup(), book(), dragon(), duck(), phone(), truck(), basket(), bone(), ball()};
 }
 
-std::vector<ObjectSpec> property_objects() { return {bottle(), hammer(), toy(), flower()}; }
+std::vector<ObjectSpec> property_objects() {
+  return {bottle(), hammer(), toy(), flower()};
+}
 
 std::vector<ObjectSpec> all_generated_objects() {
   std::vector<ObjectSpec> all = default_objects();
@@ -343,8 +349,9 @@ Result<ObjectSpec> generated_object(std::string_view name) {
     if (o.name == name) return std::move(o);
   std::string known;
   for (const ObjectSpec& o : all_generated_objects()) known += (known.empty() ? "" : ", ") + o.name;
-  return make_error("not_found", "no generated object named '" + std::string(name) +
-                                     "' (known: " + known + ")", "object");
+  return make_error("not_found",
+                    "no generated object named '" + std::string(name) + "' (known: " + known + ")",
+                    "object");
 }
 
 ObjectExtent object_extent(const ObjectSpec& spec) {

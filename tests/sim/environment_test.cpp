@@ -358,8 +358,9 @@ namespace {
 // in the solver (docs/architecture.md).
 TEST(Environment, ObjectsAtRestOnTheLabsScenesFallAsleep) {
   int awake_with_bullet_islands = 0;
-  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
     for (bool contact_islands : {true, false}) {
+      if (contact_islands && seed > 4) continue;  // the demo study's four scenes
       EnvironmentConfig c;
       c.seed = seed;
       c.contact_islands = contact_islands;
@@ -378,9 +379,11 @@ TEST(Environment, ObjectsAtRestOnTheLabsScenesFallAsleep) {
       }
     }
   }
-  // the cause is still there: without contact islands the same tables stay
-  // awake (28 bodies of the 4 x 14 in Bullet 3.24); if this fails, Bullet's
-  // own islands now let them sleep and ContactIslandManager can go
+  // the cause is still there: without contact islands tables stay awake (28
+  // bodies of seeds 5 and 7 in Bullet 3.24, where a chain of neighbours
+  // joins all 14 bodies of a scene; seeds 1..4 sleep either way since the
+  // book became a 15 cm board book); if this fails, Bullet's own islands now
+  // let them sleep and ContactIslandManager can go
   EXPECT_GT(awake_with_bullet_islands, 0);
   RecordProperty("awake_with_bullet_islands", awake_with_bullet_islands);
 }

@@ -340,11 +340,11 @@ TEST(LearningRuns, EvaluateTrainsAndTriesGraspsOnWorkerThreadsAndStoresTheTable)
   }
 }
 
-// Fig. 14 covers every object of the ten: the book, which no profile can
-// demonstrate (tests/trials/ungraspable_test.cpp), still gets its row (the
-// geometric planner tries it) and the caption says why there is no learned
-// one; fair coverage spends its bounded extra attempts on it.
-TEST(LearningRuns, EvaluateHasARowForTheBookAndSaysWhyItIsNotLearned) {
+// Fig. 14 covers every object of the ten, also those no demonstration shows:
+// the geometric planner still tries them and the caption names them. The
+// board book is demonstrated like any other object (fair coverage's extra
+// attempts are there for objects the profile rarely lifts).
+TEST(LearningRuns, EvaluateHasARowForEveryObjectAndNamesTheUnlearnedOnes) {
   testing::TempDb db;
   ASSERT_TRUE(db.store);
   GenerateParams gp = crowd_views({"cup", "book"}, 2, 5);
@@ -354,9 +354,9 @@ TEST(LearningRuns, EvaluateHasARowForTheBookAndSaysWhyItIsNotLearned) {
   auto gen = generate_demonstrations(*db.store, gp);
   ASSERT_TRUE(gen) << gen.error().to_string();
   ASSERT_GE(gen->per_object["cup"], 1);
-  EXPECT_EQ(gen->per_object["book"], 0);
-  EXPECT_EQ(gen->attempts_per_object["book"], 2 * gp.max_attempts_per_view + 3)
-      << "every wanted view's attempts, then the bounded extra ones";
+  EXPECT_GE(gen->per_object["book"], 1) << "the crowd lifts the board book";
+  EXPECT_LE(gen->attempts_per_object["book"], 2 * gp.max_attempts_per_view + 3)
+      << "every wanted view's attempts, then at most the bounded extra ones";
   EvaluateParams ep;
   ep.out_dir = (db.dir / "report").string();
   ep.iterations = 1;
@@ -365,18 +365,17 @@ TEST(LearningRuns, EvaluateHasARowForTheBookAndSaysWhyItIsNotLearned) {
   ep.max_training_trials = 3;
   auto r = run_evaluate(*db.store, ep);
   ASSERT_TRUE(r) << r.error().to_string();
-  std::set<std::string> geometric_rows;
+  std::set<std::string> geometric_rows, crowd_rows;
   for (const GraspObjectResult& g : r->grasps) {
     if (g.source == "geometric") geometric_rows.insert(g.object);
-    if (g.object == "book") {
-      EXPECT_EQ(g.source, "geometric") << "no learned source can have a book model";
-    }
+    if (g.source == "crowd") crowd_rows.insert(g.object);
   }
   EXPECT_EQ(geometric_rows.size(), 10u) << "a row for every object of the ten";
-  EXPECT_TRUE(geometric_rows.count("book"));
-  EXPECT_NE(r->report_markdown.find("Not learned: book: no crowd model"), std::string::npos)
+  EXPECT_TRUE(crowd_rows.count("book")) << "the book has a learned row";
+  EXPECT_FALSE(crowd_rows.count("bowl")) << "no bowl was demonstrated";
+  EXPECT_NE(r->report_markdown.find("Not learned: bowl: no crowd model"), std::string::npos)
       << r->report_markdown;
-  EXPECT_NE(r->report_markdown.find("wider than the gripper's 9.0 cm opening"), std::string::npos);
+  EXPECT_EQ(r->report_markdown.find("book: no crowd model"), std::string::npos);
 }
 
 TEST(LearningRuns, BadParametersAreNamed) {

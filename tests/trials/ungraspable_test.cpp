@@ -1,11 +1,15 @@
-// The sim's book cannot be picked up by the PR2 gripper as it lies on the
-// table, which is why no crowd or expert demonstration of it is ever
-// recorded and Fig. 14 has no learned row for it (the report says so).
-// Pinned two ways: the geometric reason (why_gripper_cannot_hold), and the
-// simulator itself: every kind of grasp a person could try on a flat box
-// fails on fresh poses, while the same grasps lift the phone (a flat box that
-// fits the gripper), so the trials can succeed.
+// An object wider than the PR2 gripper's opening along both horizontal axes
+// cannot be picked up as it lies on the table; why_gripper_cannot_hold says
+// so, and the evaluation report quotes it when such an object has no learned
+// grasps. Pinned two ways on a picture book (the sim's board book scaled
+// x1.6: 24 x 12 x 4 cm): the geometric reason, and the simulator itself,
+// where every kind of grasp a person could try on a flat box fails on fresh
+// poses, while the same grasps lift the board book and the phone (flat boxes
+// that fit the gripper one way), so the trials can succeed.
 #include <gtest/gtest.h>
+
+#include <map>
+#include <string>
 
 #include "grasplab/sim/pr2_kinematics.hpp"
 #include "grasplab/trials/object_sets.hpp"
@@ -59,32 +63,37 @@ std::vector<std::pair<std::string, Iso>> flat_box_grasps(const PlacedObject& pla
   };
 }
 
-TEST(Ungraspable, TheBookIsWiderThanTheGripperAlongBothHorizontalAxes) {
+sim::ObjectSpec picture_book() {
   auto book = object_by_name("book");
-  ASSERT_TRUE(book);
-  auto why = why_gripper_cannot_hold(*book);
-  ASSERT_TRUE(why.has_value());
-  EXPECT_NE(why->find("23.0 x 16.0 x"), std::string::npos) << *why;
-  EXPECT_NE(why->find("9.0 cm opening"), std::string::npos) << *why;
-  EXPECT_GT(16.0 / 100, sim::kGripperMaxOpening);
-  // not a blanket verdict: every other object of the ten has no such reason
-  for (const sim::ObjectSpec& o : ten_objects())
-    if (o.name != "book") {
-      EXPECT_FALSE(why_gripper_cannot_hold(o).has_value()) << o.name;
-    }
+  EXPECT_TRUE(book);
+  auto big = variant_of(*book, "picture_book", "picture book", 1.6, 0);
+  EXPECT_TRUE(big) << big.error().to_string();
+  return *big;
 }
 
-TEST(Ungraspable, NoGraspLiftsTheBookWhileTheSameGraspsLiftThePhone) {
+TEST(Ungraspable, APictureBookIsWiderThanTheGripperAlongBothHorizontalAxes) {
+  auto why = why_gripper_cannot_hold(picture_book());
+  ASSERT_TRUE(why.has_value());
+  EXPECT_NE(why->find("24.0 x 12.0 x"), std::string::npos) << *why;
+  EXPECT_NE(why->find("9.0 cm opening"), std::string::npos) << *why;
+  // not a blanket verdict: no object of the ten or of the 29 (the board book
+  // and its notebook variant among them) has such a reason
+  for (const sim::ObjectSpec& o : twenty_nine_objects())
+    EXPECT_FALSE(why_gripper_cannot_hold(o).has_value()) << o.name;
+}
+
+TEST(Ungraspable, NoGraspLiftsThePictureBookWhileTheSameGraspsLiftTheBoardBookAndThePhone) {
   auto book = object_by_name("book");
   auto phone = object_by_name("phone");
   ASSERT_TRUE(book && phone);
-  SimGraspTester tester({*book, *phone});
+  SimGraspTester tester({picture_book(), *book, *phone});
   struct Case {
     const char* object;
-    double hx, hy, hz;
+    double hx, hy, hz;  // half extents of the box, metres
   };
-  int phone_lifts = 0, book_tries = 0;
-  for (const Case& c : {Case{"book", 0.115, 0.08, 0.015}, Case{"phone", 0.069, 0.0335, 0.006}})
+  std::map<std::string, int> lifts, tries;
+  for (const Case& c : {Case{"picture_book", 0.12, 0.06, 0.02}, Case{"book", 0.075, 0.0375, 0.0125},
+                        Case{"phone", 0.069, 0.0335, 0.006}})
     for (std::uint64_t seed : {31, 32}) {
       for (std::size_t k = 0; k < 5; ++k) {
         std::string name;
@@ -95,16 +104,17 @@ TEST(Ungraspable, NoGraspLiftsTheBookWhileTheSameGraspsLiftThePhone) {
         };
         const TrialRecord rec = tester.run_planned_trial(c.object, planner, seed);
         ASSERT_TRUE(rec.placed) << rec.note;
-        if (std::string(c.object) == "book") {
-          ++book_tries;
-          EXPECT_FALSE(rec.success) << "the book lifted by: " << name << " (seed " << seed << ")";
-        } else {
-          phone_lifts += rec.success;
+        ++tries[c.object];
+        lifts[c.object] += rec.success;
+        if (std::string(c.object) == "picture_book") {
+          EXPECT_FALSE(rec.success)
+              << "the picture book lifted by: " << name << " (seed " << seed << ")";
         }
       }
     }
-  EXPECT_EQ(book_tries, 10);
-  EXPECT_GE(phone_lifts, 2) << "the grasps are real: top-down across the phone lifts it";
+  EXPECT_EQ(tries["picture_book"], 10);
+  EXPECT_GE(lifts["book"], 2) << "top-down across the board book's short side lifts it";
+  EXPECT_GE(lifts["phone"], 2) << "the grasps are real: top-down across the phone lifts it";
 }
 
 }  // namespace

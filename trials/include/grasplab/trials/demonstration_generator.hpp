@@ -55,8 +55,8 @@ struct GenerateParams {
   // `extra_attempts_per_object` more pickup attempts (fresh poses, the same
   // profile), stopping as soon as it has that many. An object the profile
   // rarely lifts (the crowd's dragon) then still gets a model; one the
-  // gripper cannot pick up at all (the book) costs the bounded extra attempts
-  // and stays at 0. An expert with no demonstration of the object yet moves
+  // gripper cannot pick up at all (an object wider than the opening both
+  // ways) costs the bounded extra attempts and stays at 0. An expert with no demonstration of the object yet moves
   // on to the next grasp kind for each extra view (its calibrated kind failed
   // on every wanted view). 0 .. 500 each; 0 = off.
   int min_per_object = 3;

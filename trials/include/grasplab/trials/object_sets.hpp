@@ -12,10 +12,9 @@
 //                         white phablet, big blue duck, small pink bone,
 //                         short green bottle). Every object has a distinct
 //                         name and label; sizes are real-world (metres).
-//                         All but the book (23 x 16 x 3 cm) and its notebook
-//                         variant fit the PR2 gripper (<= 9 cm) one way: the
-//                         flat books lie on a cover, wider than the opening
-//                         along both horizontal axes (why_gripper_cannot_hold).
+//                         Every object fits the PR2 gripper's 9 cm opening
+//                         one way as it rests (the board book: 7.5 cm across;
+//                         why_gripper_cannot_hold finds no reason for any).
 //   property_objects()    the objects whose grasp success depends on
 //                         non-visual properties (bottle: slippery body,
 //                         hammer: off-centre mass, toy: detachable hat,
@@ -47,8 +46,9 @@ Result<sim::ObjectSpec> object_by_label(const std::string& label);
 // gripper's full opening (sim::kGripperMaxOpening, 0.09 m) along both
 // horizontal axes of its resting pose, the fingers cannot straddle it from
 // above or from the side, and closing across its vertical thickness would put
-// a finger through the table. The sim's book (23 x 16 x 3 cm, lying flat on
-// either cover) is such an object. Text in words with the widths in cm.
+// a finger through the table. A 24 x 12 x 4 cm picture book lying on a cover
+// is such an object (tests/trials/ungraspable_test.cpp); no object of the
+// sets is. Text in words with the widths in cm.
 std::optional<std::string> why_gripper_cannot_hold(const sim::ObjectSpec& spec);
 
 // A copy of `spec` scaled uniformly by `scale` (0.3 .. 3: shapes, meshes,
