@@ -183,6 +183,11 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
           (q.colour_mean() - m.prepared.colour_mean()).norm() < p.yaw_sweep_mean_colour) {
         ++best.yaw_sweeps;
         const Eigen::Isometry3d turned = best_yaw_turn(q.data(), m.prepared.data(), x, p);
+        // the turn as found: on a sphere or a cylinder, shape does not hold
+        // the yaw, so the ICP below may drift off the colour's best turn
+        const MergeMetrics sm = compute_merge_metrics(q, m.prepared, turned, p.delta);
+        if (const double serr = recognition_error(p, sm); serr < err)
+          err = serr, best_mm = sm, x = turned;
         RegistrationParams ip = p.registration;
         ip.mode = DofMode::kGravity4Dof;
         auto r = refine_icp(q, m.prepared, turned, ip);

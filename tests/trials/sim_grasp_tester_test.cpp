@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "grasplab/learning/model_builder.hpp"
+#include "grasplab/learning/recognition.hpp"
 #include "grasplab/sim/grasp_executor.hpp"
 #include "grasplab/sim/object_catalog.hpp"
 #include "grasplab/trials/object_sets.hpp"
@@ -130,6 +131,47 @@ TEST(SimGraspTester, PlacementRejectsUnknownObject) {
   auto r = s.place("unicorn", 1);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().code, "not_found");
+}
+
+// The simulator's hacky-sack ball (six meridian stripes, Kinect depth noise)
+// is recognised at fresh poses by a model of eight of its views. Shape fits
+// every turn of a ball; the colour yaw sweep finds the turn, and the turn
+// found is kept when the 4-DOF ICP after it drifts off (the shape does not
+// hold the yaw). Before that, 2 to 3 of every 10 evaluation trials of the
+// crowd's ball ended "not recognised" in bench_evaluation (colour error 55
+// to 65 at the ICP's turn), and 3 of these 60 queries.
+TEST(SimGraspTester, TheStripedBallIsRecognisedAtFreshPoses) {
+  SimGraspTester t(ten_objects());
+  std::vector<learning::View> views;
+  for (int k = 0; k < 8; ++k) {
+    auto placed = t.scenes().place("ball", 100 + static_cast<std::uint64_t>(k));
+    ASSERT_TRUE(placed) << placed.error().to_string();
+    learning::View v;
+    v.id = k + 1;
+    v.label = "ball";
+    v.cloud = placed->cloud;
+    views.push_back(std::move(v));
+  }
+  auto models = learning::build_models(views, learning::threshold_decision());
+  ASSERT_TRUE(models) << models.error().to_string();
+  const learning::ObjectModel* largest = &models->front();
+  for (const learning::ObjectModel& m : *models)
+    if (m.member_views.size() > largest->member_views.size()) largest = &m;
+  learning::Recognizer recognizer;
+  ASSERT_TRUE(recognizer.add_model(*largest).ok());
+  int known = 0;
+  constexpr int kQueries = 60;
+  for (int k = 0; k < kQueries; ++k) {
+    auto placed = t.scenes().place("ball", 200 + static_cast<std::uint64_t>(k));
+    ASSERT_TRUE(placed) << placed.error().to_string();
+    auto r = recognizer.recognise(placed->cloud);
+    ASSERT_TRUE(r) << r.error().to_string();
+    known += r->known;
+    EXPECT_LT(r->metrics.distance_error, 0.004) << "query " << k << ": the shape fits";
+  }
+  // 59 of these 60 are recognised; without keeping the swept turn 57 were
+  EXPECT_GE(known, kQueries - 2);
+  RecordProperty("recognised", known);
 }
 
 }  // namespace

@@ -48,8 +48,10 @@ struct RecognitionParams {
   // have found a turn of a rotationally symmetric object (ball, can, bowl)
   // whose pattern is misaligned; shape cannot tell such turns apart. The
   // model is then turned about the vertical axis through its centre in
-  // yaw_sweep_step (rad) steps, the turn whose query points agree best in
-  // shape and colour is refined by 4-DOF ICP and kept if s_err drops.
+  // yaw_sweep_step (rad) steps; the turn whose query points agree best in
+  // shape and colour, and that turn refined by 4-DOF ICP, each replace the
+  // registration's pose if their s_err is lower (the turn as found counts
+  // too: on a ball the ICP's yaw is not held by the shape and may drift).
   // Only when query and model mean colours are within yaw_sweep_mean_colour:
   // a turn moves the colours, it cannot change which are there.
   bool yaw_sweep = true;
