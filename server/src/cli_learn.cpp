@@ -341,9 +341,14 @@ int cmd_generate(const Args& a) {
   for (const sim::ObjectSpec& o : p.objects) {
     auto n = rep->per_object.find(o.name);
     std::printf("  %-14s %d", o.name.c_str(), n == rep->per_object.end() ? 0 : n->second);
-    if (p.profile == trials::DemoProfile::kExpert)
-      std::printf("  (expert grasp: %s)",
+    if (p.profile == trials::DemoProfile::kExpert) {
+      std::printf("  (expert grasp: %s",
                   trials::expert_strategy_name(rep->expert_strategy[o.name]));
+      if (auto s2 = rep->expert_second_strategy.find(o.name);
+          s2 != rep->expert_second_strategy.end())
+        std::printf(", alternating with %s", trials::expert_strategy_name(s2->second));
+      std::printf(")");
+    }
     std::printf("\n");
   }
   return 0;

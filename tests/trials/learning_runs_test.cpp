@@ -117,6 +117,31 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   EXPECT_EQ((*runs)[1].kind, "build_models");
 }
 
+// The expert's calibration tries each grasp kind as planned and displaced as
+// a recognised pose displaces it. On the bowl a top-down grasp over the
+// centre (fingers inside the bowl, closing on the wall only when placed
+// just so) scores below the rim grasp (a finger either side of the wall),
+// which tolerates the error; with the centre grasp the expert's learned bowl
+// grasps lifted the bowl in 1 or 2 of 10 evaluation trials, with the rim 10.
+TEST(LearningRuns, ExpertCalibrationPrefersTheBowlsRimToItsCentre) {
+  SimGraspTester tester(ten_objects());
+  const sim::ObjectSpec bowl = *object_by_name("bowl");
+  const ExpertCalibration cal = calibrate_expert(tester, bowl, 1, 3);
+  EXPECT_EQ(cal.tries, 6);
+  ASSERT_FALSE(cal.ranked.empty());
+  EXPECT_STREQ(expert_strategy_name(cal.ranked.front().first), "top-down rim");
+  int centre = -1, rim = -1;
+  for (const auto& [kind, ok] : cal.ranked) {
+    EXPECT_GE(ok, 0);
+    EXPECT_LE(ok, cal.tries);
+    if (kind == 0) centre = ok;
+    if (kind == 6) rim = ok;
+  }
+  ASSERT_GE(centre, 0);
+  EXPECT_GT(rim, centre) << "the rim tolerates the displaced tries";
+  EXPECT_EQ(choose_expert_strategy(tester, bowl, 1, 3), cal.ranked.front().first);
+}
+
 TEST(LearningRuns, ExpertHoldsTheToyByItsBodyNotItsHat) {
   SimGraspTester tester(property_objects());
   const sim::ObjectSpec toy = *object_by_name("toy");

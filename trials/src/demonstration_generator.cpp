@@ -17,6 +17,10 @@ using Iso = Eigen::Isometry3d;
 using V3 = Eigen::Vector3d;
 
 constexpr double kDeg = M_PI / 180.0;
+// Pose error a recognised model adds to a grasp, as the expert's calibration
+// tries it: metres along the table, radians about the vertical.
+constexpr double kExpertCalibrationShift = 0.01;
+constexpr double kExpertCalibrationYaw = 5 * kDeg;
 
 Iso rotate_about_world_z(const Iso& g, double angle) {
   Iso out = g;
@@ -78,6 +82,17 @@ Iso top_down(const sim::ObjectSpec& spec, const PlacedObject& placed, sim::Envir
   return side_grasp(spec, placed, 0.5, 0.0);
 }
 
+// Top-down on the rim of a bowl, basket or box at the end of its long axis,
+// closing radially (along that axis) so one finger goes inside the wall and
+// one outside: kRimInset in from the outer edge. A symmetric object's
+// recognised yaw is arbitrary; this grasp stays a rim grasp under any yaw.
+constexpr double kRimInset = 0.01;  // metres
+
+Iso rim_grasp(const sim::ObjectSpec& spec, const PlacedObject& placed, sim::Environment& env) {
+  Iso g = top_down(spec, placed, env, half_length(spec) - kRimInset);
+  return rotate_about_world_z(g, M_PI / 2);
+}
+
 Result<std::int64_t> ensure_user(storage::Store& store, const std::string& name, std::int64_t now) {
   if (auto u = store.users().find_by_username(name)) return u->id;
   storage::NewUser u;
@@ -125,8 +140,11 @@ Iso profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec, const Placed
       case 4:
         g = top_down(spec, placed, env, -0.3 * hl);
         break;
-      default:
+      case 5:
         g = side_grasp(root, placed, 0.75, 0.0);
+        break;
+      default:  // 6: the rim, fingers either side of the wall
+        g = rim_grasp(spec, placed, env);
         break;
     }
     g = rotate_about_world_z(g, 3 * kDeg * u(rng));
@@ -155,30 +173,56 @@ Iso profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec, const Placed
 
 const char* expert_strategy_name(int strategy) {
   static constexpr const char* kNames[kExpertStrategies] = {
-      "top-down centre", "side 50 %", "side 30 %", "top-down +30 %", "top-down -30 %", "side 75 %"};
+      "top-down centre", "side 50 %", "side 30 %",   "top-down +30 %",
+      "top-down -30 %",  "side 75 %", "top-down rim"};
   return kNames[std::clamp(strategy, 0, kExpertStrategies - 1)];
 }
 
-int choose_expert_strategy(SimGraspTester& tester, const sim::ObjectSpec& spec, std::uint64_t seed,
-                           int poses) {
-  int best = 0, best_ok = -1;
+ExpertCalibration calibrate_expert(SimGraspTester& tester, const sim::ObjectSpec& spec,
+                                   std::uint64_t seed, int poses) {
+  ExpertCalibration cal;
+  cal.tries = 2 * poses;
   // objects with delicate parts: the expert knows to hold the sturdy part
-  std::vector<int> order = {0, 3, 4, 1, 2, 5};
-  if (has_delicate_part(spec)) order = {1, 2, 5, 0, 3, 4};
+  std::vector<int> order = {0, 3, 4, 1, 2, 5, 6};
+  if (has_delicate_part(spec)) order = {1, 2, 5, 0, 3, 4, 6};
+  // Each calibration pose is tried twice: the grasp as planned, and the same
+  // grasp displaced as a recognised pose would displace it
+  // (kExpertCalibrationShift along a drawn horizontal direction, turned by up
+  // to kExpertCalibrationYaw). A kind that holds only when placed exactly (a
+  // top-down grasp in the middle of a bowl) scores below one that tolerates
+  // the error, which is what the learned grasps meet at fresh poses.
+  int perfect = 0;
   for (int s : order) {
     int ok = 0;
     for (int k = 0; k < poses; ++k) {
       const std::uint64_t trial_seed = seed * 977 + 424242 + static_cast<std::uint64_t>(k);
-      auto planner = [&](const PlacedObject& placed, sim::Environment& env) {
-        return std::vector<Iso>{
-            profile_grasp(DemoProfile::kExpert, spec, placed, env, trial_seed, s)};
-      };
-      ok += tester.run_planned_trial(spec.name, planner, trial_seed).success;
+      std::mt19937_64 rng(trial_seed * 31 + static_cast<std::uint64_t>(s));
+      std::uniform_real_distribution<double> u(-1.0, 1.0);
+      const double dir = M_PI * u(rng), yaw = kExpertCalibrationYaw * u(rng);
+      for (bool displaced : {false, true}) {
+        auto planner = [&](const PlacedObject& placed, sim::Environment& env) {
+          Iso g = profile_grasp(DemoProfile::kExpert, spec, placed, env, trial_seed, s);
+          if (displaced) {
+            g = rotate_about_world_z(g, yaw);
+            g.translation() += kExpertCalibrationShift * V3(std::cos(dir), std::sin(dir), 0.0);
+          }
+          return std::vector<Iso>{g};
+        };
+        ok += tester.run_planned_trial(spec.name, planner, trial_seed).success;
+      }
     }
-    if (ok > best_ok) best = s, best_ok = ok;
-    if (ok == poses) break;  // cannot do better
+    cal.ranked.push_back({s, ok});
+    if (ok == cal.tries && ++perfect == 2) break;  // two kinds cannot be beaten
   }
-  return best;
+  // best first; ties keep the expert's order
+  std::stable_sort(cal.ranked.begin(), cal.ranked.end(),
+                   [](const auto& x, const auto& y) { return x.second > y.second; });
+  return cal;
+}
+
+int choose_expert_strategy(SimGraspTester& tester, const sim::ObjectSpec& spec, std::uint64_t seed,
+                           int poses) {
+  return calibrate_expert(tester, spec, seed, poses).ranked.front().first;
 }
 
 Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& p,
@@ -269,11 +313,20 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
   int done = 0;
   for (std::size_t oi = 0; oi < p.objects.size(); ++oi) {
     const sim::ObjectSpec& spec = p.objects[oi];
-    int strategy =
-        p.profile == DemoProfile::kExpert
-            ? choose_expert_strategy(tester, spec, p.seed + oi, p.expert_calibration_poses)
-            : 0;
+    // the expert's two best kinds by calibration, alternated over the views
+    // when the second lifted on at least half the calibration tries (a
+    // researcher demonstrates more than one way to hold an object; Algorithm
+    // 2 then keeps whichever works from the recognised pose); else the best
+    int strategy = 0, second = -1;
+    if (p.profile == DemoProfile::kExpert) {
+      const ExpertCalibration cal =
+          calibrate_expert(tester, spec, p.seed + oi, p.expert_calibration_poses);
+      strategy = cal.ranked[0].first;
+      if (cal.ranked.size() > 1 && 2 * cal.ranked[1].second >= cal.tries)
+        second = cal.ranked[1].first;
+    }
     rep.expert_strategy[spec.name] = strategy;
+    if (second >= 0) rep.expert_second_strategy[spec.name] = second;
     rep.per_object[spec.name] = 0;
     const int wanted_min = std::min(p.min_per_object, p.views_per_object);
     int extra_left = p.extra_attempts_per_object;
@@ -286,8 +339,10 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
       // an expert whose grasp kind has not lifted the object in any view
       // tries the next kind (a 3-pose calibration can pick a kind that fails
       // everywhere when every kind failed on those poses: seen on the dragon)
-      if (extra && p.profile == DemoProfile::kExpert && rep.per_object[spec.name] == 0)
+      if (extra && p.profile == DemoProfile::kExpert && rep.per_object[spec.name] == 0) {
         strategy = (strategy + 1) % kExpertStrategies;
+        second = -1;
+      }
       for (int a = 0; a < p.max_attempts_per_view; ++a) {
         if (extra && extra_left-- <= 0) break;
         const std::uint64_t trial_seed =
@@ -301,8 +356,8 @@ Result<GenerateReport> generate_demonstrations(storage::Store& store, const Gene
             auto img = env.render_jpeg(sim::CameraId::kHead, p.jpeg_quality);
             if (img) jpeg = std::move(img.value());
           }
-          return std::vector<Iso>{
-              profile_grasp(p.profile, spec, placed, env, trial_seed, strategy)};
+          const int kind = second >= 0 && v % 2 == 1 ? second : strategy;
+          return std::vector<Iso>{profile_grasp(p.profile, spec, placed, env, trial_seed, kind)};
         };
         const TrialRecord rec = tester.run_planned_trial(spec.name, planner, trial_seed);
         ++rep.attempts;

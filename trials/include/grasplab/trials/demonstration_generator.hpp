@@ -10,13 +10,15 @@
 // arrays while holding, the label and the ground truth (object name, pose).
 //
 // Profiles:
-//   expert  one consistent grasp per object, the one an expert knows works:
-//           chosen once per object among top-down over the centre closing
-//           across the narrow side (sim::top_down_grasp_for; towards the
-//           centre of mass on off-centre objects), top-down off-centre by
-//           ±30 % of the half length, and side grasps of the sturdy root part
-//           at 30 / 50 / 75 % of its height, by trying each on 3 calibration
-//           poses; noise 3 mm / 3°.
+//   expert  consistent grasps, the ones an expert knows work: the best
+//           kind (and, when it also lifts on half the calibration tries, the
+//           second best, alternated over the views) chosen once per object among top-down over the
+//           centre closing across the narrow side (sim::top_down_grasp_for; towards the centre of
+//           mass on off-centre objects), top-down off-centre by ±30 % of the half length, and side
+//           grasps of the sturdy root part at 30 / 50 / 75 % of its height, and top-down on the rim
+//           closing radially (a finger either side of a bowl's wall), by trying each on
+//           `expert_calibration_poses` poses, as planned and displaced as a recognised pose
+//           displaces it; noise 3 mm / 3°.
 //   crowd   novice-like: top-down grasps with offsets up to 35 % of the
 //           half length, yaw noise ±20°, height noise, side grasps at
 //           random heights, and 15 % poor grasps (offsets to 85 %, yaw
@@ -56,12 +58,12 @@ struct GenerateParams {
   // profile), stopping as soon as it has that many. An object the profile
   // rarely lifts (the crowd's dragon) then still gets a model; one the
   // gripper cannot pick up at all (an object wider than the opening both
-  // ways) costs the bounded extra attempts and stays at 0. An expert with no demonstration of the object yet moves
-  // on to the next grasp kind for each extra view (its calibrated kind failed
-  // on every wanted view). 0 .. 500 each; 0 = off.
+  // ways) costs the bounded extra attempts and stays at 0. An expert with no demonstration of the
+  // object yet moves on to the next grasp kind for each extra view (its calibrated kind failed on
+  // every wanted view). 0 .. 500 each; 0 = off.
   int min_per_object = 3;
   int extra_attempts_per_object = 30;
-  int expert_calibration_poses = 3;  // expert: placements per strategy when choosing, 1 .. 10
+  int expert_calibration_poses = 5;  // expert: placements per strategy when choosing, 1 .. 10
   bool head_image = true;
   int jpeg_quality = 75;
   std::string study_name;  // empty: "simulated <profile> (<N> objects)"
@@ -76,6 +78,10 @@ struct GenerateReport {
   std::map<std::string, int> attempts_per_object;  // pickup attempts, extra ones included
   int extra_attempts = 0;                          // attempts spent on fair coverage
   std::map<std::string, int> expert_strategy;      // expert profile: the grasp kind chosen
+  // expert profile: the second kind, alternated with the first over the
+  // views (odd views), for objects whose second-best kind lifted on at
+  // least half the calibration tries; absent otherwise
+  std::map<std::string, int> expert_second_strategy;
   double seconds = 0;
 };
 
@@ -86,8 +92,9 @@ using Progress = std::function<void(int done, int total)>;
 Result<GenerateReport> generate_demonstrations(storage::Store& store, const GenerateParams& params,
                                                const Progress& progress = {});
 
-inline constexpr int kExpertStrategies = 6;
-// "top-down centre", "side 50 %", "side 30 %", "top-down +30 %", "top-down -30 %", "side 75 %"
+inline constexpr int kExpertStrategies = 7;
+// "top-down centre", "side 50 %", "side 30 %", "top-down +30 %", "top-down -30 %", "side 75 %",
+// "top-down rim"
 const char* expert_strategy_name(int strategy);
 
 // The profile's grasp for the placed object (tool frame in base_link),
@@ -98,8 +105,21 @@ Eigen::Isometry3d profile_grasp(DemoProfile profile, const sim::ObjectSpec& spec
                                 std::uint64_t seed, int expert_strategy = 0);
 
 // The expert strategy that lifts the object most often on `poses`
-// calibration placements (ties: the lower index, i.e. top-down first).
+// calibration placements, each tried with the grasp as planned and displaced
+// by 1 cm and up to 5 degrees (the error a recognised pose adds), so a kind
+// that works only when placed exactly loses to a tolerant one. Ties: the
+// earlier kind in the expert's order (top-down centre first; the sturdy part
+// first for objects with delicate parts).
 int choose_expert_strategy(SimGraspTester& tester, const sim::ObjectSpec& spec, std::uint64_t seed,
-                           int poses = 3);
+                           int poses = 5);
+
+// The calibration behind it: kinds tried in the expert's order (stopping
+// once two lifted on every try), ranked by successes, best first.
+struct ExpertCalibration {
+  std::vector<std::pair<int, int>> ranked;  // (kind, successes of `tries`)
+  int tries = 0;                            // 2 per pose: as planned, displaced
+};
+ExpertCalibration calibrate_expert(SimGraspTester& tester, const sim::ObjectSpec& spec,
+                                   std::uint64_t seed, int poses = 5);
 
 }  // namespace grasplab::trials
