@@ -160,7 +160,7 @@ struct EnvironmentWorker::Impl {
   std::uint64_t frames_rendered = 0, clouds_published = 0, loops = 0;
   // the oldest command since the last head frame, and when its turn began
   SteadyClock::time_point oldest_command{}, oldest_command_turn{};
-  std::vector<ResponseTiming> response_timings;  // guarded by snapshot_mutex
+  std::deque<ResponseTiming> response_timings;  // newest 4096; guarded by snapshot_mutex
 
   std::int64_t now_ms() const { return clock->now_ms(); }
 
@@ -553,7 +553,7 @@ struct EnvironmentWorker::Impl {
           t.turn_ms = Ms(render_start - oldest_command_turn).count();
           t.render_ms = Ms(SteadyClock::now() - render_start).count();
           std::lock_guard lock(snapshot_mutex);
-          if (response_timings.size() >= 4096) response_timings.erase(response_timings.begin());
+          if (response_timings.size() >= 4096) response_timings.pop_front();
           response_timings.push_back(t);
         }
         oldest_command = {};
@@ -1064,8 +1064,12 @@ WorkerSnapshot EnvironmentWorker::snapshot() const {
 }
 
 std::vector<ResponseTiming> EnvironmentWorker::take_response_timings() {
-  std::lock_guard lock(impl_->snapshot_mutex);
-  return std::exchange(impl_->response_timings, {});
+  std::deque<ResponseTiming> taken;
+  {
+    std::lock_guard lock(impl_->snapshot_mutex);
+    taken.swap(impl_->response_timings);
+  }
+  return {taken.begin(), taken.end()};
 }
 
 void EnvironmentWorker::drain() {
