@@ -181,8 +181,10 @@ class TableWorld final : public btDiscreteDynamicsWorld {
   }
 };
 
-// N m; a toy truck pushed at 5 cm/s still rolls on for more than 5 cm.
-constexpr double kAxleFrictionTorque = 2e-5;
+// N m, per axle; a toy truck pushed at 5 cm/s still rolls on for more than
+// 5 cm, and one placed with a small kick stops rolling within seconds (at
+// 2e-5 the truck of scene seed 10 rolled 11 cm and stayed awake 15 s).
+constexpr double kAxleFrictionTorque = 1e-4;
 
 }  // namespace
 

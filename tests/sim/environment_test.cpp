@@ -388,6 +388,21 @@ TEST(Environment, ObjectsAtRestOnTheLabsScenesFallAsleep) {
   RecordProperty("awake_with_bullet_islands", awake_with_bullet_islands);
 }
 
+// The lab's later scenes (a live environment's next session draws seed + n)
+// settle too, some more slowly: on seed 10 the truck rolled 11 cm after it
+// was placed and kept all its bodies awake for 15 s with an axle friction of
+// 2e-5 N m; at 1e-4 it stops within the first 6 s. No body stays awake.
+TEST(Environment, LaterScenesOfTheLabFallAsleepToo) {
+  for (std::uint64_t seed = 5; seed <= 12; ++seed) {
+    EnvironmentConfig c;
+    c.seed = seed;
+    Result<std::unique_ptr<Environment>> env = Environment::create(c);
+    ASSERT_TRUE(env.ok()) << env.error().to_string();
+    (*env)->step(12.0);
+    EXPECT_EQ((*env)->awake_object_bodies(), 0) << "seed " << seed;
+  }
+}
+
 }  // namespace
 }  // namespace grasplab::sim
 
