@@ -47,7 +47,7 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   gp.objects = objects({"cup", "ball"});
   gp.views_per_object = 3;
   gp.profile = DemoProfile::kExpert;
-  gp.expert_calibration_poses = 1;  // 6 calibration trials per object, not 18
+  gp.expert_calibration_poses = 1;  // 2 calibration tries per grasp kind, not 10
   gp.now_ms = 1000;
   int calls = 0;
   auto gen = generate_demonstrations(*db.store, gp, [&](int done, int total) {
@@ -75,6 +75,26 @@ TEST(LearningRuns, GeneratedDemonstrationsToTrainedModelInTheDatabase) {
   auto gt = db.store->demonstrations().ground_truth(list->front().id);
   ASSERT_TRUE(gt);
   EXPECT_EQ(gt->object_name, *list->front().label);
+
+  // the cup's two calibrated kinds (top-down over the centre and 30 % along
+  // the long axis, 1.6 cm apart on the cup) alternate over its three views:
+  // the grasps in the cup's frame are centre, off-centre, centre (the 3 mm
+  // noise moves them at most 0.85 cm)
+  ASSERT_TRUE(gen->expert_second_strategy.count("cup"));
+  ASSERT_EQ(gen->per_object["cup"], 3);
+  std::vector<Eigen::Vector3d> in_cup;
+  for (const auto& item : *list) {
+    if (item.label != std::optional<std::string>("cup")) continue;
+    auto truth = db.store->demonstrations().ground_truth(item.id);
+    ASSERT_TRUE(truth);
+    const Eigen::Isometry3d cup_to_base = to_isometry(truth->object_pose);
+    Eigen::Vector3d g = cup_to_base.inverse() * to_isometry(item.gripper_pose).translation();
+    g.z() = 0;
+    in_cup.push_back(g);
+  }
+  ASSERT_EQ(in_cup.size(), 3u);
+  EXPECT_GT((in_cup[1] - in_cup[0]).norm(), 0.009) << "view 2 uses the second kind";
+  EXPECT_LT((in_cup[2] - in_cup[0]).norm(), 0.009) << "view 3 the first again";
 
   BuildModelsParams bp;
   bp.now_ms = 2000;
