@@ -63,16 +63,16 @@ std::vector<std::pair<std::string, Iso>> flat_box_grasps(const PlacedObject& pla
   };
 }
 
-sim::ObjectSpec picture_book() {
+Result<sim::ObjectSpec> picture_book() {
   auto book = object_by_name("book");
-  EXPECT_TRUE(book);
-  auto big = variant_of(*book, "picture_book", "picture book", 1.6, 0);
-  EXPECT_TRUE(big) << big.error().to_string();
-  return *big;
+  if (!book) return book.error();
+  return variant_of(*book, "picture_book", "picture book", 1.6, 0);
 }
 
 TEST(Ungraspable, APictureBookIsWiderThanTheGripperAlongBothHorizontalAxes) {
-  auto why = why_gripper_cannot_hold(picture_book());
+  auto big = picture_book();
+  ASSERT_TRUE(big) << big.error().to_string();
+  auto why = why_gripper_cannot_hold(*big);
   ASSERT_TRUE(why.has_value());
   EXPECT_NE(why->find("24.0 x 12.0 x"), std::string::npos) << *why;
   EXPECT_NE(why->find("9.0 cm opening"), std::string::npos) << *why;
@@ -86,7 +86,9 @@ TEST(Ungraspable, NoGraspLiftsThePictureBookWhileTheSameGraspsLiftTheBoardBookAn
   auto book = object_by_name("book");
   auto phone = object_by_name("phone");
   ASSERT_TRUE(book && phone);
-  SimGraspTester tester({picture_book(), *book, *phone});
+  auto big = picture_book();
+  ASSERT_TRUE(big) << big.error().to_string();
+  SimGraspTester tester({*big, *book, *phone});
   struct Case {
     const char* object;
     double hx, hy, hz;  // half extents of the box, metres
