@@ -9,6 +9,7 @@ add_library(grasplab_trials STATIC
   src/demonstration_generator.cpp
   src/merge_pairs.cpp
   src/learning_runs.cpp
+  src/fresh_scenes.cpp
 )
 target_include_directories(grasplab_trials PUBLIC include)
 target_link_libraries(grasplab_trials

@@ -34,6 +34,7 @@
 #include "grasplab/learning/recognition.hpp"
 #include "grasplab/learning/synthetic.hpp"
 #include "grasplab/storage/store.hpp"
+#include "grasplab/trials/object_sets.hpp"
 
 #include "bench_util.hpp"
 
@@ -185,6 +186,8 @@ Result<std::vector<TruthView>> study_views(storage::Store& store, const std::str
       f.study_id = s.id;
       auto d = load_demonstrations(store, f);
       if (!d) return d.error();
+      // the simulated objects' declared symmetries for the strict truth test
+      for (TruthView& t : d->with_truth) t.symmetry = trials::symmetry_of(t.object);
       return d->with_truth;
     }
   return make_error("not_found", "no study named '" + name + "'", "study");

@@ -87,8 +87,7 @@ int main() {
       metrics.push_back(ms(t2, t3));
       total.push_back(ms(t1, t3));
       ++pairs;
-      const Eigen::Isometry3d truth = pb * pt.inverse();
-      if (merge_matches_truth(*b, *t, r->target_to_base, truth)) ++good;
+      if (merge_matches_truth(*t, r->target_to_base, pb, pt, o.symmetry)) ++good;
     }
     std::printf(
         "== pairwise registration (%d pairs, median %.0f points after filtering, yaw +-46 deg)\n",
@@ -102,7 +101,9 @@ int main() {
     std::printf("%-28s %10.2f %10.2f\n", "merge metrics", median(metrics), pct(metrics, 0.9));
     std::printf("%-28s %10.2f %10.2f   (target <= 100 ms median)\n", "pair total (cached features)",
                 median(total), pct(total, 0.9));
-    std::printf("correct vs ground truth (1 cm / 10 deg or on-surface): %d / %d\n\n", good, pairs);
+    std::printf(
+        "correct vs ground truth (strict: 1 cm / 10 deg up to declared symmetry): %d / %d\n\n",
+        good, pairs);
   }
 
   // 2. model construction, 10 objects x 10 views

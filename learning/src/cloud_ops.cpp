@@ -119,4 +119,11 @@ double exact_diameter(const Eigen::Matrix3Xf& xyz) {
   return std::sqrt(best2);
 }
 
+double lowest_moved_z(const Eigen::Matrix3Xf& xyz, const Eigen::Isometry3d& x) {
+  if (xyz.cols() == 0) return 0;
+  // z of R p + t is the third row of R dotted with p, plus t.z
+  const Eigen::RowVector3f rz = x.linear().row(2).cast<float>();
+  return static_cast<double>((rz * xyz).minCoeff()) + x.translation().z();
+}
+
 }  // namespace grasplab::learning::detail

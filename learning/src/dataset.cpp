@@ -52,7 +52,7 @@ Result<LoadedDemonstrations> load_demonstrations(storage::Store& store, const Lo
       v.grasps = {to_isometry(s.gripper_pose)};
       auto gt = store.demonstrations().ground_truth(s.id);
       if (gt.ok()) {
-        out.with_truth.push_back({v, to_isometry(gt->object_pose)});
+        out.with_truth.push_back({v, to_isometry(gt->object_pose), gt->object_name, {}});
       } else if (gt.error().code != "not_found") {
         return gt.error();
       }

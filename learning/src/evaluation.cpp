@@ -55,10 +55,12 @@ std::map<std::string, std::vector<const View*>> by_label(const std::vector<View>
 Result<double> train_and_test(const std::vector<View>& train, const std::vector<View>& test,
                               const MergeDecision& decide, const RecognitionEvalParams& p,
                               ConfusionMatrix* cm) {
-  auto models = build_models(train, decide, p.build);
-  if (!models.ok()) return models.error();
+  auto built = build_models(train, decide, p.build);
+  if (!built.ok()) return built.error();
+  // views that merge with nothing else of their label stay out (mislabels)
+  SplitModels models = split_outlier_models(std::move(built.value()));
   Recognizer rec(p.recognition);
-  for (auto& m : *models)
+  for (auto& m : models.kept)
     if (auto s = rec.add_model(std::move(m)); !s) return s.error();
   int right = 0, total = 0;
   for (const auto& v : test) {
@@ -189,9 +191,10 @@ Result<std::vector<LabelledPair>> label_pairs_from_truth(const std::vector<Truth
     lp.base_view = views[i].view.id;
     lp.target_view = views[j].view.id;
     lp.metrics = compute_merge_metrics(prepared[i], prepared[j], reg->target_to_base, params.delta);
-    const Eigen::Isometry3d truth = views[i].object_to_base * views[j].object_to_base.inverse();
-    lp.correct =
-        reg->ok && merge_matches_truth(prepared[i], prepared[j], reg->target_to_base, truth, tol);
+    // a pair of two different objects (a mislabel) is never a correct merge
+    lp.correct = reg->ok && views[i].object == views[j].object &&
+                 merge_matches_truth(prepared[j], reg->target_to_base, views[i].object_to_base,
+                                     views[j].object_to_base, views[j].symmetry, tol);
     out.push_back(lp);
   }
   return out;
@@ -289,6 +292,8 @@ Result<std::string> write_report(const ReportData& d, const std::string& dir) {
   md << "# " << d.title << "\n\n";
   for (const auto& [k, v] : d.notes) md << "- **" << k << "**: " << v << "\n";
   if (!d.notes.empty()) md << "\n";
+  for (const auto& [heading, body] : d.lead_sections)
+    md << "## " << heading << "\n\n" << body << "\n";
   if (d.classifier) {
     const auto& c = *d.classifier;
     md << "## Merge classifier (C4.5)\n\n"

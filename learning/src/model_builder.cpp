@@ -32,6 +32,13 @@ struct Graph {
     auto reg = register_clouds(nodes[a].prepared, nodes[b].prepared, params.registration);
     ++stats.registrations;
     if (!reg.ok() || !reg->ok) return;
+    // both nodes rest on the same table (base_link of their views): a merge
+    // that puts target points inside it is physically impossible
+    if (detail::lowest_moved_z(nodes[b].prepared.data().xyz, reg->target_to_base) <
+        nodes[a].prepared.bounds().min().z() - params.max_below_support) {
+      ++stats.implausible;
+      return;
+    }
     const MergeMetrics m = compute_merge_metrics(nodes[a].prepared, nodes[b].prepared,
                                                  reg->target_to_base, params.delta);
     if (!decide(m, *reg)) return;
@@ -187,31 +194,34 @@ Result<std::vector<ObjectModel>> add_views(std::vector<ObjectModel> models,
   return run_graphs(std::move(models), decide, params, stats);
 }
 
-bool merge_matches_truth(const PreparedCloud& base, const PreparedCloud& target,
-                         const Eigen::Isometry3d& estimate, const Eigen::Isometry3d& truth,
-                         const TruthTolerance& tol) {
-  if (!base.valid() || !target.valid()) return false;
-  const Eigen::Vector3d c = target.centroid();
-  const double dt = (estimate * c - truth * c).norm();
-  const double dr = Eigen::AngleAxisd(estimate.linear().transpose() * truth.linear()).angle();
-  if (dt <= tol.max_translation && std::abs(dr) <= tol.max_rotation) return true;
-  // symmetric objects: the estimate may differ from the truth yet put every
-  // point on the true surface (reference = base + truth-moved target)
-  const auto& t = target.data();
-  const auto& b = base.data();
-  Eigen::Matrix3Xf ref(3, b.xyz.cols() + t.xyz.cols());
-  const Eigen::Matrix3Xf moved =
-      (truth.linear().cast<float>() * t.xyz).colwise() + truth.translation().cast<float>();
-  ref << b.xyz, moved;
-  detail::KdIndex idx(ref);
-  const Eigen::Isometry3f est = estimate.cast<float>();
-  double s = 0;
-  for (Eigen::Index i = 0; i < t.xyz.cols(); ++i) {
-    float sq = 0;
-    idx.nearest(est * t.xyz.col(i), &sq);
-    s += std::sqrt(static_cast<double>(sq));
+SplitModels split_outlier_models(std::vector<ObjectModel> models, const OutlierParams& p) {
+  std::map<std::string, std::size_t> views, largest;
+  for (const ObjectModel& m : models) {
+    views[m.label] += m.member_views.size();
+    largest[m.label] = std::max(largest[m.label], m.member_views.size());
   }
-  return s / static_cast<double>(std::max<Eigen::Index>(1, t.xyz.cols())) <= tol.max_point_error;
+  SplitModels out;
+  for (ObjectModel& m : models) {
+    const std::size_t n = m.member_views.size(), total = views[m.label];
+    const bool outlier = total >= p.min_label_views && n < largest[m.label] &&
+                         static_cast<double>(n) < p.min_share * static_cast<double>(total);
+    (outlier ? out.outliers : out.kept).push_back(std::move(m));
+  }
+  return out;
+}
+
+PoseError merge_pose_error(const PreparedCloud& target, const Eigen::Isometry3d& estimate,
+                           const Eigen::Isometry3d& base_object,
+                           const Eigen::Isometry3d& target_object, const ObjectSymmetry& symmetry) {
+  return pair_pose_error(estimate, base_object, target_object, symmetry, target.centroid());
+}
+
+bool merge_matches_truth(const PreparedCloud& target, const Eigen::Isometry3d& estimate,
+                         const Eigen::Isometry3d& base_object,
+                         const Eigen::Isometry3d& target_object, const ObjectSymmetry& symmetry,
+                         const TruthTolerance& tol) {
+  if (!target.valid()) return false;
+  return merge_pose_error(target, estimate, base_object, target_object, symmetry).within(tol);
 }
 
 }  // namespace grasplab::learning

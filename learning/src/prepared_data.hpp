@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,17 @@ struct PreparedCloud::Data {
   double intensity_mean = 0, intensity_std = 0;
   double spread = 0;
   Eigen::Vector3d extent_sorted = Eigen::Vector3d::Zero();
+  // The vertical axis the surface turns about (x, y in the cloud's frame),
+  // where the lines along the horizontal normals meet in the least-squares
+  // sense: a round object's axis (a mug's body, a bowl, a ball's centre),
+  // which partial views' centroids miss by up to a radius. Unset when the
+  // normals do not fix a point (a single flat face).
+  std::optional<Eigen::Vector2d> vertical_axis;
+  // The fine level for the last, precise ICP (PrepareParams::fine_voxel;
+  // empty when 0): the input at the fine voxel, without the points the
+  // coarse level's outlier filter dropped, with normals.
+  Eigen::Matrix3Xf fine_xyz, fine_normals;
+  detail::KdIndex fine_index;
   PrepareTimes times;
 };
 
@@ -45,6 +57,9 @@ void voxel_downsample(const Eigen::Matrix3Xf& xyz, const Eigen::Matrix3Xf& rgb, 
 // exceeds that bound can be an endpoint; those are compared pairwise. Exact
 // for every input; worst case quadratic in the surviving points only.
 double exact_diameter(const Eigen::Matrix3Xf& xyz);
+
+// Lowest z (m, in the frame x maps into) of the points `xyz` moved by x.
+double lowest_moved_z(const Eigen::Matrix3Xf& xyz, const Eigen::Isometry3d& x);
 
 }  // namespace detail
 }  // namespace grasplab::learning

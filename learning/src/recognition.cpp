@@ -69,6 +69,22 @@ Eigen::Isometry3d best_yaw_turn(const PreparedCloud::Data& query, const Prepared
   return best_x;
 }
 
+// RecognitionParams' physical checks of a model placed in the scene.
+bool plausible(const RecognitionParams& p, const PreparedCloud& q, const ObjectModel& m,
+               const Eigen::Isometry3d& model_to_scene) {
+  if (!p.reject_implausible) return true;
+  const PreparedCloud::Data& md = m.prepared.data();
+  if (detail::lowest_moved_z(md.xyz, model_to_scene) < q.bounds().min().z() - p.max_below_support)
+    return false;
+  if (p.workspace && !p.workspace->contains(model_to_scene * md.centroid)) return false;
+  // the scene's up in the model frame against the ups of the member views
+  const Eigen::Vector3d up = model_to_scene.linear().transpose() * Eigen::Vector3d::UnitZ();
+  if (m.view_to_model.empty()) return up.z() >= std::cos(p.max_tilt);
+  for (const Eigen::Isometry3d& v : m.view_to_model)
+    if ((v.linear() * Eigen::Vector3d::UnitZ()).dot(up) >= std::cos(p.max_tilt)) return true;
+  return false;
+}
+
 std::int64_t cell_key(int x, int y, int z) {
   return (static_cast<std::int64_t>(x) << 42) ^ (static_cast<std::int64_t>(y) << 21) ^ z;
 }
@@ -199,6 +215,10 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
       }
       best.ms_metrics +=
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      if (!plausible(p, q, m, x)) {
+        ++best.implausible;
+        continue;
+      }
       if (err < best_err) {
         best_err = err;
         best_i = i;

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <unordered_map>
 
@@ -45,6 +46,9 @@ Status validate_prepare(const PrepareParams& p) {
                       "outlier_neighbours");
   if (!std::isfinite(p.colour_weight) || p.colour_weight < 0)
     return make_error("invalid_argument", "colour_weight must be >= 0", "colour_weight");
+  if (p.fine_voxel != 0)
+    if (auto s = check_positive(p.fine_voxel, 0.0005, 0.05, "fine_voxel"); !s) return s;
+  if (auto s = check_positive(p.fine_normal_radius, 0.001, 0.5, "fine_normal_radius"); !s) return s;
   return ok_status();
 }
 
@@ -73,6 +77,26 @@ std::vector<int> inliers_by_statistics(const Eigen::Matrix3Xf& xyz, int k, doubl
   for (std::size_t i = 0; i < mean_d.size(); ++i)
     if (mean_d[i] <= m + std_mul * sd) keep.push_back(static_cast<int>(i));
   return keep;
+}
+
+// The fine level (prepared_data.hpp): the input at params.fine_voxel, only
+// where the coarse level kept a point within 1.5 coarse voxels (so the
+// coarse outlier filter's verdict carries over), with PCA normals.
+void build_fine_level(const Eigen::Matrix3Xf& xyz, const Eigen::Matrix3Xf& rgb,
+                      const PrepareParams& params, PreparedCloud::Data* d) {
+  Eigen::Matrix3Xf fx, fc;
+  detail::voxel_downsample(xyz, rgb, static_cast<float>(params.fine_voxel), &fx, &fc);
+  const auto keep_r = static_cast<float>(1.5 * params.voxel_size);
+  std::vector<Eigen::Index> kept;
+  float sq = 0;
+  for (Eigen::Index i = 0; i < fx.cols(); ++i)
+    if (d->index.nearest_within(fx.col(i), keep_r * keep_r, &sq) >= 0) kept.push_back(i);
+  d->fine_xyz.resize(3, static_cast<Eigen::Index>(kept.size()));
+  for (std::size_t k = 0; k < kept.size(); ++k)
+    d->fine_xyz.col(static_cast<Eigen::Index>(k)) = fx.col(kept[k]);
+  d->fine_index = detail::KdIndex(d->fine_xyz);
+  d->fine_normals = detail::estimate_normals(d->fine_xyz, d->fine_index,
+                                             static_cast<float>(params.fine_normal_radius));
 }
 
 }  // namespace
@@ -200,6 +224,7 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
   t0 = Clock::now();
   d->index = detail::KdIndex(d->xyz);
   d->normals = detail::estimate_normals(d->xyz, d->index, static_cast<float>(params.normal_radius));
+  if (params.fine_voxel > 0) build_fine_level(xyz, rgb, params, d.get());
   d->times.normals = ms_since(t0);
   t0 = Clock::now();
 
@@ -277,6 +302,27 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
   Eigen::Vector3d ext = proj.rowwise().maxCoeff() - proj.rowwise().minCoeff();
   std::sort(ext.data(), ext.data() + 3, std::greater<>());
   d->extent_sorted = ext;
+  {
+    Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+    int used = 0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Eigen::Vector2d nh = d->normals.col(i).head<2>().cast<double>();
+      if (nh.norm() < 0.7) continue;
+      const Eigen::Vector2d u = nh.normalized();
+      const Eigen::Matrix2d perp = Eigen::Matrix2d::Identity() - u * u.transpose();
+      a += perp;
+      rhs += perp * d->xyz.col(i).head<2>().cast<double>();
+      ++used;
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es2(a);
+    if (used >= 10 && es2.eigenvalues()(0) > 0.15 * used) {
+      const Eigen::Vector2d axis = a.ldlt().solve(rhs);
+      // an axis far outside the object is a flat face's artefact
+      if (axis.allFinite() && (axis - d->centroid.head<2>()).norm() < d->spread)
+        d->vertical_axis = axis;
+    }
+  }
   d->times.attributes = ms_since(t0);
   return PreparedCloud(std::move(d));
 }
@@ -474,26 +520,57 @@ std::vector<Hypothesis> ransac(const PreparedCloud::Data& base, const PreparedCl
 
 constexpr double kPointWeight = 0.02;
 
-// Point-to-plane ICP, restricted to yaw + translation when four_dof.
-// Runs at most `iterations` (default p.icp_iterations) iterations; with
-// `score_result` false the fitness is left at 0 (a coarse stage).
-RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Data& target,
-                       Eigen::Isometry3d x, bool four_dof, const RegistrationParams& p,
-                       int iterations = -1, bool score_result = true) {
+// One level of a prepared cloud for ICP: the coarse level (the prepared
+// points) or the fine level.
+struct Level {
+  const Eigen::Matrix3Xf& xyz;
+  const Eigen::Matrix3Xf& normals;
+  const detail::KdIndex& index;
+};
+Level coarse_level(const PreparedCloud::Data& d) {
+  return {d.xyz, d.normals, d.index};
+}
+Level fine_level(const PreparedCloud::Data& d) {
+  return {d.fine_xyz, d.fine_normals, d.fine_index};
+}
+
+struct IcpSettings {
+  bool four_dof = true;
+  int iterations = 30;
+  double max_distance = 0.012;  // m
+  double tolerance = 1e-5;
+};
+
+// Point-to-plane ICP (with a weak point-to-point term), yaw + translation
+// only when four_dof. Rotations are linearised about the moved
+// target centroid `tc` (target frame).
+RegistrationResult icp_levels(const Level& base, const Level& target, const Eigen::Vector3d& tc,
+                              Eigen::Isometry3d x, const IcpSettings& s) {
   RegistrationResult res;
   res.reason = StopReason::kMaxIterations;
-  const float max2 = static_cast<float>(p.icp_max_distance * p.icp_max_distance);
-  const int dof = four_dof ? 4 : 6;
-  if (iterations < 0) iterations = p.icp_iterations;
-  for (int it = 0; it < iterations; ++it) {
+  const float max2 = static_cast<float>(s.max_distance * s.max_distance);
+  const int dof = s.four_dof ? 4 : 6;
+  using Row = Eigen::Matrix<double, 6, 1>;
+  // the Jacobian row of a residual whose gradient in the moved point is g
+  auto row = [&](const Eigen::Vector3d& qd, const Eigen::Vector3d& g) {
+    Row j;
+    if (s.four_dof) {
+      j << g.dot(Eigen::Vector3d(-qd.y(), qd.x(), 0.0)), g.x(), g.y(), g.z(), 0, 0;
+    } else {
+      j.head<3>() = qd.cross(g);
+      j.tail<3>() = g;
+    }
+    return j;
+  };
+  for (int it = 0; it < s.iterations; ++it) {
     Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();
+    Row atb = Row::Zero();
     int pairs = 0;
     const Eigen::Matrix3f r = x.linear().cast<float>();
     const Eigen::Vector3f t = x.translation().cast<float>();
     // rotations are linearised about the moved target's centroid, which
     // keeps the system well conditioned far from the frame origin
-    const Eigen::Vector3d c = x * target.centroid;
+    const Eigen::Vector3d c = x * tc;
     for (Eigen::Index i = 0; i < target.xyz.cols(); ++i) {
       const Eigen::Vector3f q = r * target.xyz.col(i) + t;
       float sq = 0;
@@ -501,29 +578,14 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
       if (j < 0) continue;
       const Eigen::Vector3d qd = q.cast<double>() - c;
       const Eigen::Vector3d nb = base.normals.col(j).cast<double>();
-      const double res_i = nb.dot(q.cast<double>() - base.xyz.col(j).cast<double>());
-      Eigen::Matrix<double, 6, 1> jr;
-      if (four_dof) {
-        jr << nb.dot(Eigen::Vector3d(-qd.y(), qd.x(), 0.0)), nb.x(), nb.y(), nb.z(), 0, 0;
-      } else {
-        jr.head<3>() = qd.cross(nb);
-        jr.tail<3>() = nb;
-      }
+      const Eigen::Vector3d e = q.cast<double>() - base.xyz.col(j).cast<double>();
+      const Row jr = row(qd, nb);
       ata += jr * jr.transpose();
-      atb -= jr * res_i;
+      atb -= jr * nb.dot(e);
       // a weak point-to-point term holds the cloud where planes alone let
       // it slide (flat objects, single faces)
-      const Eigen::Vector3d e = q.cast<double>() - base.xyz.col(j).cast<double>();
       for (int a = 0; a < 3; ++a) {
-        Eigen::Matrix<double, 6, 1> jp = Eigen::Matrix<double, 6, 1>::Zero();
-        Eigen::Vector3d unit = Eigen::Vector3d::Zero();
-        unit[a] = 1;
-        if (four_dof) {
-          jp << Eigen::Vector3d(-qd.y(), qd.x(), 0.0)[a], unit.x(), unit.y(), unit.z(), 0, 0;
-        } else {
-          jp.head<3>() = qd.cross(unit);
-          jp.tail<3>() = unit;
-        }
+        const Row jp = row(qd, Eigen::Vector3d::Unit(a));
         ata += kPointWeight * jp * jp.transpose();
         atb -= kPointWeight * jp * e[a];
       }
@@ -537,8 +599,8 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
     // Levenberg-style damping: directions the pairs do not constrain
     // (sliding along a plane) stay put instead of running away
     const double damp = 1e-4 * std::max(1e-12, ata.trace() / dof);
-    Eigen::Matrix<double, 6, 1> delta = Eigen::Matrix<double, 6, 1>::Zero();
-    if (four_dof) {
+    Row delta = Row::Zero();
+    if (s.four_dof) {
       Eigen::Matrix4d a = ata.topLeftCorner<4, 4>() + damp * Eigen::Matrix4d::Identity();
       delta.head<4>() = a.ldlt().solve(atb.head<4>());
     } else {
@@ -552,7 +614,7 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
     Eigen::Matrix3d rot = Eigen::Matrix3d::Identity();
     Eigen::Vector3d tr = Eigen::Vector3d::Zero();
     double rot_norm = 0;
-    if (four_dof) {
+    if (s.four_dof) {
       rot = Eigen::AngleAxisd(delta(0), Eigen::Vector3d::UnitZ()).toRotationMatrix();
       tr = delta.segment<3>(1);
       rot_norm = std::abs(delta(0));
@@ -567,7 +629,7 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
     step.linear() = rot;
     step.translation() = c - rot * c + tr;
     x = step * x;
-    if (rot_norm + tr.norm() < p.icp_tolerance) {
+    if (rot_norm + tr.norm() < s.tolerance) {
       res.reason = StopReason::kConverged;
       break;
     }
@@ -576,9 +638,53 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
   Eigen::Quaterniond qn(x.linear());
   x.linear() = qn.normalized().toRotationMatrix();
   res.target_to_base = x;
-  if (score_result) score(base, target, x, p.fitness_distance, &res.fitness, &res.inlier_rmse);
   res.ok = res.reason == StopReason::kConverged || res.reason == StopReason::kMaxIterations;
   return res;
+}
+
+// ICP on the coarse levels with the registration's settings. Runs at most
+// `iterations` (default p.icp_iterations) iterations; with `score_result`
+// false the fitness is left at 0 (a coarse stage).
+RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Data& target,
+                       Eigen::Isometry3d x, bool four_dof, const RegistrationParams& p,
+                       int iterations = -1, bool score_result = true) {
+  IcpSettings s;
+  s.four_dof = four_dof;
+  s.iterations = iterations < 0 ? p.icp_iterations : iterations;
+  s.max_distance = p.icp_max_distance;
+  s.tolerance = p.icp_tolerance;
+  RegistrationResult res =
+      icp_levels(coarse_level(base), coarse_level(target), target.centroid, x, s);
+  if (score_result)
+    score(base, target, res.target_to_base, p.fitness_distance, &res.fitness, &res.inlier_rmse);
+  return res;
+}
+
+// The final precise ICP on the fine levels (point-to-plane), two passes at
+// fine_icp_max_distance and half of it. Keeps the
+// coarse result when a level is missing or the fine ICP fails.
+void refine_fine(const PreparedCloud::Data& base, const PreparedCloud::Data& target, bool four_dof,
+                 const RegistrationParams& p, RegistrationResult* best) {
+  if (p.fine_icp_iterations <= 0 || base.fine_xyz.cols() < 12 || target.fine_xyz.cols() < 12)
+    return;
+  IcpSettings s;
+  s.four_dof = four_dof;
+  s.iterations = p.fine_icp_iterations;
+  s.tolerance = p.icp_tolerance * 0.1;
+  Eigen::Isometry3d x = best->target_to_base;
+  for (double d : {p.fine_icp_max_distance, 0.5 * p.fine_icp_max_distance}) {
+    s.max_distance = d;
+    const RegistrationResult r =
+        icp_levels(fine_level(base), fine_level(target), target.centroid, x, s);
+    if (!r.ok) return;
+    x = r.target_to_base;
+  }
+  // a fine result that moved far from the coarse one is not a refinement
+  const Eigen::Isometry3d d = best->target_to_base.inverse() * x;
+  if (d.translation().norm() > p.icp_max_distance || Eigen::AngleAxisd(d.linear()).angle() > 0.1)
+    return;
+  best->target_to_base = x;
+  score(base, target, x, p.fitness_distance, &best->fitness, &best->inlier_rmse);
 }
 
 Status validate_registration(const PreparedCloud& base, const PreparedCloud& target,
@@ -607,21 +713,29 @@ Status validate_registration(const PreparedCloud& base, const PreparedCloud& tar
   return ok_status();
 }
 
-// A rotationally symmetric object (ball, can, bowl) fits its shape at any
-// turn about the vertical; only colour tells the turns apart, and ICP cannot
-// (it sees shape). When the shape fits (fitness >= 0.7) and the colours
-// present agree (mean colours within 40) but fewer than 80 % of the fitting
-// points agree in colour, the target is turned about the vertical axis
-// through its moved centroid (9 degree steps, then 3 around the best, target
-// keypoints scored in shape and colour); the best turn is refined by ICP and
-// replaces the result if it explains more target points in shape and colour.
-void yaw_sweep_by_colour(const PreparedCloud::Data& b, const PreparedCloud::Data& t,
-                         const RegistrationParams& p, RegistrationResult* best) {
+// Turns about the vertical that the descriptors miss: an object that is
+// nearly round (a mug whose handle is a few points in a hundred, a bowl, a
+// can, a ball) fits its shape at many turns, and RANSAC's hypotheses are
+// dominated by the round part; a striped ball's turns differ only in colour.
+// When the shape fits (fitness >= 0.7) and the colours present agree (mean
+// colours within 40), the target is turned about the vertical axis through
+// its moved centroid (9 degree steps, then 3 around the two best turns at
+// least 30 degrees apart), target keypoints scored by the share near a base
+// point of similar colour at half the RANSAC inlier distance (tight enough
+// that a handle off by a few centimetres counts); the two best turns are
+// refined by ICP and one replaces the result if it explains more target
+// points in shape and colour.
+void yaw_sweep(const PreparedCloud::Data& b, const PreparedCloud::Data& t,
+               const RegistrationParams& p, RegistrationResult* best) {
   if (best->fitness < 0.7 || (b.colour_mean - t.colour_mean).norm() > 40.0) return;
   double sc = 0, rm = 0;
   score(b, t, best->target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
-  if (sc >= 0.8 * best->fitness) return;
-  const Eigen::Vector3d c = best->target_to_base * t.centroid;
+  if (sc >= 0.8 * best->fitness) return;  // the colours agree where the shape does
+  // about the base's axis of revolution when it has one near the moved
+  // target, else about the moved target's centroid
+  Eigen::Vector3d c = best->target_to_base * t.centroid;
+  if (b.vertical_axis && (*b.vertical_axis - c.head<2>()).norm() < 0.05)
+    c.head<2>() = *b.vertical_axis;
   auto turned = [&](double yaw) {
     Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
     turn.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).matrix();
@@ -629,26 +743,99 @@ void yaw_sweep_by_colour(const PreparedCloud::Data& b, const PreparedCloud::Data
     return turn * best->target_to_base;
   };
   constexpr double kStep = 3.14159265358979 / 60;  // 3 degrees
-  double top = -1, top_yaw = 0, f = 0;
+  const double d = 0.5 * p.ransac_inlier_distance;
+  std::vector<std::pair<double, double>> coarse;  // (score, yaw)
+  double f = 0;
   for (int k = 1; k < 40; ++k) {
-    score(b, t, turned(3 * k * kStep), p.ransac_inlier_distance, &f, &rm, true, p.colour_tolerance);
-    if (f > top) top = f, top_yaw = 3 * k * kStep;
+    score(b, t, turned(3 * k * kStep), d, &f, &rm, true, p.colour_tolerance);
+    coarse.emplace_back(f, 3 * k * kStep);
   }
-  const double coarse_yaw = top_yaw;
-  for (int k = -2; k <= 2; ++k) {
-    if (k == 0) continue;
-    score(b, t, turned(coarse_yaw + k * kStep), p.ransac_inlier_distance, &f, &rm, true,
-          p.colour_tolerance);
-    if (f > top) top = f, top_yaw = coarse_yaw + k * kStep;
+  std::sort(coarse.begin(), coarse.end(), std::greater<>());
+  std::vector<double> seeds;
+  for (const auto& [fs, yaw] : coarse) {
+    bool apart = true;
+    for (double y : seeds)
+      if (std::abs(std::remainder(y - yaw, 2 * 3.14159265358979)) < 10 * kStep) apart = false;
+    if (apart) seeds.push_back(yaw);
+    if (seeds.size() == 2) break;
   }
-  RegistrationResult r = icp(b, t, turned(top_yaw), true, p);
+  for (double s0 : seeds) {
+    double top = -1, top_yaw = s0;
+    for (int k = -2; k <= 2; ++k) {
+      score(b, t, turned(s0 + k * kStep), d, &f, &rm, true, p.colour_tolerance);
+      if (f > top) top = f, top_yaw = s0 + k * kStep;
+    }
+    RegistrationResult r = icp(b, t, turned(top_yaw), true, p);
+    if (!r.ok) continue;
+    double rsc = 0;
+    score(b, t, r.target_to_base, p.fitness_distance, &rsc, &rm, false, p.colour_tolerance);
+    if (rsc > sc) {
+      r.ransac_inliers = best->ransac_inliers;
+      *best = r;
+      sc = rsc;
+    }
+  }
+}
+
+// Shape alone cannot tell a box-like object from its half-turns (a truck end
+// for end, a book with its spine and page ends swapped): the best result is
+// turned by 180 degrees about the vertical through the moved target's
+// centroid (6-DOF: also about the moved target's principal axes), each turn
+// refined by the coarse ICP stage and scored by the share of target points
+// near a base point of similar colour; a turn that explains clearly more
+// (2 points in 100) is refined to the end and replaces the result if it
+// still does. A truly symmetric object scores alike both ways and keeps its
+// result.
+void test_half_turns(const PreparedCloud::Data& b, const PreparedCloud::Data& t, bool six_dof,
+                     const RegistrationParams& p, RegistrationResult* best) {
+  double sc0 = 0, rm = 0;
+  score(b, t, best->target_to_base, p.fitness_distance, &sc0, &rm, false, p.colour_tolerance);
+  const Eigen::Vector3d c = best->target_to_base * t.centroid;
+  // the turn's pivot: a partial view's centroid is off the object's centre,
+  // and a half-turn about it lands the target centimetres away, beyond the
+  // ICP's reach; so the vertical turn is also tried about the base's centroid
+  // and the centre of the base's bounding box (horizontally)
+  std::vector<Eigen::Vector3d> pivots = {
+      c, Eigen::Vector3d(b.centroid.x(), b.centroid.y(), c.z()),
+      Eigen::Vector3d(b.bounds.center().x(), b.bounds.center().y(), c.z())};
+  std::vector<Eigen::Vector3d> axes = {Eigen::Vector3d::UnitZ()};
+  if (six_dof) {
+    const Eigen::Matrix3Xd moved =
+        (best->target_to_base.linear() * t.xyz.cast<double>()).colwise() +
+        best->target_to_base.translation();
+    const Eigen::Matrix3Xd centred = moved.colwise() - c;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(centred * centred.transpose());
+    for (int k = 0; k < 3; ++k) axes.push_back(es.eigenvectors().col(k));
+  }
+  const int coarse =
+      std::max(1, std::min(p.icp_coarse_iterations > 0 ? p.icp_coarse_iterations : p.icp_iterations,
+                           p.icp_iterations));
+  double top = sc0 + 0.02;
+  std::optional<Eigen::Isometry3d> winner;
+  for (std::size_t k = 0; k < axes.size(); ++k) {
+    // the vertical axis (k = 0) about each pivot, the others about c
+    for (std::size_t j = 0; j < (k == 0 ? pivots.size() : 1); ++j) {
+      const Eigen::Vector3d& o = k == 0 ? pivots[j] : c;
+      Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+      turn.linear() = Eigen::AngleAxisd(3.14159265358979323846, axes[k].normalized()).matrix();
+      turn.translation() = o - turn.linear() * o;
+      const RegistrationResult r =
+          icp(b, t, turn * best->target_to_base, !six_dof, p, coarse, false);
+      if (!r.ok) continue;
+      double sc = 0;
+      score(b, t, r.target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
+      if (sc > top) top = sc, winner = r.target_to_base;
+    }
+  }
+  if (!winner) return;
+  RegistrationResult r = icp(b, t, *winner, !six_dof, p, p.icp_iterations - coarse);
   if (!r.ok) return;
-  double rsc = 0;
-  score(b, t, r.target_to_base, p.fitness_distance, &rsc, &rm, false, p.colour_tolerance);
-  if (rsc > sc) {
-    r.ransac_inliers = best->ransac_inliers;
-    *best = r;
-  }
+  double sc = 0;
+  score(b, t, r.target_to_base, p.fitness_distance, &sc, &rm, false, p.colour_tolerance);
+  if (sc <= sc0) return;
+  r.iterations += best->iterations;
+  r.ransac_inliers = best->ransac_inliers;
+  *best = r;
 }
 
 RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Data& t,
@@ -723,7 +910,9 @@ RegistrationResult search(const PreparedCloud::Data& b, const PreparedCloud::Dat
     best.ransac_inliers = inliers;
   }
   if (!six_dof && best.ok && p.colour_tolerance > 0 && p.colour_yaw_sweep)
-    yaw_sweep_by_colour(b, t, p, &best);
+    yaw_sweep(b, t, p, &best);
+  if (best.ok && p.colour_tolerance > 0 && p.test_half_turns)
+    test_half_turns(b, t, six_dof, p, &best);
   best.ms_icp = ms_since(t0);
   best.ms_ransac = res.ms_ransac;
   best.used_6dof = six_dof;
@@ -758,6 +947,11 @@ Result<RegistrationResult> register_clouds(const PreparedCloud& base, const Prep
       }
     }
   }
+  if (res.ok) {
+    t0 = Clock::now();
+    refine_fine(b, t, !res.used_6dof, params, &res);
+    res.ms_icp += ms_since(t0);
+  }
   res.ms_matching = ms_match;
   return res;
 }
@@ -769,8 +963,9 @@ Result<RegistrationResult> refine_icp(const PreparedCloud& base, const PreparedC
   if (!initial.matrix().allFinite())
     return make_error("invalid_argument", "initial transform is not finite", "initial");
   auto t0 = Clock::now();
-  RegistrationResult r =
-      icp(base.data(), target.data(), initial, params.mode == DofMode::kGravity4Dof, params);
+  const bool four_dof = params.mode == DofMode::kGravity4Dof;
+  RegistrationResult r = icp(base.data(), target.data(), initial, four_dof, params);
+  if (r.ok) refine_fine(base.data(), target.data(), four_dof, params, &r);
   r.ms_icp = ms_since(t0);
   return r;
 }

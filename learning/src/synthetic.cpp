@@ -170,48 +170,60 @@ std::vector<SyntheticObject> default_objects() {
                      {230, 200, 40},
                      {230, 140, 30},
                      {250, 250, 250},
-                     {90, 10, 10}})}});
+                     {90, 10, 10}})},
+               ObjectSymmetry{}});
   o.push_back({"soda_can",
                {cylinder(0.033, 0.12, V(0, 0, 0.06), {30, 60, 200},
-                         {{30, 60, 200}, {180, 180, 190}, {120, 120, 130}})}});
-  o.push_back({"ball", {sphere(0.045, V(0, 0, 0.045), {40, 180, 60})}});
+                         {{30, 60, 200}, {180, 180, 190}, {120, 120, 130}})},
+               ObjectSymmetry{SymmetryKind::kVertical, {0, 0, 0}}});
+  o.push_back({"ball",
+               {sphere(0.045, V(0, 0, 0.045), {40, 180, 60})},
+               ObjectSymmetry{SymmetryKind::kFull, {0, 0, 0.045}}});
   o.push_back({"mug",
                {cylinder(0.04, 0.10, V(0, 0, 0.05), {230, 210, 40}),
-                box(V(0.03, 0.015, 0.06), V(0.052, 0, 0.05), {160, 140, 20})}});
+                box(V(0.03, 0.015, 0.06), V(0.052, 0, 0.05), {160, 140, 20})},
+               ObjectSymmetry{}});
   o.push_back({"bowl",
                {cylinder(0.075, 0.05, V(0, 0, 0.025), {240, 240, 235},
-                         {{240, 240, 235}, {200, 120, 60}, {240, 240, 235}})}});
+                         {{240, 240, 235}, {200, 120, 60}, {240, 240, 235}})},
+               ObjectSymmetry{SymmetryKind::kVertical, {0, 0, 0}}});
   o.push_back({"bracket",
                {box(V(0.14, 0.04, 0.03), V(0, 0, 0.015), {240, 130, 20}),
-                box(V(0.03, 0.04, 0.10), V(0.055, 0, 0.08), {200, 90, 10})}});
+                box(V(0.03, 0.04, 0.10), V(0.055, 0, 0.08), {200, 90, 10})},
+               ObjectSymmetry{}});
   o.push_back({"bottle",
                {cylinder(0.03, 0.16, V(0, 0, 0.08), {130, 40, 170}),
-                cylinder(0.013, 0.05, V(0, 0, 0.185), {230, 230, 230})}});
+                cylinder(0.013, 0.05, V(0, 0, 0.185), {230, 230, 230})},
+               ObjectSymmetry{SymmetryKind::kVertical, {0, 0, 0}}});
   o.push_back({"bone",
                {box(V(0.14, 0.03, 0.03), V(0, 0, 0.02), {150, 100, 60}),
                 sphere(0.022, V(0.075, 0.015, 0.022), {170, 120, 70}),
                 sphere(0.022, V(0.075, -0.015, 0.022), {170, 120, 70}),
                 sphere(0.022, V(-0.075, 0.015, 0.022), {170, 120, 70}),
-                sphere(0.022, V(-0.075, -0.015, 0.022), {170, 120, 70})}});
-  o.push_back({"phone",
-               {box(V(0.145, 0.072, 0.018), V(0, 0, 0.009), {20, 20, 25},
-                    {{60, 60, 70},
-                     {60, 60, 70},
-                     {60, 60, 70},
-                     {60, 60, 70},
-                     {40, 160, 200},
-                     {20, 20, 25}})}});
+                sphere(0.022, V(-0.075, -0.015, 0.022), {170, 120, 70})},
+               ObjectSymmetry{SymmetryKind::kHalfTurn, {0, 0, 0}}});
+  o.push_back(
+      {"phone",
+       {box(
+           V(0.145, 0.072, 0.018), V(0, 0, 0.009), {20, 20, 25},
+           {{60, 60, 70}, {60, 60, 70}, {60, 60, 70}, {60, 60, 70}, {40, 160, 200}, {20, 20, 25}})},
+       ObjectSymmetry{SymmetryKind::kHalfTurn, {0, 0, 0}}});
   o.push_back({"hammer",
                {cylinder(0.013, 0.22, V(0, 0, 0.013), {180, 60, 120}, {}, lie_x),
-                box(V(0.03, 0.09, 0.03), V(0.12, 0, 0.016), {90, 90, 100})}});
+                box(V(0.03, 0.09, 0.03), V(0.12, 0, 0.016), {90, 90, 100})},
+               ObjectSymmetry{}});
   return o;
 }
 
 std::vector<SyntheticObject> unseen_objects() {
   using V = Eigen::Vector3d;
   std::vector<SyntheticObject> o;
-  o.push_back({"teal_cube", {box(V(0.06, 0.06, 0.06), V(0, 0, 0.03), {20, 150, 140})}});
-  o.push_back({"tall_tube", {cylinder(0.02, 0.25, V(0, 0, 0.125), {250, 120, 180})}});
+  o.push_back({"teal_cube",
+               {box(V(0.06, 0.06, 0.06), V(0, 0, 0.03), {20, 150, 140})},
+               ObjectSymmetry{SymmetryKind::kHalfTurn, {0, 0, 0}}});
+  o.push_back({"tall_tube",
+               {cylinder(0.02, 0.25, V(0, 0, 0.125), {250, 120, 180})},
+               ObjectSymmetry{SymmetryKind::kVertical, {0, 0, 0}}});
   return o;
 }
 
@@ -226,6 +238,8 @@ std::vector<SyntheticObject> object_set(std::size_t count, std::uint64_t seed) {
     if (i >= base.size()) {
       o.name += "_v" + std::to_string(i / base.size());
       const double s = scale(rng);
+      o.symmetry.centre = {o.symmetry.centre.x * s, o.symmetry.centre.y * s,
+                           o.symmetry.centre.z * s};
       const Rgb c{static_cast<std::uint8_t>(col(rng)), static_cast<std::uint8_t>(col(rng)),
                   static_cast<std::uint8_t>(col(rng))};
       for (auto& p : o.parts) {

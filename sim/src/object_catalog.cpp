@@ -148,8 +148,9 @@ class PartBuilder {
 };
 
 ObjectSpec make_object(std::string name, std::string label, std::vector<PartSpec> parts,
-                       std::vector<std::string> properties = {}) {
+                       std::vector<std::string> properties = {}, ObjectSymmetry symmetry = {}) {
   ObjectSpec o;
+  o.symmetry = symmetry;
   o.name = std::move(name);
   o.label = std::move(label);
   o.parts = std::move(parts);
@@ -162,7 +163,8 @@ ObjectSpec make_object(std::string name, std::string label, std::vector<PartSpec
 ObjectSpec bowl() {  // cereal bowl, 16 cm across, 6.5 cm tall
   PartBuilder p("bowl", 0.25);
   p.shell(0.045, 0.08, 0.065, 0.006, {200, 45, 40}, 14);
-  return make_object("bowl", "bowl", {p.take()});
+  // one colour, turned about its axis it looks the same
+  return make_object("bowl", "bowl", {p.take()}, {}, {SymmetryKind::kVertical, {0, 0, 0}});
 }
 
 ObjectSpec cup() {  // mug-sized cup, 8 cm across, 10 cm tall, with a handle
@@ -214,7 +216,8 @@ ObjectSpec phone() {  // smartphone 13.8 x 6.7 x 1.2 cm, black screen, silver ba
   PartBuilder p("phone", 0.14);
   const Rgb edge{90, 90, 100}, screen{18, 20, 28}, back{185, 185, 195};
   p.box_faces({0.069, 0.0335, 0.006}, at(0, 0, 0.006), {edge, edge, edge, edge, screen, back}, 0.6);
-  return make_object("phone", "phone", {p.take()});
+  // same edges all round, screen up: a half-turn about z looks the same
+  return make_object("phone", "phone", {p.take()}, {}, {SymmetryKind::kHalfTurn, {0, 0, 0}});
 }
 
 ObjectSpec truck() {  // toy truck with free-spinning wheels, 16 cm long
@@ -259,7 +262,8 @@ ObjectSpec basket() {  // woven basket 26 x 18 x 9 cm, two dividers, arched hand
     w.rotate(Eigen::AngleAxisd(-(am + kPi / 2), V3::UnitY()));
     p.box({len / 2, 0.008, 0.004}, w, dark, 0.9);
   }
-  return make_object("basket", "basket", {p.take()});
+  // walls, dividers and the arch are symmetric under a half-turn about z
+  return make_object("basket", "basket", {p.take()}, {}, {SymmetryKind::kHalfTurn, {0, 0, 0}});
 }
 
 ObjectSpec bone() {  // plastic dog bone, 15 cm long
@@ -268,9 +272,12 @@ ObjectSpec bone() {  // plastic dog bone, 15 cm long
   p.cylinder(0.011, 0.11, at_rot(0, 0, 0.018, V3::UnitY(), kPi / 2), c);
   for (double x : {-0.06, 0.06})
     for (double y : {-0.014, 0.014}) p.sphere(0.018, at(x, y, 0.018), c);
-  return make_object("bone", "bone", {p.take()});
+  // one colour, two identical knuckle ends
+  return make_object("bone", "bone", {p.take()}, {}, {SymmetryKind::kHalfTurn, {0, 0, 0.018}});
 }
 
+// Six meridian stripes of unequal width (4, 3, 3, 4, 3, 3 of 20 segments):
+// no turn maps the ball onto itself in colour, so its symmetry is none.
 ObjectSpec ball() {  // hacky-sack ball, 6 cm across, knitted (grippy)
   PartBuilder p("ball", 0.05);
   p.sphere(0.03, at(0, 0, 0.03), {240, 130, 30}, 1.0, 6, {120, 40, 150});
@@ -285,7 +292,8 @@ ObjectSpec bottle() {  // water bottle: wet, slippery body; ribbed, grippy neck
   p.cylinder(0.035, 0.16, at(0, 0, 0.08), glass, 0.03);
   p.cylinder(0.022, 0.03, at(0, 0, 0.175), glass, 0.03);
   p.cylinder(0.014, 0.06, at(0, 0, 0.22), cap, 1.2);
-  ObjectSpec o = make_object("bottle", "bottle", {p.take()}, {"slippery"});
+  ObjectSpec o = make_object("bottle", "bottle", {p.take()}, {"slippery"},
+                             {SymmetryKind::kVertical, {0, 0, 0}});
   return o;
 }
 
@@ -325,7 +333,8 @@ ObjectSpec flower() {  // potted flower: sturdy pot, blossom breaks when squeeze
   blossom.joint(PartJoint::kRigid, at(0, 0, 0.2));
   blossom.spec().fragile = true;
   blossom.spec().crush_force = 6.0;  // N
-  return make_object("flower", "flower", {potp.take(), blossom.take()}, {"fragile"});
+  return make_object("flower", "flower", {potp.take(), blossom.take()}, {"fragile"},
+                     {SymmetryKind::kVertical, {0, 0, 0}});
 }
 
 }  // namespace

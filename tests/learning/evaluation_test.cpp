@@ -31,6 +31,8 @@ std::vector<TruthView> dataset(int per_object, std::uint64_t seed) {
       tv.view.label = o.name;
       tv.view.cloud = render_view(o, p, vp, rng).cloud;
       tv.object_to_base = p;
+      tv.object = o.name;
+      tv.symmetry = o.symmetry;
       out.push_back(std::move(tv));
     }
   }

@@ -178,22 +178,47 @@ TEST(LearningRuns, ExpertHoldsTheToyByItsBodyNotItsHat) {
   EXPECT_GE(ok, 1);
 }
 
-TEST(LearningRuns, AutoLabellingMarksCorrectMergeCorrectAndWrongOneWrong) {
-  TrialScenes scenes(ten_objects());
-  auto a = scenes.place("book", 11);
-  auto b = scenes.place("book", 12);
-  ASSERT_TRUE(a && b);
+// The strict truth test on simulator views: a turn about the object's own
+// vertical axis (through its frame origin, the bottom centre) is wrong for a truck, a book and the
+// striped ball, whose turned clouds still lie on their own surfaces; it is right for the plain
+// bottle; a half-turn is right for the phone (same edges all round) only; a 13 mm slide along the
+// book is wrong.
+TEST(LearningRuns, TheTruthTestJudgesPosesUpToTheDeclaredSymmetryOnly) {
+  TrialScenes scenes(twenty_nine_objects());
   const learning::BuildParams bp;
-  auto pa = learning::prepare_cloud(a->cloud, bp.prepare);
-  auto pb = learning::prepare_cloud(b->cloud, bp.prepare);
-  ASSERT_TRUE(pa && pb);
-  const Eigen::Isometry3d truth = a->object_to_base * b->object_to_base.inverse();
-  EXPECT_TRUE(learning::merge_matches_truth(*pa, *pb, truth, truth));
-  Eigen::Isometry3d wrong = truth;
-  wrong.linear() =
-      Eigen::AngleAxisd(1.2, Eigen::Vector3d::UnitZ()).toRotationMatrix() * truth.linear();
-  wrong.translation() += Eigen::Vector3d(0.04, -0.03, 0);
-  EXPECT_FALSE(learning::merge_matches_truth(*pa, *pb, wrong, truth));
+  struct Case {
+    const char* object;
+    double yaw;    // rad, about the vertical through the object's origin
+    double slide;  // m, along the object's own x axis
+    bool right;
+  };
+  const Case cases[] = {
+      {"truck", 0, 0, true},        {"truck", M_PI, 0, false},     {"book", M_PI, 0, false},
+      {"book", 0, 0.013, false},    {"ball", 1.0, 0, false},       {"bottle", 1.0, 0, true},
+      {"bottle", 2.5, 0, true},     {"phone", M_PI, 0, true},      {"phone", M_PI / 2, 0, false},
+      {"soup_can", 2.0, 0, true},   {"cereal_box", M_PI, 0, true}, {"cup", 0.35, 0, false},
+      {"truck", 0.12, 0.006, true},
+  };
+  for (const Case& c : cases) {
+    auto a = scenes.place(c.object, 11);
+    auto b = scenes.place(c.object, 12);
+    ASSERT_TRUE(a && b) << c.object;
+    auto pb = learning::prepare_cloud(b->cloud, bp.prepare);
+    ASSERT_TRUE(pb) << c.object;
+    const Eigen::Isometry3d truth = a->object_to_base * b->object_to_base.inverse();
+    // the error, applied in the base view about the object's vertical axis
+    const Eigen::Vector3d centre = a->object_to_base.translation();
+    Eigen::Isometry3d err = Eigen::Isometry3d::Identity();
+    err.linear() = Eigen::AngleAxisd(c.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    err.translation() = centre - err.linear() * centre +
+                        a->object_to_base.linear() * Eigen::Vector3d(c.slide, 0, 0);
+    const Eigen::Isometry3d estimate = err * truth;
+    EXPECT_EQ(learning::merge_matches_truth(*pb, estimate, a->object_to_base, b->object_to_base,
+                                            symmetry_of(c.object)),
+              c.right)
+        << c.object << " turned " << c.yaw << " rad, slid " << c.slide << " m (symmetry "
+        << describe(symmetry_of(c.object)) << ")";
+  }
 }
 
 TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
@@ -243,8 +268,9 @@ TEST(LearningRuns, PairsTreeAndDecisionFromTheDatabase) {
     EXPECT_NEAR(again.overlap, kept->overlap, 0.01) << "pair " << p.id;
     EXPECT_NEAR(again.distance_error, kept->distance_error, 2e-4) << "pair " << p.id;
     if (p.label != storage::MergeLabel::yes) continue;
-    const Eigen::Isometry3d truth = base.object_to_base * target.object_to_base.inverse();
-    EXPECT_TRUE(learning::merge_matches_truth(*pb, *pt, t, truth)) << "pair " << p.id;
+    EXPECT_TRUE(learning::merge_matches_truth(*pt, t, base.object_to_base, target.object_to_base,
+                                              target.symmetry))
+        << "pair " << p.id;
     ++checked_correct;
     const learning::MergeMetrics unmoved =
         learning::compute_merge_metrics(*pb, *pt, Eigen::Isometry3d::Identity(), bp.delta);

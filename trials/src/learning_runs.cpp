@@ -20,6 +20,8 @@
 #include "grasplab/learning/metrics.hpp"
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/storage/store.hpp"
+#include "grasplab/trials/evaluation_seeds.hpp"
+#include "grasplab/trials/fresh_scenes.hpp"
 #include "grasplab/trials/merge_pairs.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
@@ -193,13 +195,23 @@ Result<BuildModelsResult> run_build_models(storage::Store& store, const BuildMod
   if (!models) return fail(models.error());
   if (progress) progress("build models", 1, 1);
   out.skipped = skipped.size();
-  auto ids = learning::store_models(store, *models, run.id(), p.now_ms);
+  // views that merge with nothing else of their label (crowd mislabels)
+  // stay out of the stored models and are reported
+  learning::SplitModels split = learning::split_outlier_models(std::move(models.value()));
+  auto ids = learning::store_models(store, split.kept, run.id(), p.now_ms);
   if (!ids) return fail(ids.error());
   out.model_ids = *ids;
+  Json outliers = Json::array();
+  for (const ObjectModel& m : split.outliers) {
+    outliers.push_back({{"label", m.label}, {"views", m.member_views}});
+    out.outlier_views.insert(out.outlier_views.end(), m.member_views.begin(), m.member_views.end());
+  }
   Json report;
   report["views"] = out.views;
   report["skipped"] = out.skipped;
   report["models"] = out.model_ids;
+  report["outliers"] = outliers;
+  report["implausible_merges"] = out.stats.implausible;
   report["registrations"] = out.stats.registrations;
   report["merges"] = out.stats.merges;
   report["seconds"] = out.stats.seconds;
@@ -683,7 +695,10 @@ Result<std::vector<View>> study_views(storage::Store& store, std::optional<std::
   f.study_id = id;
   auto loaded = learning::load_demonstrations(store, f);
   if (!loaded) return loaded.error();
-  if (truth) *truth = loaded->with_truth;
+  if (truth) {
+    *truth = loaded->with_truth;
+    for (learning::TruthView& t : *truth) t.symmetry = symmetry_of(t.object);
+  }
   return loaded->views;
 }
 
@@ -712,6 +727,14 @@ std::optional<std::int64_t> study_or(storage::Store& store, std::optional<std::i
   return std::nullopt;
 }
 
+struct FreshSet {
+  const char* name;
+  std::optional<std::int64_t> study;
+  std::vector<sim::ObjectSpec> objects;
+  std::size_t per_scene;
+  std::uint64_t seed_offset;
+};
+
 }  // namespace
 
 Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams& p,
@@ -726,6 +749,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     return make_error("invalid_argument", "folds must be 2 .. 20", "folds");
   if (p.threads < 1 || p.threads > 16)
     return make_error("invalid_argument", "threads must be 1 .. 16", "threads");
+  if (p.fresh_scenes < 0 || p.fresh_scenes > 200)
+    return make_error("invalid_argument", "fresh scenes must be 0 .. 200", "fresh_scenes");
   if (p.max_training_trials < 1 || p.max_training_trials > 100000)
     return make_error("invalid_argument", "max training trials must be 1 .. 100000",
                       "max_training_trials");
@@ -748,6 +773,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
           {"hold_seconds", p.tester.hold_seconds},
           {"cloud_stride", p.tester.scene.cloud_stride},
           {"grasps", p.grasps},
+          {"fresh_scenes", p.fresh_scenes},
+          {"seed_set", to_string(p.seed_set)},
           {"every_set_object", p.every_set_object}};
   using Named = std::pair<const char*, std::optional<std::int64_t>>;
   for (const Named& nv :
@@ -805,13 +832,19 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     }
     const auto pos = static_cast<std::size_t>(std::count(c.begin(), c.end(), true));
     rd.notes.push_back({"merge pairs", summary.to_string()});
+    const PairPoseSummary pose = summarise_pair_poses(*pairs, *gt_views, mp.tolerance);
+    out.pair_poses = pose;
+    rd.lead_sections.push_back(
+        {"Pairwise registration: right poses (strict truth test)", pair_pose_table(pose)});
+    out.headline.push_back({"merge pairs with the right pose (strict, same object)",
+                            pct(pose.right_share()) + " of " + std::to_string(pose.pairs)});
     rd.notes.push_back(
         {"merge pair labels",
-         "correct = same object and the recovered transform within " +
+         "correct = same object and the object pose the registration implies within " +
              fixed(mp.tolerance.max_translation * 100, 1) + " cm (at the target centroid) and " +
              fixed(mp.tolerance.max_rotation * 180 / M_PI, 0) +
-             " degrees of the truth, or (symmetric objects) the moved target within " +
-             fixed(mp.tolerance.max_point_error * 1000, 0) + " mm mean of the truth-moved one"});
+             " degrees of the truth, up to the object's declared shape-and-colour symmetry "
+             "only (no on-surface fallback)"});
     if (pos >= 2 && m.size() - pos >= 2) {
       const int folds = std::min<int>(p.folds, static_cast<int>(std::min(pos, m.size() - pos)));
       auto sel = learning::select_merge_classifier(m, c, folds, p.seed);
@@ -878,6 +911,61 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     rd.notes.push_back({"holdout data", "none: run 'grasplab learn generate --objects 29'"});
   }
   rd.holdout = hold ? &*hold : nullptr;
+
+  // the headline recognition figures: fresh scenes the models never saw
+  for (const FreshSet& fs : {FreshSet{"10 objects", crowd, ten_objects(), 10, 900'000},
+                             FreshSet{"29 objects", holdout, twenty_nine_objects(), 9, 950'000}}) {
+    if (!fs.study || p.fresh_scenes <= 0) continue;
+    std::vector<learning::TruthView> truth;
+    auto views = study_views(store, fs.study, &truth);
+    if (!views) return fail(views.error());
+    if (views->size() < 2) continue;
+    if (progress) progress("fresh scenes (" + std::string(fs.name) + ")", 0, 1);
+    learning::BuildParams b;
+    b.seed = p.seed;
+    auto built = learning::build_models(*views, decide, b);
+    if (!built) return fail(built.error());
+    learning::SplitModels split = learning::split_outlier_models(std::move(built.value()));
+    learning::Recognizer rec(lab_recognition_params());
+    for (const ObjectModel& m : split.kept)
+      if (Status st = rec.add_model(m); !st) return fail(st.error());
+    FreshSceneParams fp;
+    fp.objects = fs.objects;
+    fp.scenes = p.fresh_scenes;
+    fp.per_scene = fs.per_scene;
+    fp.seed = seed_base(p.seed_set) + fs.seed_offset + p.seed;
+    auto r = evaluate_fresh_scenes(rec, model_truth(split.kept, truth), fp);
+    if (!r) return fail(r.error());
+    if (progress) progress("fresh scenes (" + std::string(fs.name) + ")", 1, 1);
+    std::vector<double> q = r->query_ms;
+    std::sort(q.begin(), q.end());
+    const auto at = [&](double f) {
+      return q.empty() ? 0.0 : q[std::min(q.size() - 1, static_cast<std::size_t>(f * q.size()))];
+    };
+    std::ostringstream body;
+    body << "Models from the study's " << views->size() << " demonstrations (" << split.kept.size()
+         << " models; " << split.outliers.size()
+         << " outlier models of views that merged with nothing else of their label kept out); "
+         << "queries: every cluster of at least " << fp.min_cluster_points
+         << " points of the live segmentation of " << r->scenes << " new scenes (" << fp.per_scene
+         << " objects on the table, " << to_string(p.seed_set) << " seeds from " << fp.seed
+         << "). Label: the recognised label is the cluster's "
+         << "object's. Pose: the object pose the recognition implies is within "
+         << fixed(fp.tolerance.max_translation * 100, 1) << " cm (at the cluster centroid) and "
+         << fixed(fp.tolerance.max_rotation * 180 / M_PI, 0)
+         << "° of the truth, up to the object's declared symmetry. Query time (CPU of the "
+            "recognising thread): median "
+         << fixed(at(0.5), 1) << " ms, p95 " << fixed(at(0.95), 1) << " ms at " << rec.size()
+         << " models.\n\n"
+         << fresh_scene_table(*r);
+    rd.lead_sections.push_back(
+        {"Recognition on fresh scenes (" + std::string(fs.name) + ")", body.str()});
+    out.headline.push_back({"recognition on fresh scenes, " + std::string(fs.name) + " (label)",
+                            pct(r->label_accuracy()) + " of " + std::to_string(r->clusters)});
+    out.headline.push_back({"recognition on fresh scenes, " + std::string(fs.name) + " (pose)",
+                            pct(r->pose_accuracy())});
+    out.fresh[fs.name] = *r;
+  }
 
   // grasps: crowd vs expert vs the geometric baseline, on worker threads
   std::vector<GraspObjectResult> grasp_results;

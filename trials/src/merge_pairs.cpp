@@ -13,6 +13,7 @@
 #include "grasplab/learning/metrics.hpp"
 #include "grasplab/learning/registration.hpp"
 #include "grasplab/storage/store.hpp"
+#include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::trials {
 namespace {
@@ -56,13 +57,9 @@ Result<std::vector<GroundTruthView>> load_ground_truth_views(storage::Store& sto
   auto loaded = learning::load_demonstrations(store, filter);
   if (!loaded) return loaded.error();
   std::vector<GroundTruthView> out;
-  for (const learning::TruthView& t : loaded->with_truth) {
-    auto gt = store.demonstrations().ground_truth(t.view.id);
-    if (!gt) {
-      if (gt.error().code == "not_found") continue;
-      return gt.error();
-    }
-    out.push_back({t.view, gt->object_name, t.object_to_base});
+  for (learning::TruthView& t : loaded->with_truth) {
+    t.symmetry = symmetry_of(t.object);
+    out.push_back(std::move(t));
   }
   return out;
 }
@@ -159,10 +156,9 @@ Result<std::vector<TruthPair>> label_merge_pairs(const std::vector<GroundTruthVi
                                                    reg->target_to_base, p.build.delta);
       // the true target -> base transform exists only for one object
       if (b.object == t.object) {
-        const Eigen::Isometry3d truth = b.object_to_base * t.object_to_base.inverse();
-        tp.correct =
-            reg->ok && learning::merge_matches_truth(prepared[c.base], prepared[c.target],
-                                                     reg->target_to_base, truth, p.tolerance);
+        tp.error = learning::merge_pose_error(prepared[c.target], reg->target_to_base,
+                                              b.object_to_base, t.object_to_base, t.symmetry);
+        tp.correct = reg->ok && tp.error->within(p.tolerance);
       }
       std::lock_guard<std::mutex> lock(mu);
       ++done;
@@ -188,6 +184,69 @@ Result<std::vector<TruthPair>> label_merge_pairs(const std::vector<GroundTruthVi
     }
   }
   return out;
+}
+
+PairPoseSummary summarise_pair_poses(const std::vector<TruthPair>& pairs,
+                                     const std::vector<GroundTruthView>& views,
+                                     const PoseTolerance& tolerance) {
+  std::map<std::string, ObjectSymmetry> symmetry;
+  for (const GroundTruthView& v : views) symmetry[v.object] = v.symmetry;
+  PairPoseSummary s;
+  for (const TruthPair& tp : pairs) {
+    if (tp.kind != PairKind::kSameLabel || tp.base_object != tp.target_object) continue;
+    PairPoseRow& r = s.per_object[tp.base_object];
+    r.object = tp.base_object;
+    r.symmetry = symmetry[tp.base_object];
+    ++r.pairs;
+    ++s.pairs;
+    if (!tp.registration_ok || !tp.error) {
+      ++r.failed;
+    } else if (tp.error->within(tolerance)) {
+      ++r.right;
+      ++s.right;
+      r.rotation_deg.push_back(tp.error->rotation * 180 / 3.14159265358979323846);
+      r.translation_mm.push_back(tp.error->translation * 1000);
+    } else if (tp.error->rotation > 2.6) {
+      ++r.turned;  // within 31 degrees of a half-turn
+    } else if (tp.error->rotation <= tolerance.max_rotation) {
+      ++r.slid;  // the turn is right, the position is not
+    } else {
+      ++r.other;
+    }
+  }
+  return s;
+}
+
+std::string pair_pose_table(const PairPoseSummary& s) {
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  std::ostringstream o;
+  o.setf(std::ios::fixed);
+  o.precision(1);
+  o << "Every same-object pair registered as Algorithm 1 registers an edge; right = the object "
+       "pose the registration implies within the tolerance of the truth, up to the object's "
+       "declared symmetry (no on-surface fallback). Wrong ones: *turned* = off by more than "
+       "150°, *slid* = the turn right but the position not.\n\n"
+    << "| object | symmetry | pairs | right | median error of the right ones | failed | turned "
+       "| slid | other |\n|---|---|---|---|---|---|---|---|---|\n";
+  std::vector<double> all_r, all_t;
+  for (const auto& [name, r] : s.per_object) {
+    o << "| " << name << " | " << to_string(r.symmetry.kind) << " | " << r.pairs << " | "
+      << (r.pairs ? 100.0 * r.right / r.pairs : 0.0) << " % | ";
+    o.precision(2);
+    o << median(r.rotation_deg) << "° / " << median(r.translation_mm) << " mm";
+    o.precision(1);
+    o << " | " << r.failed << " | " << r.turned << " | " << r.slid << " | " << r.other << " |\n";
+    all_r.insert(all_r.end(), r.rotation_deg.begin(), r.rotation_deg.end());
+    all_t.insert(all_t.end(), r.translation_mm.begin(), r.translation_mm.end());
+  }
+  o << "| **all** | | " << s.pairs << " | **" << 100 * s.right_share() << " %** | ";
+  o.precision(2);
+  o << median(all_r) << "° / " << median(all_t) << " mm | | | | |\n";
+  return o.str();
 }
 
 }  // namespace grasplab::trials

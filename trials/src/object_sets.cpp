@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/sim/mesh_builder.hpp"
@@ -51,6 +52,13 @@ sim::ObjectSpec one_part(const std::string& name, const std::string& label, sim:
   return o;
 }
 
+// A box whose opposite side faces match in colour looks the same after a
+// half-turn about z; otherwise it has no symmetry (faces +x, -x, +y, -y).
+ObjectSymmetry box_symmetry(const std::array<Rgb, 6>& faces) {
+  if (faces[0] == faces[1] && faces[2] == faces[3]) return {SymmetryKind::kHalfTurn, {0, 0, 0}};
+  return {};
+}
+
 // A box resting on its bottom face; faces +x, -x, +y, -y, +z, -z.
 sim::ObjectSpec box_object(const std::string& name, const V3& size, double mass,
                            const std::array<Rgb, 6>& faces, double friction = 0.8) {
@@ -59,7 +67,9 @@ sim::ObjectSpec box_object(const std::string& name, const V3& size, double mass,
   const Iso where = at(0, 0, size.z() / 2);
   sim::append_box_faces(p.visual, size / 2, where, faces);
   p.shapes.push_back(box_shape(size / 2, where, friction));
-  return one_part(name, name, std::move(p));
+  sim::ObjectSpec o = one_part(name, name, std::move(p));
+  o.symmetry = box_symmetry(faces);
+  return o;
 }
 
 // A standing cylinder with a band of a second colour round its middle.
@@ -73,7 +83,10 @@ sim::ObjectSpec can_object(const std::string& name, double radius, double height
   sim::append_cylinder(p.visual, radius * 1.002, band_h, at(0, 0, rest + band_h / 2), band);
   sim::append_cylinder(p.visual, radius, rest, at(0, 0, height - rest / 2), body);
   p.shapes.push_back(cylinder_shape(radius, height, at(0, 0, height / 2), friction));
-  return one_part(name, name, std::move(p));
+  // body and band are both round: any turn about the axis looks the same
+  sim::ObjectSpec o = one_part(name, name, std::move(p));
+  o.symmetry = {SymmetryKind::kVertical, {0, 0, 0}};
+  return o;
 }
 
 sim::ObjectSpec sphere_object(const std::string& name, double radius, double mass, Rgb c,
@@ -144,6 +157,8 @@ Result<sim::ObjectSpec> variant_of(const sim::ObjectSpec& spec, const std::strin
   v.name = name;
   v.label = label;
   const double s = scale;
+  // same symmetry (recolouring permutes every colour alike), centre scaled
+  v.symmetry.centre = {v.symmetry.centre.x * s, v.symmetry.centre.y * s, v.symmetry.centre.z * s};
   for (sim::PartSpec& p : v.parts) {
     p.mass *= s * s * s;
     p.pose_in_object = scale_pose(p.pose_in_object, s);
@@ -206,6 +221,18 @@ std::vector<sim::ObjectSpec> twenty_nine_objects() {
     if (var) v.push_back(std::move(var.value()));
   }
   return v;
+}
+
+ObjectSymmetry symmetry_of(const std::string& name) {
+  // built once: the sets generate meshes, and this is asked once per view
+  static const std::map<std::string, ObjectSymmetry> kByName = [] {
+    std::map<std::string, ObjectSymmetry> m;
+    for (const auto& set : {twenty_nine_objects(), property_objects()})
+      for (const sim::ObjectSpec& o : set) m.emplace(o.name, o.symmetry);
+    return m;
+  }();
+  const auto it = kByName.find(name);
+  return it != kByName.end() ? it->second : ObjectSymmetry{};
 }
 
 Result<sim::ObjectSpec> object_by_name(const std::string& name) {

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "grasplab/core/eigen.hpp"
+#include "grasplab/sim/object_catalog.hpp"
 
 namespace grasplab::trials {
 namespace {
@@ -70,6 +71,18 @@ Result<PlacedObject> TrialScenes::place(const std::string& object, std::uint64_t
   pose.linear() = Eigen::AngleAxisd(yaw(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
                   scene.rest.linear();
   pose.translation() = Eigen::Vector3d(ux(rng), uy(rng), scene.rest.translation().z() + 0.002);
+  // flat objects (a book, a phone) lie on either face, as the lab's scenes
+  // place them (sim::Environment), so the views show front and back
+  const sim::ObjectExtent e = sim::object_extent(*spec(object));
+  const double height = e.max.z - e.min.z;
+  const double flat = std::min(e.max.x - e.min.x, e.max.y - e.min.y);
+  if (params_.either_face && height < 0.35 * flat &&
+      std::uniform_real_distribution<double>(0, 1)(rng) < 0.5) {
+    // a half-turn about the object's x axis through its middle height
+    pose.translation() += pose.linear() * Eigen::Vector3d(0, 0, e.min.z + e.max.z);
+    pose.rotate(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()));
+    pose.translation() += pose.linear() * Eigen::Vector3d(0, -(e.min.y + e.max.y), 0);
+  }
   nlohmann::json state;
   state["version"] = 1;
   state["objects"] = nlohmann::json::array({{{"name", object}, {"pose", pose_json(pose)}}});

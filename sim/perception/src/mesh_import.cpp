@@ -14,6 +14,7 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <system_error>
@@ -363,9 +364,9 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
   auto bad = [&](const std::string& field, const std::string& what) {
     return make_error("invalid_argument", json_file.string() + ": " + field + " " + what, field);
   };
-  static const std::set<std::string> kKnown = {"name",     "label",   "visual",       "collision",
-                                               "scale",    "up_axis", "rotation_rpy", "mass",
-                                               "friction", "color",   "com_offset",   "properties"};
+  static const std::set<std::string> kKnown = {
+      "name", "label",    "visual", "collision",  "scale",      "up_axis", "rotation_rpy",
+      "mass", "friction", "color",  "com_offset", "properties", "symmetry"};
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!kKnown.count(it.key())) return bad(it.key(), "is not a known field");
 
@@ -459,6 +460,33 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
                    "entries must be one of slippery, off_centre_mass, detachable, "
                    "fragile, moving_parts");
       spec.properties.push_back(t.get<std::string>());
+    }
+  }
+
+  if (j.contains("symmetry")) {
+    // "kind" or {"kind": "kind", "centre": [x, y, z]} (object frame, m)
+    const auto& y = j["symmetry"];
+    const nlohmann::json kind = y.is_object() && y.contains("kind") ? y["kind"] : y;
+    std::optional<SymmetryKind> k;
+    if (kind.is_string()) k = parse_symmetry_kind(kind.get<std::string>());
+    if (!k) return bad("symmetry", "must be one of none, vertical, half_turn, full");
+    spec.symmetry.kind = *k;
+    if (y.is_object()) {
+      for (auto it = y.begin(); it != y.end(); ++it)
+        if (it.key() != "kind" && it.key() != "centre")
+          return bad("symmetry." + it.key(), "is not a known field");
+      if (y.contains("centre")) {
+        const auto& c = y["centre"];
+        if (!c.is_array() || c.size() != 3)
+          return bad("symmetry.centre", "must be an array of 3 numbers");
+        double v[3];
+        for (int i = 0; i < 3; ++i)
+          if (Status st =
+                  get_number(c[i], "symmetry.centre[" + std::to_string(i) + "]", -10, 10, v[i]);
+              !st)
+            return st.error();
+        spec.symmetry.centre = {v[0], v[1], v[2]};
+      }
     }
   }
 

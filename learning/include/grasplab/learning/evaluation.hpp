@@ -59,6 +59,8 @@ Result<HoldoutResult> evaluate_holdout_swap(const std::vector<View>& views,
 struct TruthView {
   View view;
   Eigen::Isometry3d object_to_base = Eigen::Isometry3d::Identity();
+  std::string object;       // the simulated object's name (not the possibly wrong label)
+  ObjectSymmetry symmetry;  // of that object (trials fills it from the object's spec)
 };
 struct LabelledPair {
   std::int64_t base_view = 0, target_view = 0;
@@ -97,6 +99,9 @@ struct ReportData {
   std::string grasp_success_text;  // paragraph above the Fig. 14 chart
   std::vector<ReportBars> bar_sections;
   std::vector<std::pair<std::string, std::string>> notes;  // key, value lines
+  // Markdown sections (heading, body) written right after the notes, before
+  // every other section: the fresh-scene and strict pose figures come first
+  std::vector<std::pair<std::string, std::string>> lead_sections;
 };
 
 // SVG heat map of a confusion matrix (row-normalised).

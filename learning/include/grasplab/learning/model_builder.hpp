@@ -14,6 +14,7 @@
 #include <functional>
 #include <vector>
 
+#include "grasplab/core/pose_truth.hpp"
 #include "grasplab/core/result.hpp"
 #include "grasplab/learning/decision_tree.hpp"
 #include "grasplab/learning/metrics.hpp"
@@ -40,12 +41,16 @@ struct BuildParams {
   bool per_label = true;         // one graph per label, else one graph over all views
   std::uint64_t seed = 1;        // random edge choice
   std::int64_t first_model_id = 1;
+  // a candidate merge whose moved target reaches more than this (m) below
+  // the base's lowest point is refused: both rest on the same table
+  double max_below_support = 0.015;
 };
 
 struct BuildStats {
   int registrations = 0;
   int edges_accepted = 0;
   int merges = 0;
+  int implausible = 0;  // registrations refused as physically impossible
   double seconds = 0;
 };
 
@@ -67,20 +72,38 @@ Result<std::vector<ObjectModel>> add_views(std::vector<ObjectModel> models,
                                            BuildStats* stats = nullptr,
                                            std::vector<std::int64_t>* skipped = nullptr);
 
-// Ground-truth label of a registration between two views with known
-// object poses: correct when the recovered transform is within
-// max_translation (m, measured at the target's centroid) and max_rotation
-// (rad) of the truth, or - for symmetric objects - when the target points
-// moved by the estimate lie within max_point_error (m, mean) of the points
-// moved by the truth's nearest neighbours in (base cloud + truth-moved
-// target). Defaults: 1 cm, 10 degrees, 5 mm.
-struct TruthTolerance {
-  double max_translation = 0.01;
-  double max_rotation = 0.1745;
-  double max_point_error = 0.005;
+// Views that do not merge with the rest of their label are the graph's
+// outliers: a crowd mislabel (a book labelled "truck") ends as a small model
+// of its own that would later answer "truck" for books. Per label, a model
+// is an outlier when the label has at least `min_label_views` views and the
+// model holds fewer than `min_share` of them and fewer views than the
+// label's largest model; a label with a single view has no outliers.
+struct OutlierParams {
+  double min_share = 0.25;          // (0, 1]
+  std::size_t min_label_views = 4;  // labels with fewer views keep every model
 };
-bool merge_matches_truth(const PreparedCloud& base, const PreparedCloud& target,
-                         const Eigen::Isometry3d& estimate, const Eigen::Isometry3d& truth,
+struct SplitModels {
+  std::vector<ObjectModel> kept;      // the models recognition and grasping use
+  std::vector<ObjectModel> outliers;  // kept out; reported to the researcher
+};
+SplitModels split_outlier_models(std::vector<ObjectModel> models, const OutlierParams& p = {});
+
+// Ground-truth label of a registration between two views with known object
+// poses: the strict test (core/pose_truth.hpp). The registration `estimate`
+// (target view -> base view) implies the object's pose in the base view,
+// estimate * target_object; it is correct when that pose is within
+// max_translation (m, at the target cloud's centroid) and max_rotation (rad)
+// of base_object up to the object's declared symmetry (shape and colour).
+// No on-surface fallback: a truck turned end for end, a book with spine and
+// page ends swapped or a slid book lies on its own surface and is wrong.
+// Defaults: 1 cm, 10 degrees.
+using TruthTolerance = PoseTolerance;
+PoseError merge_pose_error(const PreparedCloud& target, const Eigen::Isometry3d& estimate,
+                           const Eigen::Isometry3d& base_object,
+                           const Eigen::Isometry3d& target_object, const ObjectSymmetry& symmetry);
+bool merge_matches_truth(const PreparedCloud& target, const Eigen::Isometry3d& estimate,
+                         const Eigen::Isometry3d& base_object,
+                         const Eigen::Isometry3d& target_object, const ObjectSymmetry& symmetry,
                          const TruthTolerance& tol = {});
 
 }  // namespace grasplab::learning

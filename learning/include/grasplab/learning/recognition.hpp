@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,20 @@ struct RecognitionParams {
   double yaw_sweep_colour = 30.0;       // RGB distance
   double yaw_sweep_mean_colour = 40.0;  // RGB distance of the mean colours
   double yaw_sweep_step = 0.0524;       // rad (3 degrees; a coarse pass at 3 x this first)
+  // Physically impossible answers are refused (whatever their error): the
+  // query rests on a table under gravity (base_link z up), so the model
+  // placed in the scene
+  //  - must not reach more than max_below_support (m) below the query's
+  //    lowest point (the table is there: the model would be inside it);
+  //  - must be upright as one of its member views was: the scene's up,
+  //    seen in the model frame, within max_tilt (rad) of the up of a view
+  //    merged into the model (a phone is recognised face down only once a
+  //    face-down view is in its model; a book never floats upside down);
+  //  - must have its centre inside `workspace` (base_link, m) when set.
+  bool reject_implausible = true;
+  double max_below_support = 0.015;
+  double max_tilt = 0.5;
+  std::optional<Eigen::AlignedBox3d> workspace;
   PrepareParams prepare;
   RegistrationParams registration;
 };
@@ -75,6 +90,7 @@ struct Recognition {
   int registrations = 0;           // register_clouds calls (4-DOF pass + 6-DOF pass)
   bool six_dof_pass = false;       // the 6-DOF pass ran (nothing recognised with gravity)
   int yaw_sweeps = 0;              // colour yaw sweeps run (see RecognitionParams)
+  int implausible = 0;             // registered candidates refused as physically impossible
   // Stage timings summed over the registrations (ms, for benchmarks).
   double ms_matching = 0, ms_ransac = 0, ms_icp = 0, ms_metrics = 0;
 };

@@ -31,7 +31,11 @@ struct PrepareParams {
   double keypoint_spacing = 0.012;  // uniform keypoints: one per cell of this size
   double feature_radius = 0.035;    // FPFH + colour descriptor neighbourhood
   double colour_weight = 60.0;  // descriptor weight of colour (0..1 scaled RGB) vs FPFH (0..100)
-  std::size_t min_points = 20;  // fewer points after filtering -> error "too_few_points"
+  // the fine level of the final ICP: input points at this voxel (m), with
+  // normals; 0 = none (the final ICP is skipped)
+  double fine_voxel = 0.003;         // [0.0005, 0.05] or 0
+  double fine_normal_radius = 0.01;  // m, normals of the fine level
+  std::size_t min_points = 20;       // fewer points after filtering -> error "too_few_points"
   std::size_t max_points = kMaxCloudPoints;  // more input points -> error "too_large"
   // FPFH by PCL's estimator instead of ours (same definition and scale, ~4x
   // the cost): the previous path, kept for before/after benchmarks
@@ -118,6 +122,19 @@ struct RegistrationParams {
   // hypotheses and refined results are ranked by the share of target points
   // near a base point of similar colour; 0 = rank by shape alone
   double colour_tolerance = 30.0;
+  // Turns that shape cannot tell apart: the result turned by 180 degrees
+  // about the vertical through its centre (and, in 6-DOF, about the target's
+  // two horizontal principal axes) is refined and kept when it explains
+  // more target points in shape and colour (a truck end for end, a book's
+  // spine against its page ends); false = the previous path
+  bool test_half_turns = true;
+  // The final precise ICP on the fine level of both clouds (point-to-plane,
+  // pairs within fine_icp_max_distance, then half of it): iterations per
+  // pass, 0 = off. An intensity-gradient term (coloured ICP) was tried and
+  // dropped: shading differs between views of a turned object, and it
+  // pulled the median error from 0.45 to 1.25 mm (bench_pair_pose).
+  int fine_icp_iterations = 10;
+  double fine_icp_max_distance = 0.005;
   std::uint64_t seed = 1;  // RANSAC sampling seed (results are deterministic)
 };
 

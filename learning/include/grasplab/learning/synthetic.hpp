@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "grasplab/core/point_cloud.hpp"
+#include "grasplab/core/symmetry.hpp"
 
 namespace grasplab::learning {
 
@@ -36,6 +37,10 @@ struct Primitive {
 struct SyntheticObject {
   std::string name;
   std::vector<Primitive> parts;
+  // shape and colour symmetry in the object frame (ground truth judges
+  // poses up to it): the can, bowl and bottle turn freely about z, the
+  // phone and bone have a half-turn, the plain ball is fully symmetric
+  ObjectSymmetry symmetry;
 };
 
 // Ten household-like objects of distinct shape and colour (box, can, ball,

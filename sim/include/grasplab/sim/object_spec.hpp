@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "grasplab/core/geometry.hpp"
+#include "grasplab/core/symmetry.hpp"
 #include "grasplab/sim/mesh.hpp"
 
 namespace grasplab::sim {
@@ -21,12 +22,12 @@ enum class ShapeKind { kBox, kCylinder, kSphere, kConvexHull };
 // One convex collision primitive in its part's frame.
 struct CollisionShape {
   ShapeKind kind = ShapeKind::kBox;
-  Vec3 half_extents;             // kBox
-  double radius = 0;             // kCylinder (axis = local z), kSphere
-  double height = 0;             // kCylinder, full length along z
-  std::vector<Vec3> hull_points; // kConvexHull, metres in part frame
-  Pose local;                    // shape frame in the part frame
-  double friction = 0.8;         // Coulomb coefficient of this region
+  Vec3 half_extents;              // kBox
+  double radius = 0;              // kCylinder (axis = local z), kSphere
+  double height = 0;              // kCylinder, full length along z
+  std::vector<Vec3> hull_points;  // kConvexHull, metres in part frame
+  Pose local;                     // shape frame in the part frame
+  double friction = 0.8;          // Coulomb coefficient of this region
 };
 
 // How a part hangs on the object's root part (parts[0]).
@@ -43,15 +44,15 @@ struct PartSpec {
   double mass = 0.1;                   // kg
   Pose pose_in_object;                 // part frame in object frame
   PartJoint joint = PartJoint::kRigid;
-  double break_force = 0;  // N; kDetachable: pull that tears it off
+  double break_force = 0;    // N; kDetachable: pull that tears it off
   Vec3 hinge_axis{0, 1, 0};  // kHinge: axis in part frame through its origin
   bool fragile = false;      // squeezing it with more than crush_force breaks it
   double crush_force = 0;    // N
 };
 
 struct ObjectSpec {
-  std::string name;   // stable id, e.g. "cup"; unique in a scene
-  std::string label;  // what a person would call it, e.g. "cup"
+  std::string name;             // stable id, e.g. "cup"; unique in a scene
+  std::string label;            // what a person would call it, e.g. "cup"
   std::vector<PartSpec> parts;  // parts[0] is the root
   // Centre of mass of the whole rigid root body, in object frame. When
   // has_com_override is false it is the mass-weighted centre of the shapes.
@@ -60,6 +61,10 @@ struct ObjectSpec {
   // Property tags for reports: "slippery", "off_centre_mass", "detachable",
   // "fragile", "moving_parts". Empty for plain objects.
   std::vector<std::string> properties;
+  // The rotations that map the object onto itself in shape and colour
+  // (object frame); ground truth judges recovered poses up to these only.
+  // Default none: every pose is distinct.
+  ObjectSymmetry symmetry;
 };
 
 }  // namespace grasplab::sim

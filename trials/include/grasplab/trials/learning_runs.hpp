@@ -20,6 +20,8 @@
 #include "grasplab/learning/decision_tree.hpp"
 #include "grasplab/learning/grasp_learning.hpp"
 #include "grasplab/learning/model_builder.hpp"
+#include "grasplab/trials/evaluation_seeds.hpp"
+#include "grasplab/trials/fresh_scenes.hpp"
 #include "grasplab/trials/merge_pairs.hpp"
 #include "grasplab/trials/sim_grasp_tester.hpp"
 
@@ -53,6 +55,10 @@ struct BuildModelsResult {
   std::size_t views = 0, skipped = 0;
   learning::BuildStats stats;
   std::string decision;
+  // demonstrations that merged with nothing else of their label (the
+  // graph's outliers, e.g. crowd mislabels): kept out of the stored models
+  // and listed in the run's report ("outliers": label and views)
+  std::vector<std::int64_t> outlier_views;
 };
 Result<BuildModelsResult> run_build_models(storage::Store& store, const BuildModelsParams& params,
                                            const RunProgress& progress = {});
@@ -150,6 +156,11 @@ struct EvaluateParams {
   // depend on it: every trial draws its pose from its own seed.
   int threads = 2;
   SimTesterParams tester;  // per-trial simulator settings (settle, hold, cloud stride)
+  // Recognition on fresh scenes (the headline recognition figures): scenes
+  // per object set (0 = skip), drawn from the seed set's scene seeds
+  // (evaluation_seeds.hpp: the documented figures use the held-out set).
+  int fresh_scenes = 6;  // 0 .. 200
+  SeedSet seed_set = SeedSet::kTuning;
   std::int64_t now_ms = 0;
 };
 // One object and grasp source of the grasp sections (Fig. 14/15/17).
@@ -177,9 +188,11 @@ struct EvaluateResult {
   std::string report_markdown;
   std::vector<std::pair<std::string, std::string>> headline;  // figure, value
   std::vector<GraspObjectResult> grasps;
-  double grasp_seconds = 0;         // wall time of the grasp sections
-  PairSetSummary merge_pairs;       // the tree's training pairs
-  learning::BinaryScores merge_cv;  // cross-validated scores of the chosen tree
+  double grasp_seconds = 0;                       // wall time of the grasp sections
+  PairSetSummary merge_pairs;                     // the tree's training pairs
+  learning::BinaryScores merge_cv;                // cross-validated scores of the chosen tree
+  PairPoseSummary pair_poses;                     // strict pose accuracy of those pairs, per object
+  std::map<std::string, FreshSceneResult> fresh;  // "10 objects", "29 objects"
 };
 Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams& params,
                                     const RunProgress& progress = {});

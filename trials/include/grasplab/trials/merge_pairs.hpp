@@ -6,11 +6,11 @@
 // candidate edge (the view with more points is the base):
 //   same label     views that Algorithm 1 would try to merge: one label.
 //                  Correct when both show the same object and the recovered
-//                  transform matches the true one (learning::merge_matches_truth:
-//                  within 1 cm at the target centroid and 10 degrees, or for
-//                  symmetric objects the moved target within 5 mm mean of the
-//                  truth); wrong when the registration failed or is off, or
-//                  when a mislabel put two objects under one label.
+//                  transform matches the true one (learning::merge_matches_truth,
+//                  the strict test: within 1 cm at the target centroid and
+//                  10 degrees, up to the object's declared symmetry only);
+//                  wrong when the registration failed or is off, or when a
+//                  mislabel put two objects under one label.
 //   similar object views of two different objects whose size and colour are
 //                  close (the nearest objects by principal extents and mean
 //                  colour): always a wrong merge, whatever the registration
@@ -22,6 +22,8 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,14 +38,12 @@ class Store;
 
 namespace grasplab::trials {
 
-// A view with its ground truth: the simulated object and its pose.
-struct GroundTruthView {
-  learning::View view;
-  std::string object;  // truth object name (not the possibly wrong label)
-  Eigen::Isometry3d object_to_base = Eigen::Isometry3d::Identity();
-};
+// A view with its ground truth: the simulated object, its pose and its
+// declared symmetry (learning::TruthView).
+using GroundTruthView = learning::TruthView;
 
-// Views of one study (or all) that carry simulation ground truth.
+// Views of one study (or all) that carry simulation ground truth, with each
+// object's symmetry filled in from its spec (object_sets.hpp symmetry_of).
 // Errors: storage's.
 Result<std::vector<GroundTruthView>> load_ground_truth_views(storage::Store& store,
                                                              const learning::LoadFilter& filter);
@@ -72,6 +72,9 @@ struct TruthPair {
   Eigen::Isometry3d target_to_base = Eigen::Isometry3d::Identity();
   bool registration_ok = false;
   bool correct = false;
+  // same object only: the pose error of the registration against the truth
+  // (up to the object's symmetry); empty for two different objects
+  std::optional<PoseError> error;
 };
 
 struct PairSetSummary {
@@ -92,5 +95,25 @@ Result<std::vector<TruthPair>> label_merge_pairs(const std::vector<GroundTruthVi
                                                  const MergePairSetParams& params,
                                                  PairSetSummary* summary = nullptr,
                                                  const PairProgress& progress = {});
+
+// Strict pose accuracy of the same-object pairs of a labelled set, per
+// object: how many pairs recovered the right pose (TruthPair::error within
+// the tolerance), the error of the right ones, and the wrong ones by kind.
+struct PairPoseRow {
+  std::string object;
+  ObjectSymmetry symmetry;
+  int pairs = 0, right = 0, failed = 0, turned = 0, slid = 0, other = 0;
+  std::vector<double> rotation_deg, translation_mm;  // of the right ones
+};
+struct PairPoseSummary {
+  std::map<std::string, PairPoseRow> per_object;
+  int pairs = 0, right = 0;
+  double right_share() const { return pairs ? static_cast<double>(right) / pairs : 0.0; }
+};
+PairPoseSummary summarise_pair_poses(const std::vector<TruthPair>& pairs,
+                                     const std::vector<GroundTruthView>& views,
+                                     const PoseTolerance& tolerance);
+// A Markdown table of the summary (per object, then all).
+std::string pair_pose_table(const PairPoseSummary& s);
 
 }  // namespace grasplab::trials

@@ -37,6 +37,10 @@ std::vector<sim::ObjectSpec> property_objects();
 // An object of any set by name (ten, twenty-nine, property). Errors:
 // not_found naming the object.
 Result<sim::ObjectSpec> object_by_name(const std::string& name);
+// The declared symmetry of the object of any set named `name` (shape and
+// colour, sim::ObjectSpec::symmetry); none for an unknown name, so an
+// object we cannot look up is judged strictly.
+ObjectSymmetry symmetry_of(const std::string& name);
 // The object whose label (or name) is `label`; not_found when none.
 Result<sim::ObjectSpec> object_by_label(const std::string& label);
 

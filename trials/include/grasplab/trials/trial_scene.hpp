@@ -32,6 +32,10 @@ struct TrialSceneParams {
   std::uint64_t environment_seed = 11;
   std::size_t min_cluster_points = 40;  // a smaller segmentation is a failed view
   int cloud_stride = 1;                 // head depth pixel stride (1 .. 8)
+  // flat objects (height under 35 % of the narrower footprint side: the
+  // book, the phone) lie on either face with equal chance, as the lab's
+  // scenes place them; false = always the face they settled on at creation
+  bool either_face = true;
 };
 
 struct PlacedObject {
