@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -85,7 +86,12 @@ TEST(Evaluation, GroundTruthPairsTrainAMergeTreeAndAReportIsWritten) {
   ASSERT_LT(pos, static_cast<int>(pairs->size()) - 3);
   auto c = select_merge_classifier(m, y, 5, 1);
   ASSERT_TRUE(c.ok()) << c.error().to_string();
-  EXPECT_GT(c->cv.accuracy(), 0.7);
+  // a tree that always answers the majority class scores this much: the
+  // trained one must do better, and accept few wrong merges
+  const int n = static_cast<int>(pairs->size());
+  const double majority = static_cast<double>(std::max(pos, n - pos)) / n;
+  EXPECT_GT(c->cv.accuracy(), majority + 0.02) << pos << " of " << n << " pairs correct";
+  EXPECT_LE(c->cv.false_positive_rate(), 0.1);
 
   SubsamplingResult s;
   s.accuracies = {0.9, 0.8};

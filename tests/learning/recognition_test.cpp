@@ -14,6 +14,20 @@
 namespace grasplab::learning {
 namespace {
 
+// A demonstrated grasp in the object's frame: 4 cm off the vertical axis,
+// turned 35 degrees about it, approaching from above (tool x down).
+Eigen::Isometry3d grasp_in_object() {
+  Eigen::Isometry3d g = Eigen::Isometry3d::Identity();
+  g.translation() = Eigen::Vector3d(0.04, 0.015, 0.05);
+  g.linear() = (Eigen::AngleAxisd(0.61, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(1.5708, Eigen::Vector3d::UnitY()))
+                   .toRotationMatrix();
+  return g;
+}
+
+}  // namespace
+namespace {
+
 class RecognitionTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -37,9 +51,9 @@ class RecognitionTest : public ::testing::Test {
         v.id = id++;
         v.label = o.name;
         v.cloud = render_view(o, p, vp, rng).cloud;
-        Eigen::Isometry3d g = Eigen::Isometry3d::Identity();
-        g.translation() = p * Eigen::Vector3d(0, 0, 0.05);
-        v.grasps = {g};
+        // an off-axis grasp with a known orientation, so a model or a
+        // recognition with a wrong yaw puts it somewhere else
+        v.grasps = {p * grasp_in_object()};
         views.push_back(std::move(v));
       }
     }
@@ -114,9 +128,13 @@ TEST_F(RecognitionTest, ReturnsModelPoseAndGraspsInTheScene) {
   for (std::size_t i = 0; i < m->grasps.size(); ++i) {
     const Eigen::Isometry3d expect = r->model_to_scene * m->grasps[i].pose_in_model;
     EXPECT_LT((r->grasps[i].pose_in_model.matrix() - expect.matrix()).cwiseAbs().maxCoeff(), 1e-12);
-    // every demonstrated grasp was 5 cm above the object origin: so it is in the scene
-    const Eigen::Vector3d truth = v.object_to_base * Eigen::Vector3d(0, 0, 0.05);
-    EXPECT_LT((r->grasps[i].pose_in_model.translation() - truth).norm(), 0.03);
+    // every demonstrated grasp was the same off-axis grasp in the object's
+    // frame: in the scene it must be there, within 1 cm and 10 degrees
+    const Eigen::Isometry3d truth = v.object_to_base * grasp_in_object();
+    const Eigen::Isometry3d& got = r->grasps[i].pose_in_model;
+    EXPECT_LT((got.translation() - truth.translation()).norm(), 0.01) << "grasp " << i;
+    EXPECT_LT(Eigen::AngleAxisd(got.linear().transpose() * truth.linear()).angle(), 0.1745)
+        << "grasp " << i;
   }
 }
 
