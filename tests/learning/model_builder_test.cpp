@@ -105,7 +105,7 @@ TEST(ModelBuilder, GraspsFollowTheirTransformsExactly) {
 
 TEST(ModelBuilder, KeepsTwoDissimilarFacesApart) {
   // a thin board: red on one side, blue on the other, seen from both sides
-  SyntheticObject board{"board", {}};
+  SyntheticObject board{"board", {}, {}};
   Primitive p;
   p.size = {0.01, 0.2, 0.15};
   p.pose_in_object.translation() = Eigen::Vector3d(0, 0, 0.075);

@@ -133,7 +133,7 @@ struct RegistrationParams {
   // pass, 0 = off. An intensity-gradient term (coloured ICP) was tried and
   // dropped: shading differs between views of a turned object, and it
   // pulled the median error from 0.45 to 1.25 mm (bench_pair_pose).
-  int fine_icp_iterations = 10;
+  int fine_icp_iterations = 6;
   double fine_icp_max_distance = 0.005;
   std::uint64_t seed = 1;  // RANSAC sampling seed (results are deterministic)
 };
