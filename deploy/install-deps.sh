@@ -13,6 +13,8 @@ packages=(
   libssl-dev libgtest-dev libgmock-dev zlib1g-dev
   # the database shell (used by tests for PRAGMA integrity_check) and tools
   sqlite3
+  # PCL's command-line tools: the import tests convert clouds with them
+  pcl-tools
   # the browser for the web tests, and Node.js for the page build
   chromium nodejs npm
 )

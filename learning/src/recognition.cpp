@@ -159,6 +159,8 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
   best.candidates = cands.size();
   double best_err = 2.0;
   std::size_t best_i = 0;
+  std::vector<std::pair<std::size_t, MergeMetrics>> scored;  // model index, metrics
+  std::vector<double> scored_err;
   // gravity-aligned (4-DOF) pass first; the 6-DOF search only runs when no
   // candidate is recognised that way (objects lying on another face)
   auto pass = [&](DofMode mode) -> Status {
@@ -199,6 +201,13 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
       }
       best.ms_metrics +=
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      bool seen = false;
+      for (std::size_t k = 0; k < scored.size(); ++k)
+        if (scored[k].first == i) {
+          seen = true;
+          if (err < scored_err[k]) scored_err[k] = err, scored[k].second = best_mm;
+        }
+      if (!seen) scored.emplace_back(i, best_mm), scored_err.push_back(err);
       if (err < best_err) {
         best_err = err;
         best_i = i;
@@ -217,6 +226,12 @@ Result<Recognition> Recognizer::recognise(const PreparedCloud& q) const {
     best.six_dof_pass = true;
     if (auto s = pass(DofMode::kFull6Dof); !s) return s.error();
   }
+  for (std::size_t k = 0; k < scored.size(); ++k)
+    best.ranked.push_back({impl_->models[scored[k].first].id, impl_->models[scored[k].first].label,
+                           scored_err[k], scored[k].second});
+  std::stable_sort(
+      best.ranked.begin(), best.ranked.end(),
+      [](const Recognition::Scored& x, const Recognition::Scored& y) { return x.error < y.error; });
   if (best_err > 1.0) return best;  // nothing registered
   best.error = best_err;
   best.model_id = impl_->models[best_i].id;

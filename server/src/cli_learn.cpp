@@ -4,11 +4,16 @@
 //   grasplab learn train-tree --db lab.db --labels simulation
 //   grasplab learn build-models --db lab.db
 //   grasplab learn train-grasps --db lab.db --max-grasps 8
-//   grasplab learn recognise --db lab.db --cloud view.pcd
+//   grasplab learn recognise --db lab.db --cloud view.pcd [--json]
+//   grasplab learn register A.pcd B.pcd [--json] [--out merged.pcd]
+//   grasplab learn import --db lab.db --study NAME recorded/
+//   grasplab learn export-models --db lab.db --out models/
 //   grasplab learn evaluate --db lab.db --out report/
 //   grasplab learn runs --db lab.db
 // Exit codes: 0 ok, 1 the run failed, 2 bad usage (flag named on stderr).
 #include "cli_learn.hpp"
+
+#include "cli_learn_internal.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -23,24 +28,16 @@
 #include <string_view>
 #include <vector>
 
-#include "grasplab/core/pcd.hpp"
 #include "grasplab/learning/dataset.hpp"
-#include "grasplab/learning/recognition.hpp"
+#include "grasplab/sim/mesh_import.hpp"
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
 #include "grasplab/trials/learning_runs.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::cli {
+namespace learn {
 namespace {
-
-struct Sub {
-  const char* name;
-  const char* summary;
-  const char* flags;  // help text
-  std::set<std::string> value_flags;
-  std::set<std::string> switches;
-};
 
 const std::vector<Sub>& subcommands() {
   static const std::vector<Sub> kSubs = {
@@ -54,10 +51,13 @@ const std::vector<Sub>& subcommands() {
        "  --mislabel-rate R     crowd label errors, 0..0.5 (default 0.03 crowd, 0 expert)\n"
        "  --attempts N          pickup attempts per wanted demonstration, 1..50 (default 6)\n"
        "  --study NAME          study name (default \"simulated <profile> (<set> objects)\")\n"
+       "  --object-file F.json  an imported mesh object (docs/object-description.md);\n"
+       "                        repeatable; without --objects only these objects are used\n"
        "  --no-images           do not store head camera images\n",
        {"--db", "--objects", "--views", "--profile", "--seed", "--mislabel-rate", "--attempts",
-        "--study"},
-       {"--no-images"}},
+        "--study", "--object-file"},
+       {"--no-images"},
+       {"--object-file"}},
       {"pairs",
        "propose candidate merge pairs (transform metrics) for yes/no labelling",
        "  --db FILE             database\n"
@@ -88,12 +88,56 @@ const std::vector<Sub>& subcommands() {
        {"--db", "--study", "--label", "--seed"},
        {"--all-labels"}},
       {"recognise",
-       "recognise a segmented cloud (PCD) against the stored models",
-       "  --db FILE             database\n"
-       "  --cloud FILE.pcd      query cloud, base_link\n"
+       "recognise segmented clouds (PCD) against the stored models",
+       "  --db FILE             database with models ('learn build-models')\n"
+       "  --cloud FILE.pcd      query cloud in base_link (repeatable; plain file arguments\n"
+       "                        work too). A file with a 'label' field (as 'grasplab sim\n"
+       "                        snapshot --clouds' writes) is recognised cluster by cluster\n"
+       "  --clouds DIR          every *.pcd file of DIR (sorted by name, at most 10000)\n"
+       "  --json                one JSON document on stdout: per cloud/cluster the label,\n"
+       "                        model, error, metrics, full pose, grasps and runner-ups\n"
        "  --alpha A             distance vs colour weight, 0..1 (default 0.5)\n"
-       "  --unknown-threshold T error above which the answer is unknown, 0..1 (default 0.4)\n",
-       {"--db", "--cloud", "--alpha", "--unknown-threshold"},
+       "  --unknown-threshold T error above which the answer is unknown, 0..1 (default 0.4)\n"
+       "  --all-candidates      register every proposed model (the runner-ups' errors are\n"
+       "                        then complete; by default a clear match ends the search)\n"
+       "  --min-points N        smaller clusters are reported as too small, 1..100000\n"
+       "                        (default 50)\n",
+       {"--db", "--cloud", "--clouds", "--alpha", "--unknown-threshold", "--min-points"},
+       {"--json", "--all-candidates"},
+       {"--cloud"},
+       10000},
+      {"register",
+       "register cloud B onto cloud A: transform, fit, merge metrics, the tree's verdict",
+       "  A.pcd B.pcd           the base and the target cloud (one object each)\n"
+       "  --json                one JSON document on stdout\n"
+       "  --out FILE.pcd        write the merged cloud (A + B moved onto A, 3 mm voxels)\n"
+       "  --tree FILE.json      merge tree: a tree JSON or a train_merge_tree run report\n"
+       "  --db FILE             use the newest trained merge tree of this database\n"
+       "  --mode M              4dof | 6dof | auto (default auto: 6-DOF when 4-DOF fits poorly)\n"
+       "  --seed S              RANSAC seed (default 1)\n",
+       {"--out", "--tree", "--db", "--mode", "--seed"},
+       {"--json"},
+       {},
+       2},
+      {"import",
+       "import demonstrations recorded elsewhere (PCD + JSON per demonstration) into a study",
+       "  --db FILE             database (created when missing)\n"
+       "  --study ID|NAME       study id, or name (created when no study has it)\n"
+       "  DIR                   folder of NAME.pcd + NAME.json pairs (docs/import.md)\n"
+       "  --max-files N         refuse folders with more PCD files, 1..100000 (default 10000)\n"
+       "  --skip-bad            import the good files when some are rejected (default:\n"
+       "                        any rejected file means nothing is imported)\n"
+       "  --dry-run             check every file, import nothing\n",
+       {"--db", "--study", "--max-files"},
+       {"--dry-run", "--skip-bad"},
+       {},
+       1},
+      {"export-models",
+       "write every object model as PCD (merged cloud) + JSON (views, grasps) for outside use",
+       "  --db FILE             database with models\n"
+       "  --out DIR             output directory (created; existing model files replaced)\n"
+       "  --label L             only models with this label\n",
+       {"--db", "--out", "--label"},
        {}},
       {"train-grasps",
        "epsilon-greedy grasp training with simulated trials (Algorithm 2)",
@@ -104,9 +148,12 @@ const std::vector<Sub>& subcommands() {
        "  --max-grasps K        train a seeded subset of K grasps per model, 0 = all\n"
        "                        (default 12: with epsilon x0.975 per trial the expected number\n"
        "                        of exploring trials is at most 40, so 3 x K should stay below)\n"
-       "  --seed S              (default 1)\n",
-       {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed"},
-       {}},
+       "  --seed S              (default 1)\n"
+       "  --object-file F.json  an imported mesh object the models may be of (the one given\n"
+       "                        to 'learn generate --object-file'); repeatable\n",
+       {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed", "--object-file"},
+       {},
+       {"--object-file"}},
       {"evaluate",
        "the paper's evaluations on simulated data: a Markdown report with SVG plots",
        "  --db FILE             database (with 'learn generate' data)\n"
@@ -149,13 +196,6 @@ void usage(std::FILE* out) {
   for (const Sub& s : subcommands()) std::fprintf(out, "  %-13s %s\n", s.name, s.summary);
 }
 
-struct Args {
-  const Sub* sub = nullptr;
-  std::map<std::string, std::string> values;
-  std::set<std::string> switches;
-  bool has(const std::string& k) const { return values.count(k) || switches.count(k); }
-};
-
 // Strict flag parsing; prints the error naming the flag.
 bool parse(int argc, char** argv, Args& a, bool& help) {
   help = false;
@@ -169,23 +209,45 @@ bool parse(int argc, char** argv, Args& a, bool& help) {
       a.switches.insert(flag);
       continue;
     }
-    if (!a.sub->value_flags.count(flag)) {
+    if (flag.size() > 1 && flag[0] == '-' && !a.sub->value_flags.count(flag)) {
       std::fprintf(stderr, "grasplab learn %s: unknown option '%s' (see --help)\n", a.sub->name,
                    flag.c_str());
       return false;
+    }
+    if (!a.sub->value_flags.count(flag)) {
+      if (a.positional.size() >= a.sub->max_positional) {
+        if (a.sub->max_positional == 0)
+          std::fprintf(stderr, "grasplab learn %s: unexpected argument '%s' (see --help)\n",
+                       a.sub->name, flag.c_str());
+        else
+          std::fprintf(stderr, "grasplab learn %s: at most %zu file arguments (got '%s' too)\n",
+                       a.sub->name, a.sub->max_positional, flag.c_str());
+        return false;
+      }
+      a.positional.push_back(flag);
+      continue;
     }
     if (i + 1 >= argc) {
       std::fprintf(stderr, "grasplab learn %s: %s needs a value\n", a.sub->name, flag.c_str());
       return false;
     }
-    if (a.values.count(flag)) {
+    const bool repeatable = a.sub->repeatable.count(flag) > 0;
+    if (a.values.count(flag) && !repeatable) {
       std::fprintf(stderr, "grasplab learn %s: %s given twice\n", a.sub->name, flag.c_str());
       return false;
     }
+    if (repeatable && a.all[flag].size() >= 1000) {
+      std::fprintf(stderr, "grasplab learn %s: %s given more than 1000 times\n", a.sub->name,
+                   flag.c_str());
+      return false;
+    }
     a.values[flag] = argv[++i];
+    a.all[flag].push_back(argv[i]);
   }
   return true;
 }
+
+}  // namespace
 
 bool number(const Args& a, const std::string& flag, double lo, double hi, double& out) {
   auto it = a.values.find(flag);
@@ -201,16 +263,13 @@ bool number(const Args& a, const std::string& flag, double lo, double hi, double
   return true;
 }
 
-template <typename T>
-bool integer(const Args& a, const std::string& flag, double lo, double hi, T& out) {
-  double v = static_cast<double>(out);
+bool whole_number(const Args& a, const std::string& flag, double lo, double hi, double& v) {
   if (!number(a, flag, lo, hi, v)) return false;
   if (v != static_cast<double>(static_cast<long long>(v))) {
     std::fprintf(stderr, "grasplab learn %s: %s must be a whole number\n", a.sub->name,
                  flag.c_str());
     return false;
   }
-  out = static_cast<T>(v);
   return true;
 }
 
@@ -220,7 +279,6 @@ std::int64_t now_ms() {
       .count();
 }
 
-// Opens --db; an existing file unless create is allowed.
 std::unique_ptr<storage::Store> open_db(const Args& a, bool create, int& code) {
   auto it = a.values.find("--db");
   if (it == a.values.end()) {
@@ -244,6 +302,30 @@ std::unique_ptr<storage::Store> open_db(const Args& a, bool create, int& code) {
   }
   return std::move(s).value();
 }
+
+int fail(const Args& a, const Error& e) {
+  std::fprintf(stderr, "grasplab learn %s: %s\n", a.sub->name, e.to_string().c_str());
+  return 1;
+}
+
+Result<std::string> read_file(const std::string& path, std::size_t max_bytes) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    return make_error("not_found", "no such file '" + path + "'", path);
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return make_error("io_error", "cannot read '" + path + "': " + ec.message(), path);
+  if (size > max_bytes)
+    return make_error("out_of_range",
+                      "'" + path + "' is larger than " + std::to_string(max_bytes >> 20) + " MiB",
+                      path);
+  std::ifstream f(path, std::ios::binary);
+  std::string data(static_cast<std::size_t>(size), '\0');
+  if (!f || !f.read(data.data(), static_cast<std::streamsize>(size)))
+    return make_error("io_error", "cannot read '" + path + "'", path);
+  return data;
+}
+
+namespace {
 
 // Progress on stderr: stage, done/total, elapsed, ETA; at most ~1 line a second.
 class ProgressPrinter {
@@ -278,11 +360,6 @@ class ProgressPrinter {
   std::chrono::steady_clock::time_point last_{};
 };
 
-int fail(const Args& a, const Error& e) {
-  std::fprintf(stderr, "grasplab learn %s: %s\n", a.sub->name, e.to_string().c_str());
-  return 1;
-}
-
 bool load_filter(const Args& a, learning::LoadFilter& f) {
   if (a.values.count("--study")) {
     std::int64_t id = 0;
@@ -295,8 +372,13 @@ bool load_filter(const Args& a, learning::LoadFilter& f) {
 
 int cmd_generate(const Args& a) {
   trials::GenerateParams p;
-  const std::string set = a.values.count("--objects") ? a.values.at("--objects") : "10";
-  if (set == "10")
+  const bool files = a.all.count("--object-file") > 0;
+  // imported objects alone unless a built-in set is asked for too
+  const std::string set =
+      a.values.count("--objects") ? a.values.at("--objects") : (files ? "" : "10");
+  if (set.empty())
+    p.objects.clear();
+  else if (set == "10")
     p.objects = trials::ten_objects();
   else if (set == "29")
     p.objects = trials::twenty_nine_objects();
@@ -305,6 +387,31 @@ int cmd_generate(const Args& a) {
   else {
     std::fprintf(stderr, "grasplab learn generate: --objects must be 10, 29 or properties\n");
     return 2;
+  }
+  std::string imported;  // names of the --object-file objects, for the study name
+  if (files) {
+    if (a.all.at("--object-file").size() > 32) {
+      std::fprintf(stderr, "grasplab learn generate: at most 32 --object-file\n");
+      return 2;
+    }
+    for (const std::string& f : a.all.at("--object-file")) {
+      Result<sim::ObjectSpec> spec = sim::load_object_description(f);
+      if (!spec) {
+        std::fprintf(stderr, "grasplab learn generate: --object-file %s: %s\n", f.c_str(),
+                     spec.error().to_string().c_str());
+        return 2;
+      }
+      for (const sim::ObjectSpec& o : p.objects)
+        if (o.name == spec->name) {
+          std::fprintf(stderr,
+                       "grasplab learn generate: --object-file %s: object name '%s' is already "
+                       "in the set (names must be unique)\n",
+                       f.c_str(), o.name.c_str());
+          return 2;
+        }
+      imported += (imported.empty() ? "" : ", ") + spec->name;
+      p.objects.push_back(std::move(spec.value()));
+    }
   }
   const std::string prof = a.values.count("--profile") ? a.values.at("--profile") : "crowd";
   auto profile = trials::profile_from_string(prof);
@@ -323,8 +430,12 @@ int cmd_generate(const Args& a) {
   if (a.values.count("--study"))
     p.study_name = a.values.at("--study");
   else
-    p.study_name =
-        "simulated " + prof + " (" + (set == "properties" ? set : set + " objects") + ")";
+    p.study_name = "simulated " + prof + " (" +
+                   (set.empty()           ? std::string()
+                    : set == "properties" ? set
+                                          : set + " objects") +
+                   (imported.empty() ? "" : (set.empty() ? "" : " + ") + imported) + ")";
+  if (p.study_name.size() > 200) p.study_name.resize(200);
   int code = 0;
   auto store = open_db(a, true, code);
   if (!store) return code;
@@ -423,73 +534,6 @@ int cmd_build_models(const Args& a) {
   return 0;
 }
 
-int cmd_recognise(const Args& a) {
-  learning::RecognitionParams rp;
-  if (!number(a, "--alpha", 0, 1, rp.alpha) ||
-      !number(a, "--unknown-threshold", 0, 1, rp.unknown_threshold))
-    return 2;
-  auto it = a.values.find("--cloud");
-  if (it == a.values.end()) {
-    std::fprintf(stderr, "grasplab learn recognise: --cloud FILE.pcd is required\n");
-    return 2;
-  }
-  std::ifstream f(it->second, std::ios::binary);
-  if (!f) {
-    std::fprintf(stderr, "grasplab learn recognise: --cloud: cannot read '%s'\n",
-                 it->second.c_str());
-    return 2;
-  }
-  std::string data;
-  char buf[65536];
-  while (f.read(buf, sizeof buf) || f.gcount() > 0) {
-    data.append(buf, static_cast<std::size_t>(f.gcount()));
-    if (data.size() > 256u * 1024 * 1024) {
-      std::fprintf(stderr, "grasplab learn recognise: --cloud: file larger than 256 MiB\n");
-      return 2;
-    }
-  }
-  auto cloud = decode_pcd(data);
-  if (!cloud) {
-    std::fprintf(stderr, "grasplab learn recognise: --cloud: %s\n",
-                 cloud.error().to_string().c_str());
-    return 2;
-  }
-  int code = 0;
-  auto store = open_db(a, false, code);
-  if (!store) return code;
-  auto models = store->models().list_models();
-  if (!models) return fail(a, models.error());
-  if (models->empty()) {
-    std::fprintf(stderr,
-                 "grasplab learn recognise: the database has no models; run 'grasplab "
-                 "learn build-models' first\n");
-    return 1;
-  }
-  learning::Recognizer rec(rp);
-  for (const auto& s : *models) {
-    auto m = learning::load_model(*store, s.id);
-    if (!m) return fail(a, m.error());
-    if (Status st = rec.add_model(std::move(m.value())); !st)
-      std::fprintf(stderr, "grasplab learn recognise: model %lld skipped: %s\n",
-                   static_cast<long long>(s.id), st.error().to_string().c_str());
-  }
-  auto r = rec.recognise(*cloud);
-  if (!r) return fail(a, r.error());
-  const Eigen::Vector3d t = r->model_to_scene.translation();
-  std::printf("%s (model %lld), error %.3f, %zu candidates registered\n", r->label.c_str(),
-              static_cast<long long>(r->model_id), r->error, r->candidates);
-  if (r->known) {
-    std::printf("model pose in base_link: translation (%.3f, %.3f, %.3f) m\n", t.x(), t.y(), t.z());
-    for (std::size_t i = 0; i < r->grasps.size(); ++i) {
-      const auto& g = r->grasps[i];
-      const Eigen::Vector3d p = g.pose_in_model.translation();
-      std::printf("  grasp %zu at (%.3f, %.3f, %.3f) m, success %d/%d\n", i + 1, p.x(), p.y(),
-                  p.z(), g.successes, g.attempts);
-    }
-  }
-  return 0;
-}
-
 int cmd_train_grasps(const Args& a) {
   trials::TrainGraspsParams p;
   p.training.max_trials = 300;
@@ -504,6 +548,16 @@ int cmd_train_grasps(const Args& a) {
       !integer(a, "--max-grasps", 0, 100000, p.max_grasps) ||
       !integer(a, "--seed", 0, 9.2e18, p.training.seed))
     return 2;
+  if (auto it = a.all.find("--object-file"); it != a.all.end())
+    for (const std::string& f : it->second) {
+      Result<sim::ObjectSpec> spec = sim::load_object_description(f);
+      if (!spec) {
+        std::fprintf(stderr, "grasplab learn train-grasps: --object-file %s: %s\n", f.c_str(),
+                     spec.error().to_string().c_str());
+        return 2;
+      }
+      p.extra_objects.push_back(std::move(spec.value()));
+    }
   int code = 0;
   auto store = open_db(a, false, code);
   if (!store) return code;
@@ -585,8 +639,10 @@ int cmd_runs(const Args& a) {
 }
 
 }  // namespace
+}  // namespace learn
 
 int run_learn_command(int argc, char** argv) {
+  using namespace learn;
   if (argc < 2) {
     usage(stderr);
     return 2;
@@ -616,6 +672,9 @@ int run_learn_command(int argc, char** argv) {
   if (name == "train-tree") return cmd_train_tree(a);
   if (name == "build-models") return cmd_build_models(a);
   if (name == "recognise") return cmd_recognise(a);
+  if (name == "register") return cmd_register(a);
+  if (name == "import") return cmd_import(a);
+  if (name == "export-models") return cmd_export_models(a);
   if (name == "train-grasps") return cmd_train_grasps(a);
   if (name == "evaluate") return cmd_evaluate(a);
   return cmd_runs(a);

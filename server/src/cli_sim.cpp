@@ -6,7 +6,9 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -30,7 +32,8 @@ constexpr const char* kUsage =
     "    --out FILE.jpg      write the camera image (JPEG)\n"
     "    --quality Q         JPEG quality 1..100, default 90\n"
     "    --clouds FILE.pcd   write the segmented object clouds (binary PCD,\n"
-    "                        field 'label' = cluster number, base_link frame)\n"
+    "                        field 'label' = cluster number, base_link frame) and\n"
+    "                        FILE.json beside it: each cluster's true object and pose\n"
     "  grasp      a scripted top-down grasp of one object; prints what happened\n"
     "    --seed N            scene seed, default 7\n"
     "    --object NAME       object to grasp (see 'grasplab sim objects')\n"
@@ -155,7 +158,8 @@ int snapshot(const Options& o) {
       return 1;
     }
     std::ofstream f(o.out, std::ios::binary);
-    f.write(reinterpret_cast<const char*>(jpeg->data()), static_cast<std::streamsize>(jpeg->size()));
+    f.write(reinterpret_cast<const char*>(jpeg->data()),
+            static_cast<std::streamsize>(jpeg->size()));
     if (!f) {
       std::fprintf(stderr, "grasplab sim snapshot: cannot write %s\n", o.out.c_str());
       return 1;
@@ -175,7 +179,8 @@ int snapshot(const Options& o) {
       std::printf("  cluster %zu: %zu points, truth %s (%.0f %%)\n", i + 1, c.segment.cloud.size(),
                   c.truth_object.empty() ? "-" : c.truth_object.c_str(),
                   100.0 * c.segment.truth_fraction);
-      all.points.insert(all.points.end(), c.segment.cloud.points.begin(), c.segment.cloud.points.end());
+      all.points.insert(all.points.end(), c.segment.cloud.points.begin(),
+                        c.segment.cloud.points.end());
       labels.insert(labels.end(), c.segment.cloud.size(), static_cast<std::uint32_t>(i + 1));
     }
     std::ofstream f(o.clouds, std::ios::binary);
@@ -187,6 +192,55 @@ int snapshot(const Options& o) {
     }
     std::printf("wrote %s (%zu clusters, %zu points)\n", o.clouds.c_str(), clusters->size(),
                 all.size());
+    // the ground truth beside it, for scoring outside grasplab (docs/import.md)
+    std::filesystem::path truth_path(o.clouds);
+    truth_path.replace_extension(".json");
+    if (truth_path == std::filesystem::path(o.clouds)) truth_path += ".json";
+    auto pose_json = [](const Pose& p) {
+      return nlohmann::json{
+          {"position", {{"x", p.position.x}, {"y", p.position.y}, {"z", p.position.z}}},
+          {"orientation",
+           {{"w", p.orientation.w},
+            {"x", p.orientation.x},
+            {"y", p.orientation.y},
+            {"z", p.orientation.z}}},
+          {"frame", p.frame}};
+    };
+    nlohmann::json truth;
+    truth["cloud"] = std::filesystem::path(o.clouds).filename().string();
+    truth["frame"] = kBaseFrame;
+    truth["scene_seed"] = o.seed;
+    truth["camera"] = o.camera;
+    nlohmann::json cl = nlohmann::json::array();
+    for (std::size_t i = 0; i < clusters->size(); ++i) {
+      const sim::ObjectCluster& c = (*clusters)[i];
+      nlohmann::json e{{"label", i + 1},
+                       {"points", c.segment.cloud.size()},
+                       {"truth_fraction", c.segment.truth_fraction},
+                       {"object", nullptr},
+                       {"object_label", nullptr},
+                       {"pose", nullptr}};
+      for (const sim::ObjectState& s : (*env)->objects())
+        if (!c.truth_object.empty() && s.name == c.truth_object) {
+          e["object"] = s.name;
+          e["object_label"] = s.label;
+          e["pose"] = pose_json(s.pose);
+        }
+      cl.push_back(std::move(e));
+    }
+    truth["clusters"] = std::move(cl);
+    nlohmann::json objs = nlohmann::json::array();
+    for (const sim::ObjectState& s : (*env)->objects())
+      objs.push_back({{"name", s.name}, {"label", s.label}, {"pose", pose_json(s.pose)}});
+    truth["objects"] = std::move(objs);
+    std::ofstream tf(truth_path, std::ios::trunc);
+    tf << truth.dump(2) << "\n";
+    tf.close();
+    if (!tf) {
+      std::fprintf(stderr, "grasplab sim snapshot: cannot write %s\n", truth_path.c_str());
+      return 1;
+    }
+    std::printf("wrote %s (ground truth of %zu clusters)\n", truth_path.c_str(), clusters->size());
   }
   return 0;
 }
@@ -211,8 +265,9 @@ int grasp(const Options& o) {
               std::string(sim::arm_name(plan->arm)).c_str(), p.x(), p.y(), p.z());
   const sim::GraspTrial t = sim::execute_grasp(**env, *plan);
   for (const sim::SimEvent& e : t.events)
-    std::printf("  %6.2f s  %-18s %s%s%s\n", e.sim_time, std::string(sim::to_string(e.type)).c_str(),
-                e.object.c_str(), e.detail.empty() ? "" : "  ", e.detail.c_str());
+    std::printf("  %6.2f s  %-18s %s%s%s\n", e.sim_time,
+                std::string(sim::to_string(e.type)).c_str(), e.object.c_str(),
+                e.detail.empty() ? "" : "  ", e.detail.c_str());
   if (t.succeeded) {
     const sim::GripperReading g = (*env)->gripper(plan->arm);
     std::printf("result: picked up %s (gripper opening %.1f mm)\n", t.object.c_str(),

@@ -8,6 +8,12 @@ grasplab_add_test(trials_tests
     learning_runs_test.cpp
     ungraspable_test.cpp
     cli_learn_test.cpp
+    cli_learn_data_test.cpp
     ${PROJECT_SOURCE_DIR}/server/src/cli_learn.cpp
-  LIBS grasplab_trials)
+    ${PROJECT_SOURCE_DIR}/server/src/cli_learn_data.cpp
+  LIBS grasplab_trials nlohmann_json::nlohmann_json)
 target_include_directories(trials_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+# the snapshot case runs the real binary (sim snapshot --clouds)
+if(TARGET grasplab)
+  add_dependencies(trials_tests grasplab)
+endif()

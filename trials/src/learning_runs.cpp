@@ -392,7 +392,17 @@ Result<TrainGraspsResult> run_train_grasps(storage::Store& store, const TrainGra
   };
   TrainGraspsResult out;
   out.run_id = run.id();
-  SimGraspTester tester(twenty_nine_objects());
+  std::vector<sim::ObjectSpec> objects = twenty_nine_objects();
+  for (const sim::ObjectSpec& o : p.extra_objects) {
+    bool dup = false;
+    for (const sim::ObjectSpec& b : objects) dup = dup || b.name == o.name;
+    if (dup)
+      return fail(make_error("invalid_argument",
+                             "object '" + o.name + "' is a built-in object's name",
+                             "extra_objects"));
+    objects.push_back(o);
+  }
+  SimGraspTester tester(objects);
   int done = 0;
   for (std::int64_t id : ids) {
     auto model = learning::load_model(store, id);

@@ -75,6 +75,17 @@ struct Recognition {
   int registrations = 0;           // register_clouds calls (4-DOF pass + 6-DOF pass)
   bool six_dof_pass = false;       // the 6-DOF pass ran (nothing recognised with gravity)
   int yaw_sweeps = 0;              // colour yaw sweeps run (see RecognitionParams)
+  // Every model registered with its lowest s_err over the passes, lowest
+  // first: the winner, then the runner-ups. Models the index did not
+  // propose, or not registered because a clear match ended the search
+  // (accept_error), are absent.
+  struct Scored {
+    std::int64_t model_id = -1;
+    std::string label;
+    double error = 1.0;
+    MergeMetrics metrics;
+  };
+  std::vector<Scored> ranked;
   // Stage timings summed over the registrations (ms, for benchmarks).
   double ms_matching = 0, ms_ransac = 0, ms_icp = 0, ms_metrics = 0;
 };

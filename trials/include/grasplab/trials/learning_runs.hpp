@@ -100,6 +100,9 @@ struct TrainGraspsParams {
   std::optional<std::int64_t> model_id;
   std::size_t max_grasps = 0;  // 0 = all; else a seeded subset of the model's grasps
   learning::TrainingParams training;
+  // objects the simulated trials may place besides the 29 built-in ones:
+  // imported meshes (`learn generate --object-file`), found by ground truth name
+  std::vector<sim::ObjectSpec> extra_objects;
   std::int64_t now_ms = 0;
 };
 struct ModelTraining {
