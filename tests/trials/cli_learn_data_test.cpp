@@ -424,9 +424,10 @@ TEST_F(LearnData, RegisterRecoversTheTrueTransformAndWritesTheMergedCloud) {
   // two views of the same object: truth target -> base = T_base * T_target^-1
   const Recorded* a = nullptr;
   const Recorded* b = nullptr;
+  // the hammer: not rotationally symmetric, so the true transform is the only right one
   for (const Recorded& x : *recorded_)
     for (const Recorded& y : *recorded_)
-      if (!a && &x != &y && x.object == y.object) a = &x, b = &y;
+      if (!a && &x != &y && x.object == y.object && x.object == "hammer") a = &x, b = &y;
   ASSERT_TRUE(a && b);
   put(dir_ / "a.pcd", encode_pcd_binary(a->cloud));
   put(dir_ / "b.pcd", encode_pcd_binary(b->cloud));
@@ -442,7 +443,7 @@ TEST_F(LearnData, RegisterRecoversTheTrueTransformAndWritesTheMergedCloud) {
   Eigen::Matrix4d m;
   for (int i = 0; i < 16; ++i) m(i / 4, i % 4) = t["matrix"][i].get<double>();
   Eigen::Isometry3d est(m);
-  // compare where both move the target's centroid (symmetric objects may differ in yaw)
+  // compare where both move the target's centroid
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (const ColoredPoint& p : b->cloud.points) c += Eigen::Vector3d(p.x, p.y, p.z);
   c /= static_cast<double>(b->cloud.size());
