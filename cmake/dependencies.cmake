@@ -14,6 +14,8 @@ pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
 # SQLite: the embedded database.
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
+# libpq: the PostgreSQL client library (the second storage backend).
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 # libsodium: argon2id password hashing and a CSPRNG for tokens.
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
 # OpenSSL: optional built-in TLS.

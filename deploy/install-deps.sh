@@ -10,7 +10,10 @@ packages=(
   # libraries named in the README's dependency table
   libboost1.74-dev libsqlite3-dev libpcl-dev libeigen3-dev libbullet-dev
   libosmesa6-dev libturbojpeg0-dev libassimp-dev libpng-dev libsodium-dev nlohmann-json3-dev
-  libssl-dev libgtest-dev libgmock-dev zlib1g-dev
+  libssl-dev libgtest-dev libgmock-dev zlib1g-dev libpq-dev
+  # PostgreSQL 15: the second storage backend; its tests start a throwaway
+  # cluster with initdb/pg_ctl from /usr/lib/postgresql/15/bin
+  postgresql
   # the database shell (used by tests for PRAGMA integrity_check) and tools
   sqlite3
   # the browser for the web tests, and Node.js for the page build

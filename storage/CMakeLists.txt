@@ -1,6 +1,6 @@
 # storage: the database (schema, migrations, typed repositories, exports).
-# Public headers (include/grasplab/storage) show no SQLite types; the SQLite
-# backend lives in src/sqlite_*.cpp.
+# Public headers (include/grasplab/storage) show no SQLite or libpq types;
+# the SQLite backend lives in src/sqlite_*.cpp, PostgreSQL in src/pg_*.cpp.
 pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
 add_library(grasplab_storage STATIC
   src/records.cpp
@@ -13,6 +13,14 @@ add_library(grasplab_storage STATIC
   src/sqlite_schedule.cpp
   src/sqlite_sessions.cpp
   src/sqlite_data.cpp
+  src/pg_db.cpp
+  src/pg_migrations.cpp
+  src/pg_store.cpp
+  src/pg_accounts.cpp
+  src/pg_studies.cpp
+  src/pg_schedule.cpp
+  src/pg_sessions.cpp
+  src/pg_data.cpp
   src/db_writer.cpp
   src/export.cpp
   src/tar_gz.cpp
@@ -20,4 +28,4 @@ add_library(grasplab_storage STATIC
 target_include_directories(grasplab_storage PUBLIC include)
 target_link_libraries(grasplab_storage
   PUBLIC grasplab_core Threads::Threads
-  PRIVATE PkgConfig::SQLITE3 PkgConfig::ZLIB nlohmann_json::nlohmann_json)
+  PRIVATE PkgConfig::SQLITE3 PkgConfig::LIBPQ PkgConfig::ZLIB nlohmann_json::nlohmann_json)

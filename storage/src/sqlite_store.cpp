@@ -2,6 +2,8 @@
 // owns the repositories.
 #include "grasplab/storage/sqlite_store.hpp"
 
+#include "grasplab/storage/pg_store.hpp"
+
 #include <filesystem>
 #include <string>
 
@@ -152,11 +154,7 @@ Result<int> read_schema_version(const std::string& path) {
 }
 
 Result<std::unique_ptr<Store>> open_store(const std::string& location) {
-  constexpr std::string_view kSqlite = "sqlite:";
-  if (location.rfind("postgresql://", 0) == 0 || location.rfind("postgres://", 0) == 0)
-    return make_error("not_supported", "the PostgreSQL backend is not built yet", "location");
-  if (location.rfind(kSqlite, 0) == 0) return open_sqlite_store(location.substr(kSqlite.size()));
-  return open_sqlite_store(location);
+  return open_store(location, StoreOptions{});
 }
 
 }  // namespace grasplab::storage

@@ -1,12 +1,13 @@
-# storage tests: real SQLite files in temporary directories.
+# storage tests: real SQLite files in temporary directories and a real
+# PostgreSQL 15 cluster per test process (pg_test_cluster.cpp).
 # The durability test starts storage_durability_child and SIGKILLs it.
 add_executable(storage_durability_child durability_child.cpp)
 target_link_libraries(storage_durability_child PRIVATE grasplab_storage GTest::gtest Threads::Threads)
 
 grasplab_add_test(storage_tests
   SOURCES repositories_test.cpp migrations_test.cpp bad_input_test.cpp concurrency_test.cpp
-          db_writer_test.cpp durability_test.cpp export_test.cpp
-  LIBS grasplab_storage PkgConfig::SQLITE3 nlohmann_json::nlohmann_json)
+          db_writer_test.cpp durability_test.cpp export_test.cpp pg_test_cluster.cpp
+  LIBS grasplab_storage PkgConfig::SQLITE3 PkgConfig::LIBPQ nlohmann_json::nlohmann_json)
 target_compile_definitions(storage_tests PRIVATE
   GRASPLAB_DURABILITY_CHILD="$<TARGET_FILE:storage_durability_child>")
 add_dependencies(storage_tests storage_durability_child)

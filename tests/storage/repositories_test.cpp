@@ -1,4 +1,5 @@
-// Round trips through every repository of the SQLite store, on a real file.
+// Round trips through every repository, on both backends: a real SQLite
+// file and a real PostgreSQL database (parameterised: /sqlite, /postgresql).
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -14,25 +15,42 @@ using testing::make_session;
 using testing::open_or_die;
 using testing::TempDir;
 
-class RepositoriesTest : public ::testing::Test {
+using testing::Backend;
+using testing::TestDb;
+
+class RepositoriesTest : public ::testing::TestWithParam<Backend> {
  protected:
   void SetUp() override {
-    store_ = open_or_die(dir_.file("lab.db"));
+    GL_REQUIRE_PG(GetParam());
+    store_ = db_.open();
     ASSERT_NE(store_, nullptr);
   }
-  TempDir dir_;
+  bool sqlite() const { return GetParam() == Backend::sqlite; }
+  TestDb db_{GetParam()};
   std::unique_ptr<Store> store_;
 };
 
-TEST_F(RepositoriesTest, OpenSetsWalForeignKeysAndLatestSchema) {
-  EXPECT_EQ(store_->backend(), "sqlite");
+TEST_P(RepositoriesTest, OpenSetsWalForeignKeysAndLatestSchema) {
+  EXPECT_EQ(store_->backend(), sqlite() ? "sqlite" : "postgresql");
   EXPECT_EQ(store_->schema_version().value(), kSchemaVersion);
   EXPECT_EQ(store_->integrity_check().value(), "ok");
-  // The WAL file exists next to the database once something was written.
-  EXPECT_TRUE(std::filesystem::exists(dir_.file("lab.db-wal")));
+  if (sqlite()) {
+    // The WAL file exists next to the database once something was written.
+    EXPECT_TRUE(std::filesystem::exists(db_.dir().file("lab.db-wal")));
+  } else {
+    // One migration row per version, applied once.
+    EXPECT_TRUE(db_.exec_raw("DO $$ BEGIN IF (SELECT count(*) FROM schema_migrations) <> " +
+                             std::to_string(kSchemaVersion) +
+                             " THEN RAISE EXCEPTION 'wrong count'; END IF; END $$"));
+  }
+  // Foreign keys hold even for raw SQL on PostgreSQL (SQLite enforces them
+  // per connection: the Store's connections turn them on).
+  if (!sqlite()) {
+    EXPECT_FALSE(db_.exec_raw("INSERT INTO auth_sessions VALUES('x', 9999, 0, 1, 's')"));
+  }
 }
 
-TEST_F(RepositoriesTest, UsersRoundTripAndUniqueness) {
+TEST_P(RepositoriesTest, UsersRoundTripAndUniqueness) {
   NewUser u;
   u.username = "Alice";
   u.email = "alice@example.org";
@@ -79,7 +97,7 @@ TEST_F(RepositoriesTest, UsersRoundTripAndUniqueness) {
   EXPECT_TRUE((*list)[1].anonymous);
 }
 
-TEST_F(RepositoriesTest, AuthSessionsExpireAndResetTokensAreSingleUse) {
+TEST_P(RepositoriesTest, AuthSessionsExpireAndResetTokensAreSingleUse) {
   auto u = store_->users().create({std::nullopt, "bob", Role::participant, "h", false, 0});
   ASSERT_TRUE(u.ok());
   AuthSession a{"tokenhash1", u->id, 1000, 5000, "csrf-secret"};
@@ -112,7 +130,7 @@ TEST_F(RepositoriesTest, AuthSessionsExpireAndResetTokensAreSingleUse) {
   EXPECT_EQ(store_->auth().purge_expired(3000).value(), 2);             // reset1, reset2
 }
 
-TEST_F(RepositoriesTest, StudiesConditionsAndUpdates) {
+TEST_P(RepositoriesTest, StudiesConditionsAndUpdates) {
   NewStudy ns;
   ns.name = "Grasp study";
   ns.description = "Pick up objects";
@@ -153,7 +171,7 @@ TEST_F(RepositoriesTest, StudiesConditionsAndUpdates) {
   EXPECT_EQ(store_->studies().list_studies()->size(), 1u);
 }
 
-TEST_F(RepositoriesTest, EnvironmentSceneStateUsesOptimisticVersions) {
+TEST_P(RepositoriesTest, EnvironmentSceneStateUsesOptimisticVersions) {
   auto e = store_->environments().create({"lab-1", "default", 7, 10});
   ASSERT_TRUE(e.ok());
   EXPECT_EQ(e->scene_version, 0);
@@ -172,7 +190,7 @@ TEST_F(RepositoriesTest, EnvironmentSceneStateUsesOptimisticVersions) {
   EXPECT_EQ(store_->environments().create({"lab-1", "default", 1, 0}).error().code, "conflict");
 }
 
-TEST_F(RepositoriesTest, SlotsAppointmentsLinksAndQueue) {
+TEST_P(RepositoriesTest, SlotsAppointmentsLinksAndQueue) {
   auto f = make_session(*store_);
   auto slot = store_->schedule().create_slot({f.study_id, f.environment_id, 1000, 2000, 1});
   ASSERT_TRUE(slot.ok()) << slot.error().to_string();
@@ -231,7 +249,7 @@ TEST_F(RepositoriesTest, SlotsAppointmentsLinksAndQueue) {
             "not_found");
 }
 
-TEST_F(RepositoriesTest, SessionsProgressEndAndLeaderboard) {
+TEST_P(RepositoriesTest, SessionsProgressEndAndLeaderboard) {
   auto f = make_session(*store_);
   ASSERT_TRUE(store_->sessions().update_progress(f.session_id, 240, {3, 1, 2, 1}).ok());
   ASSERT_TRUE(store_->sessions().end(f.session_id, 9000, SessionStatus::completed, "CODE1").ok());
@@ -268,7 +286,7 @@ TEST_F(RepositoriesTest, SessionsProgressEndAndLeaderboard) {
   EXPECT_EQ(bad.error().field, "condition_id");
 }
 
-TEST_F(RepositoriesTest, EventLogIsAppendOnlyAndOrdered) {
+TEST_P(RepositoriesTest, EventLogIsAppendOnlyAndOrdered) {
   auto f = make_session(*store_);
   std::vector<std::int64_t> ids;
   // Times deliberately out of order: the log order is the append order.
@@ -289,17 +307,16 @@ TEST_F(RepositoriesTest, EventLogIsAppendOnlyAndOrdered) {
   EXPECT_EQ((*page1)[3].time_ms, 4997);
   EXPECT_EQ(store_->events().list_study(f.study_id, 0, 1000)->size(), 50u);
 
-  // Not even raw SQL on the same file can rewrite history (triggers).
-  sqlite3* raw = nullptr;
-  ASSERT_EQ(sqlite3_open(dir_.file("lab.db").c_str(), &raw), SQLITE_OK);
-  EXPECT_NE(sqlite3_exec(raw, "UPDATE events SET type = 'x'", nullptr, nullptr, nullptr),
-            SQLITE_OK);
-  EXPECT_NE(sqlite3_exec(raw, "DELETE FROM events", nullptr, nullptr, nullptr), SQLITE_OK);
-  sqlite3_close(raw);
+  // Not even raw SQL on the same database can rewrite history (triggers).
+  EXPECT_FALSE(db_.exec_raw("UPDATE events SET type = 'x'"));
+  EXPECT_FALSE(db_.exec_raw("DELETE FROM events"));
+  if (!sqlite()) {
+    EXPECT_FALSE(db_.exec_raw("TRUNCATE events"));
+  }
   EXPECT_EQ(store_->events().list_session(f.session_id, 0, 100)->size(), 50u);
 }
 
-TEST_F(RepositoriesTest, DemonstrationRoundTripWithGroundTruthApart) {
+TEST_P(RepositoriesTest, DemonstrationRoundTripWithGroundTruthApart) {
   auto f = make_session(*store_);
   NewDemonstration d = make_demo(f.session_id, 3, 3000, 40'000);
   d.label.reset();  // the participant names it later
@@ -353,7 +370,7 @@ TEST_F(RepositoriesTest, DemonstrationRoundTripWithGroundTruthApart) {
   EXPECT_EQ(store_->demonstrations().count(filter).value(), 2);
 }
 
-TEST_F(RepositoriesTest, ModelsGraspsMergePairsAndRuns) {
+TEST_P(RepositoriesTest, ModelsGraspsMergePairsAndRuns) {
   auto f = make_session(*store_);
   auto demo_a = store_->demonstrations().add(make_demo(f.session_id, 1));
   auto demo_b = store_->demonstrations().add(make_demo(f.session_id, 2));
@@ -451,7 +468,7 @@ TEST_F(RepositoriesTest, ModelsGraspsMergePairsAndRuns) {
   EXPECT_EQ(store_->models().get_merge_pair(pair->id)->a.id, *demo_a);
 }
 
-TEST_F(RepositoriesTest, TransactionRollsBackEverythingOnError) {
+TEST_P(RepositoriesTest, TransactionRollsBackEverythingOnError) {
   auto f = make_session(*store_);
   Status st = store_->transaction([&]() -> Status {
     if (auto e = store_->events().append({f.session_id, 1, "a", "{}"}); !e.ok()) return e.error();
@@ -478,14 +495,35 @@ TEST_F(RepositoriesTest, TransactionRollsBackEverythingOnError) {
   EXPECT_EQ(store_->events().list_session(f.session_id, 0, 10)->size(), 1u);
 }
 
+INSTANTIATE_TEST_SUITE_P(, RepositoriesTest,
+                         ::testing::Values(Backend::sqlite, Backend::postgresql),
+                         testing::backend_name);
+
 TEST(OpenStoreTest, LocationStringsChooseTheBackend) {
   TempDir dir;
   auto s = open_store("sqlite:" + dir.file("x.db"));
   ASSERT_TRUE(s.ok()) << s.error().to_string();
   EXPECT_EQ((*s)->backend(), "sqlite");
-  auto pg = open_store("postgresql://localhost/grasplab");
-  ASSERT_FALSE(pg.ok());
-  EXPECT_EQ(pg.error().code, "not_supported");
+  auto plain = open_store(dir.file("y.db"));
+  ASSERT_TRUE(plain.ok()) << plain.error().to_string();
+  EXPECT_EQ((*plain)->backend(), "sqlite");
+  // A password in the URL is refused, and the message does not repeat it.
+  for (const char* url : {"postgresql://lab:s3cret-pw@127.0.0.1:1/grasplab",
+                          "postgres://lab@127.0.0.1:1/grasplab?password=s3cret-pw"}) {
+    auto pg = open_store(url);
+    ASSERT_FALSE(pg.ok());
+    EXPECT_EQ(pg.error().code, "invalid_argument");
+    EXPECT_EQ(pg.error().message.find("s3cret-pw"), std::string::npos) << pg.error().message;
+    EXPECT_NE(pg.error().message.find("PGPASSFILE"), std::string::npos);
+    EXPECT_EQ(redact_location(url).find("s3cret-pw"), std::string::npos);
+  }
+  EXPECT_EQ(redact_location("postgresql://lab:pw@db.example:5433/grasplab"),
+            "postgresql://lab@db.example:5433/grasplab");
+  // Nothing listens on port 1: io_error naming the server, not a crash.
+  auto down = open_store("postgresql://lab@127.0.0.1:1/grasplab?connect_timeout=2");
+  ASSERT_FALSE(down.ok());
+  EXPECT_EQ(down.error().code, "io_error");
+  EXPECT_EQ(open_store("postgresql://lab@[::1/x").error().code, "invalid_argument");
   auto bad = open_sqlite_store(dir.file("no/such/dir/x.db"));
   ASSERT_FALSE(bad.ok());
   EXPECT_EQ(bad.error().code, "io_error");

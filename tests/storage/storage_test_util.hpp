@@ -1,8 +1,10 @@
-// Shared fixtures of the storage tests: a fresh SQLite file in a temporary
-// directory, and builders for the rows a demonstration needs.
+// Shared fixtures of the storage tests: a fresh database of either backend
+// (a SQLite file in a temporary directory, or a new database in the test's
+// PostgreSQL cluster), and builders for the rows a demonstration needs.
 #pragma once
 
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 #include <unistd.h>
 
 #include <cstdint>
@@ -10,8 +12,10 @@
 #include <random>
 #include <string>
 
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 #include "grasplab/storage/store.hpp"
+#include "pg_test_cluster.hpp"
 
 namespace grasplab::storage::testing {
 
@@ -43,6 +47,55 @@ inline std::unique_ptr<Store> open_or_die(const std::string& path, SqliteOptions
   }
   return std::move(r).value();
 }
+
+// A fresh, empty database of one backend for one test.
+class TestDb {
+ public:
+  explicit TestDb(Backend b, const std::string& file = "lab.db") : backend_(b) {
+    if (b == Backend::sqlite) {
+      location_ = "sqlite:" + dir_.file(file);
+    } else {
+      location_ = new_pg_database(&error_);
+    }
+  }
+  Backend backend() const { return backend_; }
+  // "" when the database could not be made (the PostgreSQL cluster failed).
+  const std::string& error() const { return error_; }
+  const std::string& location() const { return location_; }
+  std::string sqlite_path() const { return location_.substr(7); }
+  const TempDir& dir() const { return dir_; }
+
+  std::unique_ptr<Store> open(const StoreOptions& o = {}) const {
+    if (!error_.empty()) {
+      ADD_FAILURE() << "PostgreSQL test cluster: " << error_;
+      return nullptr;
+    }
+    auto r = open_store(location_, o);
+    if (!r.ok()) {
+      ADD_FAILURE() << "open " << redact_location(location_) << ": " << r.error().to_string();
+      return nullptr;
+    }
+    return std::move(r).value();
+  }
+
+  // Raw SQL beside the Store (a second connection); true when it succeeded.
+  bool exec_raw(const std::string& sql) const {
+    if (backend_ == Backend::postgresql) return pg_exec(location_, sql);
+    sqlite3* raw = nullptr;
+    if (sqlite3_open(sqlite_path().c_str(), &raw) != SQLITE_OK) {
+      sqlite3_close(raw);
+      return false;
+    }
+    const bool ok = sqlite3_exec(raw, sql.c_str(), nullptr, nullptr, nullptr) == SQLITE_OK;
+    sqlite3_close(raw);
+    return ok;
+  }
+
+ private:
+  Backend backend_;
+  TempDir dir_;
+  std::string location_, error_;
+};
 
 // Ids of the rows a participant session needs.
 struct SessionFixture {
