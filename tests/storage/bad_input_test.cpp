@@ -1,5 +1,7 @@
 // Bad input and faults: every rejection is an Error naming the field, and
-// nothing changes after a rejected write.
+// nothing changes after a rejected write. On both backends (/sqlite,
+// /postgresql); the lock and size-cap faults are SQLite's (the PostgreSQL
+// lock timeout is in db_writer_test).
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
@@ -17,20 +19,24 @@ using testing::make_session;
 using testing::open_or_die;
 using testing::TempDir;
 
-class BadInputTest : public ::testing::Test {
+using testing::Backend;
+using testing::TestDb;
+
+class BadInputTest : public ::testing::TestWithParam<Backend> {
  protected:
   void SetUp() override {
-    store_ = open_or_die(dir_.file("bad.db"));
+    GL_REQUIRE_PG(GetParam());
+    store_ = db_.open();
     ASSERT_NE(store_, nullptr);
     f_ = make_session(*store_);
   }
   std::int64_t demo_count() { return store_->demonstrations().count({}).value(); }
-  TempDir dir_;
+  TestDb db_{GetParam(), "bad.db"};
   std::unique_ptr<Store> store_;
   testing::SessionFixture f_;
 };
 
-TEST_F(BadInputTest, SqlMetacharactersAreStoredVerbatim) {
+TEST_P(BadInputTest, SqlMetacharactersAreStoredVerbatim) {
   const std::string evil = "Robert'); DROP TABLE users;-- \" % _ \\ ;";
   auto u = store_->users().create({std::nullopt, evil, Role::participant, {}, false, 0});
   ASSERT_TRUE(u.ok()) << u.error().to_string();
@@ -46,7 +52,7 @@ TEST_F(BadInputTest, SqlMetacharactersAreStoredVerbatim) {
   EXPECT_EQ(store_->studies().list_studies()->size(), 2u);
 }
 
-TEST_F(BadInputTest, OverlongStringsAreRejectedWithTheirField) {
+TEST_P(BadInputTest, OverlongStringsAreRejectedWithTheirField) {
   auto u = store_->users().create(
       {std::nullopt, std::string(kMaxUsername + 1, 'a'), Role::participant, {}, false, 0});
   ASSERT_FALSE(u.ok());
@@ -74,7 +80,7 @@ TEST_F(BadInputTest, OverlongStringsAreRejectedWithTheirField) {
   EXPECT_EQ(store_->studies().list_studies()->size(), 1u);
 }
 
-TEST_F(BadInputTest, WrongEnumTokensAreRejected) {
+TEST_P(BadInputTest, WrongEnumTokensAreRejected) {
   auto r = parse_role("superuser");
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, "invalid_argument");
@@ -86,18 +92,14 @@ TEST_F(BadInputTest, WrongEnumTokensAreRejected) {
   EXPECT_EQ(parse_run_status(to_string(RunStatus::cancelled)).value(), RunStatus::cancelled);
   // Out-of-range enum values can't reach the database either: the CHECK
   // constraints reject them even from raw SQL.
-  sqlite3* raw = nullptr;
-  ASSERT_EQ(sqlite3_open(dir_.file("bad.db").c_str(), &raw), SQLITE_OK);
-  EXPECT_NE(sqlite3_exec(raw, "UPDATE users SET role='root'", nullptr, nullptr, nullptr),
-            SQLITE_OK);
-  sqlite3_close(raw);
+  EXPECT_FALSE(db_.exec_raw("UPDATE users SET role='root'"));
   EXPECT_EQ(store_->users().get(f_.user_id)->role, Role::participant);
   // Event types and run kinds are tokens.
   EXPECT_EQ(store_->events().append({f_.session_id, 0, "Pickup Done", "{}"}).error().field, "type");
   EXPECT_EQ(store_->runs().create({.kind = "DROP TABLE"}).error().field, "kind");
 }
 
-TEST_F(BadInputTest, NanPosesAndBadCloudsAreRejectedAndNothingIsWritten) {
+TEST_P(BadInputTest, NanPosesAndBadCloudsAreRejectedAndNothingIsWritten) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   NewDemonstration d = make_demo(f_.session_id, 1);
   d.gripper_pose.position.x = nan;
@@ -151,7 +153,7 @@ TEST_F(BadInputTest, NanPosesAndBadCloudsAreRejectedAndNothingIsWritten) {
   EXPECT_EQ(demo_count(), 1);
 }
 
-TEST_F(BadInputTest, RangesOfNumbersAreChecked) {
+TEST_P(BadInputTest, RangesOfNumbersAreChecked) {
   NewStudy s{.name = "s"};
   s.session_length_s = 10;
   EXPECT_EQ(store_->studies().create_study(s).error().field, "session_length_s");
@@ -167,7 +169,7 @@ TEST_F(BadInputTest, RangesOfNumbersAreChecked) {
             "measures.successful_pickups");
 }
 
-TEST_F(BadInputTest, DecodersRejectCorruptBlobs) {
+TEST_P(BadInputTest, DecodersRejectCorruptBlobs) {
   std::vector<std::uint8_t> blob = encode_pressure_blob({2, 2, {1, 2, 3, 4}});
   EXPECT_TRUE(decode_pressure_blob(blob).ok());
   auto truncated = blob;
@@ -183,12 +185,13 @@ TEST_F(BadInputTest, DecodersRejectCorruptBlobs) {
   EXPECT_EQ(decode_pressure_blob({}).error().code, "corrupt");
 }
 
-TEST_F(BadInputTest, LockedDatabaseAnswersBusyAfterTheTimeout) {
-  auto quick = open_sqlite_store(dir_.file("bad.db"), {.busy_timeout_ms = 200});
+TEST_P(BadInputTest, LockedDatabaseAnswersBusyAfterTheTimeout) {
+  if (GetParam() != Backend::sqlite) GTEST_SKIP() << "a SQLite file fault";
+  auto quick = open_sqlite_store(db_.sqlite_path(), {.busy_timeout_ms = 200});
   ASSERT_TRUE(quick.ok());
   // Another connection holds the write lock.
   sqlite3* raw = nullptr;
-  ASSERT_EQ(sqlite3_open(dir_.file("bad.db").c_str(), &raw), SQLITE_OK);
+  ASSERT_EQ(sqlite3_open(db_.sqlite_path().c_str(), &raw), SQLITE_OK);
   ASSERT_EQ(sqlite3_exec(raw, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
   const auto t0 = std::chrono::steady_clock::now();
   auto r = (*quick)->events().append({f_.session_id, 1, "tick", "{}"});
@@ -203,10 +206,11 @@ TEST_F(BadInputTest, LockedDatabaseAnswersBusyAfterTheTimeout) {
   EXPECT_TRUE((*quick)->events().append({f_.session_id, 1, "tick", "{}"}).ok());
 }
 
-TEST_F(BadInputTest, FullDatabaseAnswersIoErrorAndKeepsEarlierData) {
+TEST_P(BadInputTest, FullDatabaseAnswersIoErrorAndKeepsEarlierData) {
+  if (GetParam() != Backend::sqlite) GTEST_SKIP() << "a SQLite file fault";
   // A size cap behaves like a full disk.
   store_.reset();
-  auto capped = open_sqlite_store(dir_.file("bad.db"), {.max_page_count = 60});
+  auto capped = open_sqlite_store(db_.sqlite_path(), {.max_page_count = 60});
   ASSERT_TRUE(capped.ok()) << capped.error().to_string();
   auto& s = **capped;
   auto first = s.demonstrations().add(make_demo(f_.session_id, 1, 100, 100));
@@ -218,6 +222,9 @@ TEST_F(BadInputTest, FullDatabaseAnswersIoErrorAndKeepsEarlierData) {
   EXPECT_TRUE(s.demonstrations().get(*first).ok());
   EXPECT_EQ(s.integrity_check().value(), "ok");
 }
+
+INSTANTIATE_TEST_SUITE_P(, BadInputTest, ::testing::Values(Backend::sqlite, Backend::postgresql),
+                         testing::backend_name);
 
 }  // namespace
 }  // namespace grasplab::storage

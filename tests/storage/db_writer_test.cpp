@@ -1,8 +1,10 @@
 // DbWriter: results after COMMIT, ordering, per-job rollback inside a group
-// commit, busy on a full queue, errors of a locked database.
+// commit, busy on a full queue, errors of a locked database; on both
+// backends (parameterised: /sqlite, /postgresql).
 #include "grasplab/storage/db_writer.hpp"
 
 #include <gtest/gtest.h>
+#include <libpq-fe.h>
 #include <sqlite3.h>
 
 #include <atomic>
@@ -13,18 +15,23 @@
 namespace grasplab::storage {
 namespace {
 
+using testing::Backend;
 using testing::make_demo;
 using testing::make_session;
-using testing::open_or_die;
-using testing::TempDir;
+using testing::TestDb;
 
-TEST(DbWriterTest, DemonstrationIsReadableByAnotherConnectionWhenAcknowledged) {
-  TempDir dir;
-  const std::string path = dir.file("w.db");
-  auto reader = open_or_die(path);
+class DbWriterTest : public ::testing::TestWithParam<Backend> {
+ protected:
+  void SetUp() override { GL_REQUIRE_PG(GetParam()); }
+  std::unique_ptr<Store> open(const StoreOptions& o = {}) { return db_.open(o); }
+  TestDb db_{GetParam(), "w.db"};
+};
+
+TEST_P(DbWriterTest, DemonstrationIsReadableByAnotherConnectionWhenAcknowledged) {
+  auto reader = open();
   ASSERT_NE(reader, nullptr);
   auto f = make_session(*reader);
-  DbWriter w(open_or_die(path));
+  DbWriter w(open());
   for (std::uint32_t i = 0; i < 20; ++i) {
     auto id = w.submit_demonstration(make_demo(f.session_id, i)).get();
     ASSERT_TRUE(id.ok()) << id.error().to_string();
@@ -40,12 +47,10 @@ TEST(DbWriterTest, DemonstrationIsReadableByAnotherConnectionWhenAcknowledged) {
   EXPECT_EQ(*n, 20);
 }
 
-TEST(DbWriterTest, FailingJobRollsBackOnlyItselfWithinABatch) {
-  TempDir dir;
-  const std::string path = dir.file("w.db");
-  auto reader = open_or_die(path);
+TEST_P(DbWriterTest, FailingJobRollsBackOnlyItselfWithinABatch) {
+  auto reader = open();
   auto f = make_session(*reader);
-  DbWriter w(open_or_die(path), {.queue_capacity = 100, .max_batch = 50});
+  DbWriter w(open(), {.queue_capacity = 100, .max_batch = 50});
   // Hold the writer on a first job so the next ones queue up into one batch.
   std::latch go(1);
   auto gate = w.submit<int>([&](Store&) -> Result<int> {
@@ -84,12 +89,10 @@ TEST(DbWriterTest, FailingJobRollsBackOnlyItselfWithinABatch) {
   EXPECT_LT(w.stats().commits, 30u);  // grouped
 }
 
-TEST(DbWriterTest, FullQueueAnswersBusyImmediately) {
-  TempDir dir;
-  const std::string path = dir.file("w.db");
-  auto reader = open_or_die(path);
+TEST_P(DbWriterTest, FullQueueAnswersBusyImmediately) {
+  auto reader = open();
   auto f = make_session(*reader);
-  DbWriter w(open_or_die(path), {.queue_capacity = 4, .max_batch = 1});
+  DbWriter w(open(), {.queue_capacity = 4, .max_batch = 1});
   std::latch go(1);
   std::atomic<bool> running{false};
   auto gate = w.submit<int>([&](Store&) -> Result<int> {
@@ -111,29 +114,42 @@ TEST(DbWriterTest, FullQueueAnswersBusyImmediately) {
   EXPECT_EQ(w.stats().rejected_busy, 1u);
 }
 
-TEST(DbWriterTest, LockedDatabaseGivesBusyAndTheWriterRecovers) {
-  TempDir dir;
-  const std::string path = dir.file("w.db");
-  auto reader = open_or_die(path);
+TEST_P(DbWriterTest, LockedDatabaseGivesBusyAndTheWriterRecovers) {
+  auto reader = open();
   auto f = make_session(*reader);
-  DbWriter w(open_or_die(path, {.busy_timeout_ms = 100}));
+  StoreOptions o;
+  o.sqlite.busy_timeout_ms = 100;
+  o.pg.lock_timeout_ms = 100;
+  DbWriter w(open(o));
+  // Another connection holds the lock a write needs: SQLite's write lock,
+  // or PostgreSQL's table lock on events.
   sqlite3* raw = nullptr;
-  ASSERT_EQ(sqlite3_open(path.c_str(), &raw), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(raw, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
+  PGconn* pg = nullptr;
+  if (GetParam() == Backend::sqlite) {
+    ASSERT_EQ(sqlite3_open(db_.sqlite_path().c_str(), &raw), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
+  } else {
+    pg = PQconnectdb(db_.location().c_str());
+    ASSERT_EQ(PQstatus(pg), CONNECTION_OK);
+    PGresult* res = PQexec(pg, "BEGIN; LOCK TABLE events IN ACCESS EXCLUSIVE MODE");
+    ASSERT_EQ(PQresultStatus(res), PGRES_COMMAND_OK) << PQresultErrorMessage(res);
+    PQclear(res);
+  }
   auto r = w.submit_event({f.session_id, 1, "tick", "{}"}).get();
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, "busy");
-  sqlite3_exec(raw, "ROLLBACK", nullptr, nullptr, nullptr);
-  sqlite3_close(raw);
+  if (raw) {
+    sqlite3_exec(raw, "ROLLBACK", nullptr, nullptr, nullptr);
+    sqlite3_close(raw);
+  }
+  if (pg) PQfinish(pg);  // ends its transaction and the lock
   EXPECT_TRUE(w.submit_event({f.session_id, 2, "tick", "{}"}).get().ok());
 }
 
-TEST(DbWriterTest, CallbacksThrowingJobsAndStop) {
-  TempDir dir;
-  const std::string path = dir.file("w.db");
-  auto reader = open_or_die(path);
+TEST_P(DbWriterTest, CallbacksThrowingJobsAndStop) {
+  auto reader = open();
   auto f = make_session(*reader);
-  auto w = std::make_unique<DbWriter>(open_or_die(path));
+  auto w = std::make_unique<DbWriter>(open());
   std::atomic<int> called{0};
   std::promise<Status> seen;
   ASSERT_TRUE(w->submit_with_callback(
@@ -158,6 +174,9 @@ TEST(DbWriterTest, CallbacksThrowingJobsAndStop) {
   EXPECT_EQ(called.load(), 1);
   EXPECT_EQ(reader->events().list_session(f.session_id, 0, 10)->size(), 2u);
 }
+
+INSTANTIATE_TEST_SUITE_P(, DbWriterTest, ::testing::Values(Backend::sqlite, Backend::postgresql),
+                         testing::backend_name);
 
 }  // namespace
 }  // namespace grasplab::storage
