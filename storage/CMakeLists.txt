@@ -21,6 +21,7 @@ add_library(grasplab_storage STATIC
   src/pg_schedule.cpp
   src/pg_sessions.cpp
   src/pg_data.cpp
+  src/admin.cpp
   src/db_writer.cpp
   src/export.cpp
   src/tar_gz.cpp

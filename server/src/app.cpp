@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "app_impl.hpp"
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 
 namespace grasplab::server {
@@ -387,7 +388,7 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
   storage::SqliteOptions so;
   so.sync = impl->config.db_sync_full ? storage::SyncMode::full : storage::SyncMode::normal;
   for (int i = 0; i < impl->config.db_connections; ++i) {
-    auto s = storage::open_sqlite_store(impl->config.db_path, so);
+    auto s = storage::open_store(impl->config.db_path, storage::StoreOptions{.sqlite = so});
     if (!s) return s.error();
     impl->stores.add(std::move(s.value()));
   }

@@ -5,6 +5,7 @@
 #include <cctype>
 
 #include "app_impl.hpp"
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 
 namespace grasplab::server {
@@ -313,7 +314,7 @@ Result<std::int64_t> create_user_in_db(const std::string& db_path, const std::st
     return make_error("invalid_argument", "email must contain '@'", "email");
   auto role = storage::parse_role(role_s);
   if (!role) return role.error();
-  auto store = storage::open_sqlite_store(db_path);
+  auto store = storage::open_store(db_path);
   if (!store) return store.error();
   PasswordHasher hasher(kdf);
   auto hash = hasher.hash(password);

@@ -26,6 +26,7 @@
 #include "grasplab/core/pcd.hpp"
 #include "grasplab/learning/dataset.hpp"
 #include "grasplab/learning/recognition.hpp"
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
 #include "grasplab/trials/learning_runs.hpp"
@@ -235,7 +236,8 @@ std::unique_ptr<storage::Store> open_db(const Args& a, bool create, int& code) {
     code = 2;
     return nullptr;
   }
-  auto s = storage::open_store("sqlite:" + it->second);
+  auto s = storage::open_store(storage::is_pg_location(it->second) ? it->second
+                                                                 : "sqlite:" + it->second);
   if (!s) {
     std::fprintf(stderr, "grasplab learn %s: --db: %s\n", a.sub->name,
                  s.error().to_string().c_str());

@@ -13,6 +13,8 @@
 #include "config.hpp"
 #include "grasplab/server/app.hpp"
 #include "grasplab/server/http_server.hpp"
+#include "grasplab/storage/admin.hpp"
+#include "grasplab/storage/pg_store.hpp"
 
 namespace grasplab::cli {
 
@@ -28,7 +30,9 @@ void serve_usage(std::FILE* out) {
                "\n"
                "options (flags override the config file):\n"
                "  --config FILE          JSON configuration (keys: see docs/api.md)\n"
-               "  --db FILE              SQLite database (created and migrated if missing)\n"
+               "  --db LOCATION          SQLite file (sqlite:PATH or PATH) or PostgreSQL URL\n"
+               "                         (postgresql://user@host:port/db; password from\n"
+               "                         PGPASSFILE/PGPASSWORD); created and migrated\n"
                "  --listen ADDR:PORT     address to bind (default 127.0.0.1:8080; port 0 = any)\n"
                "  --web-root DIR         static files to serve (the web pages)\n"
                "  --tls-cert FILE        PEM certificate chain: serve HTTPS\n"
@@ -47,13 +51,24 @@ void serve_usage(std::FILE* out) {
 
 void admin_usage(std::FILE* out) {
   std::fprintf(out,
-               "usage: grasplab admin create-user --db FILE --email EMAIL [--username NAME]\n"
+               "usage: grasplab admin create-user --db DB --email EMAIL [--username NAME]\n"
                "                                  [--role participant|researcher|admin]\n"
+               "       grasplab admin migrate --db DB\n"
+               "       grasplab admin status --db DB\n"
+               "       grasplab admin copy --from sqlite:lab.db --to postgresql://user@host/db\n"
                "\n"
-               "Creates an account directly in the database (e.g. the first admin).\n"
-               "The password is read from standard input (one line), or prompted for\n"
-               "twice without echo when standard input is a terminal. There is no\n"
-               "default password.\n");
+               "DB: a SQLite file (sqlite:PATH or PATH) or a PostgreSQL URL\n"
+               "(postgresql://user@host:port/dbname; the password only from PGPASSFILE,\n"
+               "PGPASSWORD or peer authentication, never in the URL).\n"
+               "\n"
+               "create-user: creates an account directly in the database (e.g. the first\n"
+               "admin). The password is read from standard input (one line), or prompted\n"
+               "for twice without echo when standard input is a terminal. There is no\n"
+               "default password.\n"
+               "migrate: applies pending schema migrations (serve does this at start).\n"
+               "status: schema version and row counts per table, without migrating.\n"
+               "copy: moves a whole SQLite lab into an empty PostgreSQL database (ids,\n"
+               "blobs, every table), then verifies the row counts.\n");
 }
 
 // Value of a flag that takes one argument, or nullptr with a message.
@@ -242,11 +257,85 @@ int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
   return 0;
 }
 
+namespace {
+
+// grasplab admin migrate|status|copy: option parsing; the work is in
+// storage/admin.hpp. Locations are printed redacted (no password).
+int run_db_task(int argc, char** argv) {
+  const std::string task = argv[1];
+  std::string db, from, to;
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      admin_usage(stdout);
+      return 0;
+    }
+    const char* v = flag_value(i, argc, argv);
+    if (!v) return 2;
+    if (a == "--db" && task != "copy")
+      db = v;
+    else if (a == "--from" && task == "copy")
+      from = v;
+    else if (a == "--to" && task == "copy")
+      to = v;
+    else {
+      std::fprintf(stderr, "grasplab admin %s: unknown option '%s'\n", task.c_str(), a.c_str());
+      return 2;
+    }
+  }
+  if (task == "copy") {
+    if (from.empty() || to.empty()) {
+      std::fprintf(stderr, "grasplab admin copy: --from and --to are required\n");
+      return 2;
+    }
+    std::printf("copying %s -> %s\n", storage::redact_location(from).c_str(),
+                storage::redact_location(to).c_str());
+    auto r = storage::copy_store(from, to, [](const std::string& t, std::int64_t n) {
+      std::printf("  %-28s %lld rows\n", t.c_str(), static_cast<long long>(n));
+      std::fflush(stdout);
+    });
+    if (!r) {
+      std::fprintf(stderr, "grasplab admin copy: %s\n", r.error().to_string().c_str());
+      return 1;
+    }
+    std::printf("copy verified: every table has the same row count in both databases\n");
+    return 0;
+  }
+  if (db.empty()) {
+    std::fprintf(stderr, "grasplab admin %s: --db is required\n", task.c_str());
+    return 2;
+  }
+  if (task == "migrate") {
+    auto v = storage::migrate_store(db);
+    if (!v) {
+      std::fprintf(stderr, "grasplab admin migrate: %s\n", v.error().to_string().c_str());
+      return 1;
+    }
+    std::printf("%s: schema version %d\n", storage::redact_location(db).c_str(), *v);
+    return 0;
+  }
+  auto st = storage::store_status(db);
+  if (!st) {
+    std::fprintf(stderr, "grasplab admin status: %s\n", st.error().to_string().c_str());
+    return 1;
+  }
+  std::printf("database: %s (%s)\n", storage::redact_location(db).c_str(), st->backend.c_str());
+  std::printf("schema version: %d (this grasplab: %d%s)\n", st->schema_version, st->known_version,
+              st->schema_version < st->known_version ? "; run grasplab admin migrate" : "");
+  for (const auto& c : st->counts)
+    std::printf("  %-28s %lld\n", c.table.c_str(), static_cast<long long>(c.rows));
+  return 0;
+}
+
+}  // namespace
+
 int run_admin_command(int argc, char** argv) {
   if (argc < 2 || std::strcmp(argv[1], "-h") == 0 || std::strcmp(argv[1], "--help") == 0) {
     admin_usage(argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
   }
+  const std::string task = argv[1];
+  if (task == "migrate" || task == "status" || task == "copy") return run_db_task(argc, argv);
   if (std::strcmp(argv[1], "create-user") != 0) {
     std::fprintf(stderr, "grasplab admin: unknown task '%s'\n\n", argv[1]);
     admin_usage(stderr);

@@ -149,6 +149,10 @@ class Db {
   std::recursive_mutex mutex_;
 };
 
+// A new connection (not from the pool) to url after the same checks as
+// open_pg_store (no password in the URL); no migration. For admin tools.
+Result<std::unique_ptr<Conn>> open_connection(const std::string& url);
+
 // "?" placeholders -> "$1".."$n" (outside quoted strings).
 std::string number_placeholders(std::string_view sql);
 

@@ -307,4 +307,23 @@ Result<std::unique_ptr<Store>> open_store(const std::string& location,
   return open_sqlite_store(location, options.sqlite);
 }
 
+namespace detail::pg {
+Result<std::unique_ptr<Conn>> open_connection(const std::string& url) {
+  GL_TRY(check_url(url));
+  PgOptions o;
+  const std::string timeout = std::to_string(o.connect_timeout_s);
+  const char* keys[] = {"dbname", "fallback_application_name", "connect_timeout", nullptr};
+  const char* vals[] = {url.c_str(), "grasplab", timeout.c_str(), nullptr};
+  auto c = std::make_unique<Conn>();
+  c->conn = PQconnectdbParams(keys, vals, 1);
+  if (!c->conn || PQstatus(c->conn) != CONNECTION_OK) {
+    std::string why = c->conn ? PQerrorMessage(c->conn) : "out of memory";
+    while (!why.empty() && (why.back() == '\n' || why.back() == ' ')) why.pop_back();
+    return make_error("io_error", "cannot connect to " + redact_location(url) + ": " + why, "db");
+  }
+  PQsetNoticeProcessor(c->conn, discard_notice, nullptr);
+  return c;
+}
+}  // namespace detail::pg
+
 }  // namespace grasplab::storage

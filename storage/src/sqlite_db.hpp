@@ -56,6 +56,10 @@ class Stmt {
   std::optional<std::string> opt_text(int c) const;
   std::vector<std::uint8_t> blob(int c) const;
   std::int64_t bytes(int c) const { return sqlite3_column_bytes(s_, c); }
+  // Shape of the current row (for generic copies: admin.cpp).
+  int column_count() const { return sqlite3_column_count(s_); }
+  const char* column_name(int c) const { return sqlite3_column_name(s_, c); }
+  int column_type(int c) const { return sqlite3_column_type(s_, c); }
 
  private:
   Db* db_;

@@ -1,7 +1,9 @@
 #include "pg_test_cluster.hpp"
 
+#include <fcntl.h>
 #include <libpq-fe.h>
 #include <pwd.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,6 +18,8 @@ namespace grasplab::storage::testing {
 namespace {
 
 namespace fs = std::filesystem;
+
+bool g_fsync = false;
 
 std::string pg_bin_dir() {
   if (const char* e = std::getenv("GRASPLAB_PG_BIN"); e && *e) return e;
@@ -70,17 +74,20 @@ class Cluster {
       }
     }
     log_ = dir_ + "/server.log";
-    if (!run({bin + "/initdb", "-D", dir_ + "/data", "-A", "trust", "-U", "grasplab", "--no-sync",
-              "-E", "UTF8", "--locale=C.UTF-8"},
-             dir_ + "/initdb.log")) {
-      *error = "initdb failed; see " + dir_ + "/initdb.log";
+    // initdb once per machine into a template (under a file lock: test
+    // processes start in parallel), then each process copies it: initdb
+    // takes seconds on a loaded machine, a copy a fraction of one.
+    std::string tpl;
+    if (!make_template(bin, &tpl, error)) return false;
+    if (!run({"/bin/cp", "-a", tpl, dir_ + "/data"}, dir_ + "/initdb.log")) {
+      *error = "copying the initdb template " + tpl + " failed; see " + dir_ + "/initdb.log";
       return false;
     }
     // Unix socket in the temp dir only; fsync off (a test cluster: the
     // durability of PostgreSQL itself is not under test, ours is).
     const std::string opts = "-k " + dir_ +
-                             " -c listen_addresses='' -c fsync=off -c max_connections=200"
-                             " -c shared_buffers=32MB";
+                             " -c listen_addresses='' -c fsync=" + (g_fsync ? "on" : "off") +
+                             " -c max_connections=200 -c shared_buffers=32MB";
     if (!run({bin + "/pg_ctl", "-D", dir_ + "/data", "-o", opts, "-l", log_, "-w", "-t", "120",
               "start"},
              dir_ + "/pg_ctl.log")) {
@@ -99,6 +106,45 @@ class Cluster {
     std::error_code ec;
     if (!dir_.empty()) fs::remove_all(dir_, ec);
     dir_.clear();
+  }
+
+  // The initdb'd template data directory (made once, reused).
+  static bool make_template(const std::string& bin, std::string* path, std::string* error) {
+    const std::string root =
+        (fs::temp_directory_path() / ("grasplab_pg15_template_" + std::to_string(geteuid())))
+            .string();
+    *path = root + "/data";
+    std::error_code ec;
+    fs::create_directories(root, ec);
+    const int lock = open((root + ".lock").c_str(), O_CREAT | O_RDWR, 0600);
+    if (lock < 0 || flock(lock, LOCK_EX) != 0) {
+      *error = "cannot lock " + root + ".lock";
+      if (lock >= 0) close(lock);
+      return false;
+    }
+    bool ok = fs::exists(root + "/ready");
+    if (!ok) {
+      fs::remove_all(*path, ec);
+      if (geteuid() == 0) {
+        const passwd* pw = getpwnam("nobody");
+        if (!pw || chown(root.c_str(), pw->pw_uid, pw->pw_gid) != 0) {
+          *error = "cannot hand " + root + " to user nobody";
+          close(lock);
+          return false;
+        }
+      }
+      ok = run({bin + "/initdb", "-D", *path, "-A", "trust", "-U", "grasplab", "--no-sync", "-E",
+                "UTF8", "--locale=C.UTF-8"},
+               root + ".initdb.log");
+      if (ok) {
+        FILE* f = std::fopen((root + "/ready").c_str(), "w");
+        if (f) std::fclose(f);
+      } else {
+        *error = "initdb failed; see " + root + ".initdb.log";
+      }
+    }
+    close(lock);
+    return ok;
   }
 
   std::string url(const std::string& db) const {
@@ -144,6 +190,15 @@ class ClusterEnvironment : public ::testing::Environment {
 ::testing::Environment* const g_env = ::testing::AddGlobalTestEnvironment(new ClusterEnvironment);
 
 }  // namespace
+
+void stop_pg_cluster() {
+  std::lock_guard lock(g_mu);
+  if (g_cluster) g_cluster->stop();
+}
+
+void set_pg_cluster_fsync(bool on) {
+  g_fsync = on;
+}
 
 bool skip_pg() {
   const char* e = std::getenv("GRASPLAB_SKIP_PG");

@@ -2,7 +2,9 @@
 // temporary directory, postgres on a unix socket in that directory only (no
 // TCP), one cluster per test process (started at first use, stopped by a
 // GoogleTest global environment), a fresh database per test. Run as root
-// (CI), initdb/postgres run as the unprivileged user `nobody`.
+// (CI), initdb/postgres run as the unprivileged user `nobody`. initdb runs
+// once per machine into $TMPDIR/grasplab_pg15_template_<uid>/data; each
+// test process copies that into its own temporary directory.
 //
 // Binaries: $GRASPLAB_PG_BIN, else /usr/lib/postgresql/15/bin. Missing
 // binaries fail the PostgreSQL tests with a message saying how to install
@@ -18,6 +20,13 @@
 #include "grasplab/storage/store.hpp"
 
 namespace grasplab::storage::testing {
+
+// Before the first use: run the cluster with fsync on (benchmarks; tests
+// run with fsync off, PostgreSQL's own durability is not under test).
+void set_pg_cluster_fsync(bool on);
+
+// Stops the cluster (the GoogleTest environment does this for tests).
+void stop_pg_cluster();
 
 // true when GRASPLAB_SKIP_PG=1.
 bool skip_pg();

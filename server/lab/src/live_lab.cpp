@@ -20,6 +20,7 @@
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/sim/object_catalog.hpp"
 #include "grasplab/storage/db_writer.hpp"
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 
 namespace grasplab::lab {
@@ -573,10 +574,10 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
   auto impl = std::make_shared<Impl>(app, std::move(options));
   storage::SqliteOptions so;
   so.sync = impl->opt.db_sync_full ? storage::SyncMode::full : storage::SyncMode::normal;
-  auto reader = storage::open_sqlite_store(impl->opt.db_path, so);
+  auto reader = storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so});
   if (!reader) return reader.error();
   impl->reader = std::move(*reader);
-  auto wstore = storage::open_sqlite_store(impl->opt.db_path, so);
+  auto wstore = storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so});
   if (!wstore) return wstore.error();
   impl->writer = std::make_unique<storage::DbWriter>(std::move(*wstore));
   impl->control = std::thread([raw = impl.get()] {
