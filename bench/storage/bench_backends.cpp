@@ -205,18 +205,18 @@ int main(int argc, char** argv) {
                    return "sqlite:" + (dir / ("b" + std::to_string(n_sqlite++) + ".db")).string();
                  }};
   int n_pg = 0;
-  testing::set_pg_cluster_fsync(true);
+  grasplab::storage::testing::set_pg_cluster_fsync(true);
   Backend pg{"postgresql", [&]() -> std::string {
                if (!pg_url.empty()) {
                  // An existing server: the URL's database, used as is (must be empty).
                  std::string err;
                  if (n_pg++ > 0)
-                   testing::pg_exec(pg_url, "DROP SCHEMA public CASCADE; CREATE SCHEMA public",
+                   grasplab::storage::testing::pg_exec(pg_url, "DROP SCHEMA public CASCADE; CREATE SCHEMA public",
                                     &err);
                  return pg_url;
                }
                std::string err;
-               std::string url = testing::new_pg_database(&err);
+               std::string url = grasplab::storage::testing::new_pg_database(&err);
                if (url.empty()) std::fprintf(stderr, "postgresql: %s\n", err.c_str());
                return url;
              }};
@@ -261,6 +261,6 @@ int main(int argc, char** argv) {
   std::filesystem::remove_all(dir, ec);
   // The cluster of new_pg_database is stopped by the test environment's
   // TearDown, which a bench never runs; stop it here.
-  testing::stop_pg_cluster();
+  grasplab::storage::testing::stop_pg_cluster();
   return 0;
 }

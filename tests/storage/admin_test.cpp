@@ -61,7 +61,8 @@ TEST_F(AdminTest, CopyMovesAWholeLabWithIdsAndBlobs) {
     auto s = sqlite_.open();
     ASSERT_NE(s, nullptr);
     // Gaps in the ids: the copy keeps them as they are.
-    for (int i = 0; i < 3; ++i) s->users().create({.username = "gone_" + std::to_string(i)});
+    for (int i = 0; i < 3; ++i)
+      ASSERT_TRUE(s->users().create({.username = "gone_" + std::to_string(i)}).ok());
     f = make_session(*s);
     ASSERT_TRUE(s->auth().create_session({"tok", f.user_id, 0, 1000, "csrf"}).ok());
     ASSERT_TRUE(s->studies().assign_condition_balanced(f.study_id, f.user_id, 5).ok());

@@ -33,6 +33,7 @@ bool run(const std::vector<std::string>& argv, const std::string& log) {
     full = {"/usr/sbin/runuser", "-u", "nobody", "--"};
   }
   full.insert(full.end(), argv.begin(), argv.end());
+  std::fflush(nullptr);  // or the child's freopen repeats our buffered output
   const pid_t pid = fork();
   if (pid < 0) return false;
   if (pid == 0) {

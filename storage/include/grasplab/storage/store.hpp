@@ -12,7 +12,9 @@
 //   io_error          the disk is full or failed; nothing was written
 //   corrupt           stored data failed to decode
 // Every write is one transaction: it is all there after it returns ok, or
-// nothing of it is there.
+// nothing of it is there. The PostgreSQL backend (pg_store.hpp) keeps the
+// same codes; "busy" there means a row or advisory lock stayed held for the
+// whole lock timeout.
 //
 // Threading: a Store serialises its own calls (safe to share between
 // threads, but calls do not run in parallel). For parallel reads open one
@@ -281,14 +283,15 @@ class Store {
   virtual Result<int> schema_version() = 0;
   // "ok" or the backend's list of problems.
   virtual Result<std::string> integrity_check() = 0;
-  // Backend name, e.g. "sqlite".
+  // Backend name: "sqlite" or "postgresql".
   virtual std::string backend() const = 0;
 };
 
 // Opens a store from a location string:
 //   "sqlite:<path>" or a plain file path  -> the SQLite backend
-//   "postgresql://..."                     -> not_supported (not built yet)
-// Applies pending migrations. Options of the SQLite backend: sqlite_store.hpp.
+//   "postgresql://..." or "postgres://..." -> the PostgreSQL backend
+// Applies pending migrations. Options of either backend: open_store(location,
+// StoreOptions) in pg_store.hpp; SQLite's in sqlite_store.hpp.
 Result<std::unique_ptr<Store>> open_store(const std::string& location);
 
 }  // namespace grasplab::storage
