@@ -211,8 +211,8 @@ int main(int argc, char** argv) {
                  // An existing server: the URL's database, used as is (must be empty).
                  std::string err;
                  if (n_pg++ > 0)
-                   grasplab::storage::testing::pg_exec(pg_url, "DROP SCHEMA public CASCADE; CREATE SCHEMA public",
-                                    &err);
+                   grasplab::storage::testing::pg_exec(
+                       pg_url, "DROP SCHEMA public CASCADE; CREATE SCHEMA public", &err);
                  return pg_url;
                }
                std::string err;

@@ -388,7 +388,8 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
   storage::SqliteOptions so;
   so.sync = impl->config.db_sync_full ? storage::SyncMode::full : storage::SyncMode::normal;
   for (int i = 0; i < impl->config.db_connections; ++i) {
-    auto s = storage::open_store(impl->config.db_path, storage::StoreOptions{.sqlite = so});
+    auto s =
+        storage::open_store(impl->config.db_path, storage::StoreOptions{.sqlite = so, .pg = {}});
     if (!s) return s.error();
     impl->stores.add(std::move(s.value()));
   }

@@ -574,10 +574,12 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
   auto impl = std::make_shared<Impl>(app, std::move(options));
   storage::SqliteOptions so;
   so.sync = impl->opt.db_sync_full ? storage::SyncMode::full : storage::SyncMode::normal;
-  auto reader = storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so});
+  auto reader =
+      storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so, .pg = {}});
   if (!reader) return reader.error();
   impl->reader = std::move(*reader);
-  auto wstore = storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so});
+  auto wstore =
+      storage::open_store(impl->opt.db_path, storage::StoreOptions{.sqlite = so, .pg = {}});
   if (!wstore) return wstore.error();
   impl->writer = std::make_unique<storage::DbWriter>(std::move(*wstore));
   impl->control = std::thread([raw = impl.get()] {
