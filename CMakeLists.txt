@@ -29,6 +29,14 @@ if(GRASPLAB_SANITIZE)
   # Eigen buffers with plain free(): bad-free. Keep Eigen on plain malloc.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
+option(GRASPLAB_TSAN "Build with ThreadSanitizer (not together with GRASPLAB_SANITIZE)" OFF)
+if(GRASPLAB_TSAN)
+  if(GRASPLAB_SANITIZE)
+    message(FATAL_ERROR "GRASPLAB_TSAN and GRASPLAB_SANITIZE cannot be combined")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer $<$<CONFIG:Debug>:-O1>)
+  add_link_options(-fsanitize=thread)
+endif()
 
 include(cmake/dependencies.cmake)
 

@@ -3,6 +3,11 @@
 # (normal and sanitizer builds), runs every test. Exit code 0 = all passed.
 #   deploy/test.sh            everything
 #   GRASPLAB_SKIP_SANITIZE=1  skip the ASan+UBSan build
+#   GRASPLAB_ASAN_ALL=1       the ASan stage also builds and runs the live,
+#                             server and bots suites (threads, untrusted input)
+#   GRASPLAB_TSAN=1           a ThreadSanitizer build of the live, lab and
+#                             storage concurrency tests
+# (the last two are opt-in until their CI time is measured: issue 17)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -26,14 +31,42 @@ if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   # recommended setting (at -O0 single trials tests took 90-570 s).
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
-  cmake --build build-asan -j "$jobs" --target core_tests core_pcd_tests sim_tests \
-    sim_perception_tests storage_tests lab_tests learning_tests trials_tests
+  asan_targets=(core_tests core_pcd_tests sim_tests sim_perception_tests storage_tests lab_tests
+    learning_tests trials_tests)
+  asan_suites='core|core_pcd|sim|sim_perception|storage|lab|learning|trials'
+  if [[ -n "${GRASPLAB_ASAN_ALL:-}" ]]; then
+    asan_targets+=(live_tests server_tests bots_tests)
+    asan_suites+='|live|server|bots'
+  fi
+  start=$SECONDS
+  cmake --build build-asan -j "$jobs" --target "${asan_targets[@]}"
+  echo "asan build: $((SECONDS - start)) s"
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   # the frame-rate comparison and the flood timing of the live lab mean
-  # nothing in a sanitizer build (the workers run several times slower)
+  # nothing in a sanitizer build (the workers run several times slower);
+  # the crowd run's throughput comparison neither
+  start=$SECONDS
   (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
-    -R '^(core|core_pcd|sim|sim_perception|storage|lab|learning|trials)\.' \
+    -R "^(${asan_suites})\\." \
+    -E 'AClientThatNeverReads|BadInputIsAnswered|Crowd\.')
+  echo "asan tests: $((SECONDS - start)) s"
+fi
+
+if [[ -n "${GRASPLAB_TSAN:-}" ]]; then
+  echo "== ThreadSanitizer build: live, lab and storage concurrency tests =="
+  cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_TSAN=ON \
+    -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
+  start=$SECONDS
+  cmake --build build-tsan -j "$jobs" --target live_tests lab_tests storage_tests server_tests
+  echo "tsan build: $((SECONDS - start)) s"
+  export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
+  start=$SECONDS
+  # the threaded parts: environment workers and sessions, the live lab,
+  # DbWriter and concurrent stores, the hashing pool and login limiter
+  (cd build-tsan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
+    -R '^(live\.(EnvironmentWorker|Session)|lab\.|storage\.(Concurrency|DbWriter)|server\.PasswordHashing)' \
     -E 'AClientThatNeverReads|BadInputIsAnswered')
+  echo "tsan tests: $((SECONDS - start)) s"
 fi
 echo "== all tests passed =="

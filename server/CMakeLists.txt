@@ -14,6 +14,7 @@ add_library(grasplab_server STATIC
   src/metrics.cpp
   src/security.cpp
   src/rate_limiter.cpp
+  src/hash_pool.cpp
   src/router.cpp
   src/static_files.cpp
   src/json_util.cpp

@@ -475,6 +475,13 @@ class LiveBot {
   void task_loop() {
     std::vector<Eigen::Vector3d> given_up, moved_from;
     for (int task = 0; task < 10'000 && alive(); ++task) {
+      // bounded in work: the attempts, or four times as many task turns (a
+      // bot that keeps finding nothing reachable stops too)
+      if (opt_.max_attempts > 0 &&
+          (c_.attempts >= opt_.max_attempts || task >= 4 * opt_.max_attempts)) {
+        trace("attempts done");
+        break;
+      }
       std::uniform_real_distribution<double> u(0.0, 1.0);
       if (u(rng_) < prof_.idle_probability) {
         std::uniform_real_distribution<double> idle(prof_.idle_min, prof_.idle_max);

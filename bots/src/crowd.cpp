@@ -173,6 +173,7 @@ Result<CrowdReport> run_crowd(const CrowdOptions& opt) {
         b.seed = opt.seed * 1000 + i;
         b.camera_fps = opt.camera_fps;
         b.max_session_s = session_length + 30;
+        b.max_attempts = std::max(0, opt.attempts_per_bot);
         b.max_queue_wait_s = budget_s;
         b.name = "bot" + std::to_string(i + 1);
         b.log = opt.log;

@@ -367,6 +367,13 @@ Status validate(const AppConfig& c) {
   if (c.reset_token_ttl_s < 60 || c.reset_token_ttl_s > 7LL * 24 * 3600)
     return make_error("invalid_argument", "reset_token_ttl_s must be in [60, 604800]",
                       "reset_token_ttl_s");
+  if (c.queue_liveness_s < 5 || c.queue_liveness_s > 3600)
+    return make_error("invalid_argument", "queue_liveness_s must be in [5, 3600]",
+                      "queue_liveness_s");
+  if (c.hash_threads < 1 || c.hash_threads > 16)
+    return make_error("invalid_argument", "hash_threads must be in [1, 16]", "hash_threads");
+  if (c.hash_queue < 0 || c.hash_queue > 256)
+    return make_error("invalid_argument", "hash_queue must be in [0, 256]", "hash_queue");
   if (c.db_connections < 1 || c.db_connections > 64)
     return make_error("invalid_argument", "db_connections must be in [1, 64]", "db_connections");
   for (const auto& o : c.allowed_origins)
@@ -376,6 +383,67 @@ Status validate(const AppConfig& c) {
   return ok_status();
 }
 }  // namespace
+
+// Crash recovery at start: a participant session still `active` belongs to
+// a process that is gone (a clean stop ends every session first). It is
+// closed as aborted with its score and measures as last stored, and its
+// end (reason server_lost) goes into its event log; its environment is
+// free (the pool starts empty) and the live lab restores the environment's
+// last saved scene for the next participant.
+static Status close_lost_sessions(App::Impl& app, storage::Store& db) {
+  auto studies = db.studies().list_studies();
+  if (!studies) return studies.error();
+  const std::int64_t now = app.clock->now_ms();
+  int closed = 0;
+  for (const storage::Study& study : *studies) {
+    std::int64_t after = 0;
+    for (;;) {
+      auto page = db.sessions().list_by_study(study.id, after, 500);
+      if (!page) return page.error();
+      for (const storage::ParticipantSession& s : *page) {
+        after = std::max(after, s.id);
+        if (s.status != storage::SessionStatus::active) continue;
+        if (auto st = db.sessions().end(s.id, now, storage::SessionStatus::aborted, std::nullopt);
+            !st && st.error().code != "conflict")
+          return st.error();
+        storage::NewEvent e;
+        e.session_id = s.id;
+        e.time_ms = now;
+        e.type = "session_end";
+        e.payload_json = json{{"reason", "server_lost"},
+                              {"score", s.score},
+                              {"measures",
+                               {{"successful_pickups", s.measures.successful_pickups},
+                                {"failed_pickups", s.measures.failed_pickups},
+                                {"successful_placements", s.measures.successful_placements},
+                                {"failed_placements", s.measures.failed_placements}}}}
+                             .dump();
+        if (auto id = db.events().append(e); !id) return id.error();
+        ++closed;
+      }
+      if (page->size() < 500) break;
+    }
+  }
+  // Walk-in queue entries still waiting belong to participants who polled
+  // the previous process (their pages and bots give up when it goes): they
+  // leave the queue, so they never hold an environment someone polling
+  // this process could use.
+  int left = 0;
+  for (const storage::Study& study : *studies) {
+    auto waiting = db.schedule().waiting_entries(study.id);
+    if (!waiting) return waiting.error();
+    for (const storage::QueueEntry& q : *waiting) {
+      if (auto st = db.schedule().leave_queue(q.id, now); !st) return st;
+      ++left;
+    }
+  }
+  if (closed > 0 || left > 0)
+    app.log("crash recovery: " + std::to_string(closed) +
+            " participant session(s) left active by a previous process closed as aborted "
+            "(server_lost); " +
+            std::to_string(left) + " waiting queue entr" + (left == 1 ? "y" : "ies") + " expired");
+  return ok_status();
+}
 
 Result<std::unique_ptr<App>> App::create(AppConfig config) {
   if (auto st = validate(config); !st) return st.error();
@@ -395,6 +463,11 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
   impl->login_account_limiter =
       std::make_unique<RateLimiter>(*impl->clock, impl->config.login_per_account);
   impl->login_ip_limiter = std::make_unique<RateLimiter>(*impl->clock, impl->config.login_per_ip);
+  impl->hashing_ip_limiter =
+      std::make_unique<RateLimiter>(*impl->clock, impl->config.hashing_per_ip);
+  impl->hash_pool = std::make_unique<HashPool>(impl->config.hash_threads,
+                                               static_cast<std::size_t>(impl->config.hash_queue),
+                                               impl->config.before_hash);
   impl->static_files = std::make_unique<StaticFiles>(impl->config.web_root);
   if (!impl->config.web_root.empty() && !impl->static_files->enabled())
     return make_error("invalid_argument",
@@ -406,7 +479,10 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
     auto envs = lease->environments().list();
     if (!envs) return envs.error();
     for (const auto& e : *envs) impl->environments.add(e.id);
+    // crash recovery: sessions a dead process left active are closed
+    if (auto st = close_lost_sessions(*impl, *lease); !st) return st.error();
   }
+  impl->started_at_ms = impl->clock->now_ms();
 
   auto& m = impl->metrics;
   m.describe("grasplab_http_requests_total", "HTTP requests by method, route and status.",

@@ -3,6 +3,8 @@
 // tokens: 32 random bytes, only their SHA-256 digest is stored.
 #include <algorithm>
 #include <cctype>
+#include <functional>
+#include <optional>
 
 #include "app_impl.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
@@ -44,6 +46,43 @@ Result<std::string> checked_password(const JsonBody& b, const char* field) {
   return std::move(**p);
 }
 
+// Runs `job` (a password hash or verify) on the hashing pool, never on
+// this handler thread alone. The reply to send when it could not run (503
+// busy: the pool and its queue are full), else nullopt.
+std::optional<HttpResponse> on_hash_pool(RequestContext& ctx, std::function<void()> job) {
+  Status st = ctx.app.hash_pool->run(std::move(job));
+  if (st) return std::nullopt;
+  ctx.app.metrics.add("grasplab_password_hashes_refused_total", "");
+  auto r = error_reply(503, st.error().code, st.error().message, "");
+  r.set_header("Retry-After", "2");
+  return r;
+}
+
+// Hashes `password` on the pool: the hash, or the reply to send instead.
+Result<std::string> hash_on_pool(RequestContext& ctx, const std::string& password,
+                                 std::optional<HttpResponse>& refused) {
+  Result<std::string> hash = make_error("internal", "not hashed", "password");
+  refused = on_hash_pool(ctx, [&] { hash = ctx.app.hasher->hash(password); });
+  return hash;
+}
+
+HttpResponse too_many(std::int64_t wait_s, const std::string& what, const std::string& field) {
+  auto r =
+      error_reply(429, "rate_limited",
+                  "too many " + what + "; try again in " + std::to_string(wait_s) + " s", field);
+  r.set_header("Retry-After", std::to_string(wait_s));
+  return r;
+}
+
+// The per-IP limit of the unauthenticated routes that hash (register,
+// reset): reserves one attempt of the client's address, or the 429 reply.
+std::optional<HttpResponse> reserve_hashing_attempt(RequestContext& ctx, const std::string& field) {
+  const std::int64_t wait = ctx.app.hashing_ip_limiter->try_reserve(ctx.req.remote_address);
+  if (wait <= 0) return std::nullopt;
+  ctx.app.metrics.add("grasplab_hashing_rate_limited_total", "");
+  return too_many(wait, "attempts from this address", field);
+}
+
 Status check_email(const std::optional<std::string>& email) {
   if (email && email->find('@') == std::string::npos)
     return make_error("invalid_argument", "email must contain '@'", "email");
@@ -58,7 +97,14 @@ HttpResponse handle_register(RequestContext& ctx) {
   TRY_ASSIGN(email, b.string("email", 3, storage::kMaxEmail));
   TRY_ASSIGN(password, checked_password(b, "password"));
   if (auto st = check_email(email); !st) return error_reply(st.error());
-  TRY_ASSIGN(hash, ctx.app.hasher->hash(password));
+  if (auto limited = reserve_hashing_attempt(ctx, "username")) return std::move(*limited);
+  std::optional<HttpResponse> refused;
+  Result<std::string> hashed = hash_on_pool(ctx, password, refused);
+  if (refused) {
+    ctx.app.hashing_ip_limiter->release(ctx.req.remote_address);  // nothing was tried
+    return std::move(*refused);
+  }
+  TRY_ASSIGN(hash, std::move(hashed));
   storage::NewUser nu;
   nu.username = *username;
   nu.email = email;
@@ -76,44 +122,61 @@ HttpResponse handle_login(RequestContext& ctx) {
   if (!pw) return error_reply(pw.error());
   const std::string& password = **pw;
 
-  // rate limits first, so a locked account costs no hashing
+  // Rate limits first, so a locked account costs no hashing. Each attempt
+  // reserves its place in both windows atomically before it hashes, so
+  // parallel attempts cannot pass the limit together; a reservation is a
+  // failed attempt unless the password turns out right (or nothing was
+  // checked: a busy pool, a database error).
+  auto& acct = *ctx.app.login_account_limiter;
+  auto& by_ip = *ctx.app.login_ip_limiter;
   const std::string acct_key = lower(*username);
   const std::string ip_key = ctx.req.remote_address;
-  const std::int64_t wait = std::max(ctx.app.login_account_limiter->retry_after_s(acct_key),
-                                     ctx.app.login_ip_limiter->retry_after_s(ip_key));
+  std::int64_t wait = acct.try_reserve(acct_key);
+  if (wait == 0) {
+    wait = by_ip.try_reserve(ip_key);
+    if (wait > 0) acct.release(acct_key);
+  }
   if (wait > 0) {
     ctx.app.metrics.add("grasplab_logins_total", "result=\"rate_limited\"");
-    auto r = error_reply(429, "rate_limited",
-                         "too many failed sign-ins; try again in " + std::to_string(wait) + " s",
-                         "username");
-    r.set_header("Retry-After", std::to_string(wait));
-    return r;
+    return too_many(wait, "failed sign-ins", "username");
   }
+  const auto unreserve = [&] {
+    acct.release(acct_key);
+    by_ip.release(ip_key);
+  };
 
   auto& users = ctx.db().users();
   auto u = users.find_by_username(*username);
   if (!u && u.error().code == "not_found" && username->find('@') != std::string::npos)
     u = users.find_by_email(*username);
-  if (!u && u.error().code != "not_found") return error_reply(u.error());
+  if (!u && u.error().code != "not_found") {
+    unreserve();
+    return error_reply(u.error());
+  }
 
   bool good = false;
-  if (u && u->password_hash && !u->disabled) {
-    good = ctx.app.hasher->verify(*u->password_hash, password);
-  } else {
-    ctx.app.hasher->dummy_verify(password);  // same cost as a real check
+  const bool real = u && u->password_hash && !u->disabled;
+  if (auto refused = on_hash_pool(ctx, [&] {
+        if (real)
+          good = ctx.app.hasher->verify(*u->password_hash, password);
+        else
+          ctx.app.hasher->dummy_verify(password);  // same cost as a real check
+      })) {
+    unreserve();
+    return std::move(*refused);
   }
   if (!good) {
-    ctx.app.login_account_limiter->record(acct_key);
-    ctx.app.login_ip_limiter->record(ip_key);
     ctx.app.metrics.add("grasplab_logins_total", "result=\"failed\"");
     return error_reply(401, "invalid_credentials", "unknown user or wrong password", "password");
   }
-  ctx.app.login_account_limiter->reset(acct_key);
+  acct.reset(acct_key);
+  by_ip.release(ip_key);
   ctx.app.metrics.add("grasplab_logins_total", "result=\"ok\"");
-  // upgrade hashes made with other costs
+  // upgrade hashes made with other costs (skipped when the pool is busy)
   if (ctx.app.hasher->needs_rehash(*u->password_hash)) {
-    if (auto h = ctx.app.hasher->hash(password); h.ok())
-      (void)users.set_password_hash(u->id, h.value());
+    std::optional<HttpResponse> refused;
+    Result<std::string> h = hash_on_pool(ctx, password, refused);
+    if (!refused && h.ok()) (void)users.set_password_hash(u->id, h.value());
   }
   return start_session(ctx, u.value(), 200);
 }
@@ -137,9 +200,17 @@ HttpResponse handle_change_password(RequestContext& ctx) {
   if (!cur) return error_reply(cur.error());
   TRY_ASSIGN(next, checked_password(b, "new_password"));
   const auto& u = ctx.who->user;
-  if (!u.password_hash || !ctx.app.hasher->verify(*u.password_hash, **cur))
+  bool current_ok = false;
+  if (auto refused = on_hash_pool(ctx, [&] {
+        current_ok = u.password_hash && ctx.app.hasher->verify(*u.password_hash, **cur);
+      }))
+    return std::move(*refused);
+  if (!current_ok)
     return error_reply(403, "forbidden", "current password is wrong", "current_password");
-  TRY_ASSIGN(hash, ctx.app.hasher->hash(next));
+  std::optional<HttpResponse> refused;
+  Result<std::string> hashed = hash_on_pool(ctx, next, refused);
+  if (refused) return std::move(*refused);
+  TRY_ASSIGN(hash, std::move(hashed));
   if (auto st = ctx.db().users().set_password_hash(u.id, hash); !st) return error_reply(st.error());
   // every other session of the account ends; this one is replaced
   if (auto n = ctx.db().auth().delete_sessions_of_user(u.id); !n) return error_reply(n.error());
@@ -180,15 +251,29 @@ HttpResponse handle_reset(RequestContext& ctx) {
   TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"token", "new_password"}));
   TRY_ASSIGN(token, b.string("token", 1, 128, true));
   TRY_ASSIGN(next, checked_password(b, "new_password"));
-  TRY_ASSIGN(hash, ctx.app.hasher->hash(next));
-  auto uid = ctx.db().auth().consume_reset_token(token_digest(*token), ctx.now_ms());
-  if (!uid) {
-    if (uid.error().code == "not_found")
+  // every attempt counts against the client's address (token guessing)
+  if (auto limited = reserve_hashing_attempt(ctx, "token")) return std::move(*limited);
+  const auto token_reply = [](const Error& e) {
+    if (e.code == "not_found")
       return error_reply(404, "not_found", "reset token unknown or expired", "token");
-    if (uid.error().code == "conflict")
+    if (e.code == "conflict")
       return error_reply(409, "conflict", "reset token already used", "token");
-    return error_reply(uid.error());
+    return error_reply(e);
+  };
+  // the token first: an unknown, expired or used one costs no hashing
+  const std::string digest = token_digest(*token);
+  if (auto known = ctx.db().auth().check_reset_token(digest, ctx.now_ms()); !known)
+    return token_reply(known.error());
+  std::optional<HttpResponse> refused;
+  Result<std::string> hashed = hash_on_pool(ctx, next, refused);
+  if (refused) {
+    ctx.app.hashing_ip_limiter->release(ctx.req.remote_address);  // the token stays usable
+    return std::move(*refused);
   }
+  TRY_ASSIGN(hash, std::move(hashed));
+  // single use: a parallel reset with the same token that won gets 409 here
+  auto uid = ctx.db().auth().consume_reset_token(digest, ctx.now_ms());
+  if (!uid) return token_reply(uid.error());
   if (auto st = ctx.db().users().set_password_hash(*uid, hash); !st) return error_reply(st.error());
   if (auto n = ctx.db().auth().delete_sessions_of_user(*uid); !n) return error_reply(n.error());
   return json_reply(200, {{"status", "password_reset"}});
@@ -224,7 +309,10 @@ HttpResponse handle_admin_create_user(RequestContext& ctx) {
   const std::string role_s = role_field.value().value_or(std::string());
   TRY_ASSIGN(role, storage::parse_role(role_s));
   if (auto st = check_email(email); !st) return error_reply(st.error());
-  TRY_ASSIGN(hash, ctx.app.hasher->hash(password));
+  std::optional<HttpResponse> refused;
+  Result<std::string> hashed = hash_on_pool(ctx, password, refused);
+  if (refused) return std::move(*refused);
+  TRY_ASSIGN(hash, std::move(hashed));
   storage::NewUser nu;
   nu.username = *username;
   nu.email = email;

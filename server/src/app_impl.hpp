@@ -12,6 +12,7 @@
 
 #include "grasplab/server/app.hpp"
 #include "grasplab/storage/store.hpp"
+#include "hash_pool.hpp"
 #include "json_util.hpp"
 #include "router.hpp"
 #include "static_files.hpp"
@@ -76,9 +77,22 @@ struct App::Impl {
   std::unique_ptr<PasswordHasher> hasher;
   std::unique_ptr<RateLimiter> login_account_limiter;
   std::unique_ptr<RateLimiter> login_ip_limiter;
+  std::unique_ptr<RateLimiter> hashing_ip_limiter;  // register + reset per client IP
+  std::unique_ptr<HashPool> hash_pool;              // every password hash and verify
   std::unique_ptr<StaticFiles> static_files;
   // serialises queue hand-offs (pool + storage assign_next)
   std::mutex queue_mu;
+  // Walk-in queue liveness (under queue_mu): per user, the queue entry this
+  // process last saw them poll and when (Clock ms). Entries not in it were
+  // last seen at started_at_ms (from before a restart).
+  struct QueueSeen {
+    std::int64_t entry_id = 0;
+    std::int64_t at_ms = 0;
+  };
+  std::map<std::int64_t, QueueSeen> queue_seen;
+  std::int64_t started_at_ms = 0;
+  void queue_touch(std::int64_t user_id, std::int64_t entry_id);
+  void queue_forget(std::int64_t user_id);
   App::LiveSessionEnder live_session_ender;  // set once before serving
 
   void log(const std::string& line) const;
@@ -86,7 +100,8 @@ struct App::Impl {
   // Ends the participant session `session_id` (if active), frees its
   // environment, gives out the next queued participant the environment.
   void release_environment(storage::Store& db, std::int64_t environment_id);
-  // Hands free environments to waiting queue entries (oldest first).
+  // Hands free environments to waiting queue entries (oldest first), after
+  // expiring entries and reservations whose participant stopped polling.
   void dispatch_queue(storage::Store& db);
 
   HttpResponse dispatch(const HttpRequest& req);

@@ -726,6 +726,7 @@ HttpResponse join_queue(RequestContext& ctx) {
   }
   TRY_ASSIGN(asg, db.studies().assign_condition_balanced(study.id, uid, ctx.now_ms()));
   (void)asg;
+  ctx.app.queue_touch(uid, e->id);
   ctx.app.dispatch_queue(db);
   TRY_ASSIGN(fresh, db.schedule().get_queue_entry(e->id));
   return json_reply(201, {{"queue", queue_status(ctx, fresh, study)}});
@@ -741,6 +742,10 @@ Result<storage::QueueEntry> own_entry(RequestContext& ctx) {
 }
 
 HttpResponse get_queue_entry(RequestContext& ctx) {
+  // a poll keeps the entry alive (AppConfig::queue_liveness_s)
+  if (auto own = own_entry(ctx); own.ok() && (own->status == storage::QueueStatus::waiting ||
+                                              own->status == storage::QueueStatus::assigned))
+    ctx.app.queue_touch(own->user_id, own->id);
   ctx.app.dispatch_queue(ctx.db());
   TRY_ASSIGN(e, own_entry(ctx));
   TRY_ASSIGN(study, ctx.db().studies().get_study(e.study_id));
@@ -750,6 +755,7 @@ HttpResponse get_queue_entry(RequestContext& ctx) {
 HttpResponse leave_queue(RequestContext& ctx) {
   TRY_ASSIGN(e, own_entry(ctx));
   TRY_STATUS(ctx.db().schedule().leave_queue(e.id, ctx.now_ms()));
+  ctx.app.queue_forget(e.user_id);
   // a handed-over environment not yet entered goes to the next in line
   if (e.status == storage::QueueStatus::assigned && e.environment_id &&
       ctx.app.environments.reserved_for(ctx.who->user.id) == e.environment_id) {
@@ -991,12 +997,58 @@ void App::Impl::release_environment(storage::Store& db, std::int64_t environment
   dispatch_queue(db);
 }
 
+void App::Impl::queue_touch(std::int64_t user_id, std::int64_t entry_id) {
+  std::lock_guard lock(queue_mu);
+  if (queue_seen.size() >= 100'000 && !queue_seen.count(user_id)) return;  // bounded
+  queue_seen[user_id] = QueueSeen{entry_id, clock->now_ms()};
+}
+
+void App::Impl::queue_forget(std::int64_t user_id) {
+  std::lock_guard lock(queue_mu);
+  queue_seen.erase(user_id);
+}
+
 void App::Impl::dispatch_queue(storage::Store& db) {
   std::lock_guard lock(queue_mu);
   const std::int64_t now = clock->now_ms();
+  const std::int64_t live_ms = config.queue_liveness_s * 1000;
   environments.expire_reservations(now, kReservationTimeoutMs);
+  // a queue hand-out not entered whose participant stopped polling returns
+  // at once (they are gone: closed the page, or a process that died)
+  for (const EnvironmentSlot& slot : environments.snapshot()) {
+    if (!slot.reserved_for_user || slot.holder_session_id) continue;
+    auto it = queue_seen.find(*slot.reserved_for_user);
+    if (it == queue_seen.end() || now - it->second.at_ms <= live_ms) continue;
+    environments.release(slot.environment_id);
+    (void)db.schedule().leave_queue(it->second.entry_id, now);
+    log("queue: entry " + std::to_string(it->second.entry_id) +
+        " did not enter its environment and stopped polling; environment " +
+        std::to_string(slot.environment_id) + " returned");
+    queue_seen.erase(it);
+  }
   auto studies = db.studies().list_studies();
   if (!studies) return;
+  // When this process last saw the entry's participant poll: an entry from
+  // before a restart counts as seen at the start (-1: not yet seen here).
+  const auto seen_at = [&](const storage::QueueEntry& e) -> std::int64_t {
+    auto it = queue_seen.find(e.user_id);
+    return it != queue_seen.end() && it->second.entry_id == e.id ? it->second.at_ms : -1;
+  };
+  // waiting entries whose participant stopped polling leave the queue
+  for (const auto& s : *studies) {
+    if (s.status != storage::StudyStatus::active) continue;
+    auto w = db.schedule().waiting_entries(s.id);
+    if (!w) continue;
+    for (const storage::QueueEntry& e : *w) {
+      const std::int64_t seen = seen_at(e);
+      const std::int64_t last = seen >= 0 ? seen : std::max(started_at_ms, e.joined_at_ms);
+      if (now - last <= live_ms) continue;
+      (void)db.schedule().leave_queue(e.id, now);
+      log("queue: entry " + std::to_string(e.id) + " expired (no poll for " +
+          std::to_string((now - last) / 1000) + " s)");
+      queue_seen.erase(e.user_id);
+    }
+  }
   for (;;) {
     const auto env = environments.first_free();
     if (!env) return;

@@ -199,6 +199,10 @@ int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
     std::fprintf(stderr, "grasplab serve: --db FILE is required\n");
     return 2;
   }
+  // handlers waiting for password hashing never take the whole pool: at
+  // least two more handler threads than can wait for it
+  cfg.http.handler_threads =
+      std::max(cfg.http.handler_threads, hashing_handler_threads(cfg.app) + 2);
   cfg.app.db_connections = std::max(cfg.app.db_connections, cfg.http.handler_threads);
   if (cfg.app.db_connections > 64) cfg.app.db_connections = 64;
 

@@ -31,6 +31,32 @@ std::int64_t RateLimiter::retry_after_s(const std::string& key) {
 
 void RateLimiter::record(const std::string& key) {
   std::lock_guard lock(mu_);
+  record_locked(key);
+}
+
+std::int64_t RateLimiter::try_reserve(const std::string& key) {
+  std::lock_guard lock(mu_);
+  const std::int64_t now = clock_.now_ms();
+  if (auto it = events_.find(key); it != events_.end()) {
+    prune(it->second, now);
+    if (static_cast<int>(it->second.size()) >= limit_.max_events) {
+      const std::int64_t wait_ms = it->second.front() + limit_.window_ms - now;
+      return std::max<std::int64_t>(1, (wait_ms + 999) / 1000);
+    }
+  }
+  record_locked(key);
+  return 0;
+}
+
+void RateLimiter::release(const std::string& key) {
+  std::lock_guard lock(mu_);
+  auto it = events_.find(key);
+  if (it == events_.end()) return;
+  if (!it->second.empty()) it->second.pop_back();
+  if (it->second.empty()) events_.erase(it);
+}
+
+void RateLimiter::record_locked(const std::string& key) {
   const std::int64_t now = clock_.now_ms();
   auto it = events_.find(key);
   if (it == events_.end()) {

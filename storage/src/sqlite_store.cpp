@@ -1,6 +1,7 @@
 // The SQLite Store: opens the connection, sets the pragmas, migrates, and
 // owns the repositories.
 #include "grasplab/storage/sqlite_store.hpp"
+#include "grasplab/storage/sqlite_durability.hpp"
 
 #include <filesystem>
 #include <string>
@@ -107,6 +108,16 @@ class SqliteStore final : public Store {
 
   std::string backend() const override { return "sqlite"; }
 
+  // PRAGMA synchronous of this connection: 0 OFF, 1 NORMAL, 2 FULL, 3 EXTRA.
+  Result<std::int64_t> synchronous() {
+    GL_LOCK(db_);
+    GL_PREPARE(s, db_, "PRAGMA synchronous");
+    Result<bool> row = s.step("read synchronous");
+    if (!row.ok()) return row.error();
+    if (!*row) return make_error("internal", "PRAGMA synchronous returned nothing", "");
+    return s.i64(0);
+  }
+
  private:
   Db db_;
   std::unique_ptr<UserRepository> users_;
@@ -129,6 +140,16 @@ Result<std::unique_ptr<Store>> open_sqlite_store(const std::string& path,
   auto store = std::make_unique<SqliteStore>();
   if (Status st = store->open(path, options); !st.ok()) return st.error();
   return std::unique_ptr<Store>(std::move(store));
+}
+
+Result<SyncMode> sqlite_sync_mode(Store& store) {
+  auto* s = dynamic_cast<SqliteStore*>(&store);
+  if (!s) return make_error("invalid_argument", "not a SQLite store", "store");
+  Result<std::int64_t> v = s->synchronous();
+  if (!v) return v.error();
+  if (*v == 2) return SyncMode::full;
+  if (*v == 1) return SyncMode::normal;
+  return make_error("internal", "unexpected PRAGMA synchronous " + std::to_string(*v), "");
 }
 
 Status migrate_to_version(const std::string& path, int version) {

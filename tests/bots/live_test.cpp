@@ -189,12 +189,16 @@ TEST(Crowd, ShortRunRecordsLabelledDemonstrationsExpertsBeatNovicesConditionsBal
   o.researcher_username = host->researcher_username();
   o.researcher_password = host->researcher_password();
   o.study_name = "crowd test";
-  o.session_length_s = 60;
+  // bounded in work, not wall time: each bot makes 3 grasp attempts and
+  // finishes (the session length only bounds a bot that gets stuck), so a
+  // loaded machine takes longer but measures the same thing
+  o.session_length_s = 420;
+  o.attempts_per_bot = 3;
   o.participants = 6;
   o.environments = 3;
   o.profiles = {Profile::kExpert, Profile::kNovice};
   o.seed = 5;
-  o.max_minutes = 4;
+  o.max_minutes = 9;  // under ctest's 600 s
   o.log = [](const std::string& s) {
     const double t = std::chrono::duration<double>(Steady::now().time_since_epoch()).count();
     std::fprintf(stderr, "[%.1f] %s\n", std::fmod(t, 1000.0), s.c_str());

@@ -6,3 +6,14 @@ grasplab_add_test(lab_tests SERIAL
        nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto)
 target_compile_definitions(lab_tests PRIVATE
   BOOST_ASIO_SEPARATE_COMPILATION BOOST_BEAST_SEPARATE_COMPILATION BOOST_ASIO_NO_DEPRECATED)
+# Crash recovery: the real `grasplab serve` in a child process, SIGKILLed
+# mid-session and started again on the same SQLite file.
+if(TARGET grasplab)
+  grasplab_add_test(lab_crash_tests SERIAL
+    SOURCES crash_recovery_test.cpp ws_test_client.cpp ../server/test_server.cpp
+    LIBS grasplab_server grasplab_sim grasplab_storage
+         nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto)
+  target_compile_definitions(lab_crash_tests PRIVATE
+    BOOST_ASIO_SEPARATE_COMPILATION BOOST_BEAST_SEPARATE_COMPILATION BOOST_ASIO_NO_DEPRECATED)
+  add_dependencies(lab_crash_tests grasplab)
+endif()

@@ -17,6 +17,7 @@
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/lab/lab_server.hpp"
 #include "grasplab/live/binary_frames.hpp"
+#include "grasplab/live/environment_worker.hpp"
 #include "grasplab/live/study_rules.hpp"
 #include "grasplab/server/app.hpp"
 #include "grasplab/sim/environment.hpp"
@@ -58,7 +59,9 @@ struct Participant {
 // environments; participants enter through one-time links.
 class Lab {
  public:
-  explicit Lab(double sim_speed = 0) : dir_(temp_dir()) {
+  // manual: the workers step physics only when the test advances them
+  // (tests that assert a physical outcome)
+  explicit Lab(double sim_speed = 0, bool manual = false) : dir_(temp_dir()) {
     db_path = dir_ + "/lab.db";
     auto id = server::create_user_in_db(db_path, "researcher", "r@example.org", "researcher",
                                         "correct horse battery", server::KdfStrength::min);
@@ -67,6 +70,7 @@ class Lab {
     o.db_path = db_path;
     o.clock = &clock;
     o.sim_speed = sim_speed;
+    o.manual_stepping = manual;
     auto s = LabServer::start(o);
     EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error().to_string());
     server = std::move(*s);
@@ -176,13 +180,21 @@ double sim_time(WsTestClient& ws) {
   return r ? r->value("sim_time", 0.0) : -1.0;
 }
 
-void wait_sim(WsTestClient& ws, double seconds) {
+// Waits until `seconds` of simulated time passed; with a manual-stepping
+// worker (`stepper`), steps them.
+void wait_sim(WsTestClient& ws, double seconds, live::EnvironmentWorker* stepper = nullptr) {
+  if (stepper) {
+    Result<double> t = stepper->advance(seconds);
+    EXPECT_TRUE(t.ok()) << (t.ok() ? "" : t.error().to_string());
+    return;
+  }
   const double t0 = sim_time(ws);
   // heartbeats count against the command rate limit (60/s): ask every 20 ms
   for (int i = 0; i < 3000 && sim_time(ws) < t0 + seconds; ++i) std::this_thread::sleep_for(20ms);
 }
 
-json move(WsTestClient& ws, sim::Arm arm, const Eigen::Isometry3d& pose, double seconds) {
+json move(WsTestClient& ws, sim::Arm arm, const Eigen::Isometry3d& pose, double seconds,
+          live::EnvironmentWorker* stepper = nullptr) {
   json c = pose_json(pose);
   c["type"] = "set_gripper_target";
   c["arm"] = std::string(sim::arm_name(arm));
@@ -191,7 +203,7 @@ json move(WsTestClient& ws, sim::Arm arm, const Eigen::Isometry3d& pose, double 
   if (r) {
     EXPECT_EQ((*r)["type"], "ack") << r->dump();
   }
-  wait_sim(ws, seconds);
+  wait_sim(ws, seconds, stepper);
   return r.value_or(json::object());
 }
 
@@ -205,8 +217,13 @@ json gripper(WsTestClient& ws, sim::Arm arm, const char* action) {
 // The whole task through the WebSocket in one condition: frames, a grasp,
 // the label, the placement, the score and the stored demonstration.
 void participant_task(const std::string& feedback) {
-  Lab lab;
+  // the world moves only when the script steps it: where each command lands
+  // in simulated time does not depend on how the machine schedules threads
+  Lab lab(0, /*manual=*/true);
   const std::int64_t env_id = lab.add_environment("bench 1");
+  Result<live::EnvironmentWorker*> worker = lab.server->live().worker(env_id);
+  ASSERT_TRUE(worker.ok()) << worker.error().to_string();
+  live::EnvironmentWorker* const step = *worker;
   const std::int64_t study = lab.add_study(feedback);
   Participant p = lab.enter(study);
   ASSERT_EQ(p.environment_id, env_id);
@@ -255,17 +272,17 @@ void participant_task(const std::string& feedback) {
   Eigen::Isometry3d high = pre;
   high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
   const std::uint64_t frames_before = ws->binary_count(1);
-  json reach = move(*ws, arm, high, 2.5);
+  json reach = move(*ws, arm, high, 2.5, step);
   EXPECT_TRUE(reach.value("reachable", false)) << reach.dump();
   // the gripper moved: new frames arrived since
   EXPECT_TRUE(ws->wait_binary(1, frames_before + 2));
-  move(*ws, arm, pre, 1.5);
-  move(*ws, arm, plan->grasp, 1.5);
+  move(*ws, arm, pre, 1.5, step);
+  move(*ws, arm, plan->grasp, 1.5, step);
   EXPECT_EQ(gripper(*ws, arm, "close")["type"], "ack");
-  wait_sim(*ws, 1.0);
+  wait_sim(*ws, 1.0, step);
   Eigen::Isometry3d up = plan->grasp;
   up.translation().z() += plan->lift_height;
-  move(*ws, arm, up, 1.5);
+  move(*ws, arm, up, 1.5, step);
 
   auto pickup = ws->wait_type("pickup_succeeded");
   ASSERT_TRUE(pickup.has_value());
@@ -307,16 +324,19 @@ void participant_task(const std::string& feedback) {
   Eigen::Isometry3d over = plan->grasp;
   over.translation() =
       Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), table.top_z + 0.12);
-  json carry = move(*ws, arm, over, 3.0);
+  json carry = move(*ws, arm, over, 3.0, step);
   EXPECT_TRUE(carry.value("reachable", false)) << "section " << section << ": " << carry.dump();
-  wait_sim(*ws, 1.0);
+  wait_sim(*ws, 1.0, step);
   const std::uint64_t clouds_before = ws->binary_count(2);
   EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
-  auto placed = ws->wait(
-      [](const json& j) {
-        return j["type"] == "placement_succeeded" || j["type"] == "placement_failed";
-      },
-      120s, mark);
+  const auto is_placement = [](const json& j) {
+    return j["type"] == "placement_succeeded" || j["type"] == "placement_failed";
+  };
+  // the released ball comes to rest within 20 s of simulated time
+  std::optional<json> placed;
+  for (int i = 0; i < 200 && !(placed = ws->wait(is_placement, 1ms, mark)); ++i)
+    wait_sim(*ws, 0.1, step);
+  if (!placed) placed = ws->wait(is_placement, 10s, mark);
   ASSERT_TRUE(placed.has_value());
   EXPECT_EQ((*placed)["type"], "placement_succeeded") << placed->dump();
   const std::int64_t expected = scored ? 150 : 0;
@@ -328,8 +348,11 @@ void participant_task(const std::string& feedback) {
     EXPECT_TRUE(ws->all("score").empty());
   }
   // the scene settles again (the open gripper still beside the ball): new clouds
-  EXPECT_TRUE(ws->wait_binary(2, clouds_before + 1, 60s));
-  wait_sim(*ws, 0.5);
+  bool new_clouds = false;
+  for (int i = 0; i < 100 && !(new_clouds = ws->wait_binary(2, clouds_before + 1, 1ms)); ++i)
+    wait_sim(*ws, 0.1, step);
+  EXPECT_TRUE(new_clouds || ws->wait_binary(2, clouds_before + 1, 10s));
+  wait_sim(*ws, 0.5, step);
 
   // what the database holds
   auto db = lab.db();
@@ -358,6 +381,7 @@ void participant_task(const std::string& feedback) {
   auto end = ws->wait_type("session_end");
   ASSERT_TRUE(end.has_value());
   EXPECT_EQ((*end)["completion_code"], fin.j()["completion_code"]);
+  EXPECT_EQ((*end)["reason"], "finished");  // docs/protocol.md §3
   if (scored) {
     EXPECT_EQ((*end)["score"], 150);
     EXPECT_EQ((*end)["rank"], 1);  // the only participant of the study

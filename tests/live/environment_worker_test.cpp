@@ -133,11 +133,17 @@ struct Database {
   }
 };
 
-WorkerOptions options(storage::DbWriter* writer, const Clock* clock, std::int64_t env_id) {
+// Physics either as fast as the CPU allows (speed 0) or, for tests that
+// assert a physical outcome, only when the test advances it (manual).
+enum class Stepping { kFree, kManual };
+
+WorkerOptions options(storage::DbWriter* writer, const Clock* clock, std::int64_t env_id,
+                      Stepping stepping = Stepping::kFree) {
   WorkerOptions o;
   o.environment.seed = kSeed;
   o.environment_id = env_id;
   o.speed = 0;  // as fast as the CPU allows
+  o.manual_stepping = stepping == Stepping::kManual;
   o.writer = writer;
   o.clock = clock;
   return o;
@@ -146,9 +152,9 @@ WorkerOptions options(storage::DbWriter* writer, const Clock* clock, std::int64_
 class LiveFixture {
  public:
   LiveFixture(FeedbackLevel level, std::uint64_t rules_seed, const Clock* clock,
-              std::int64_t ends_at_ms = 0)
-      : db(level) {
-    auto w = EnvironmentWorker::start(options(db.writer.get(), clock, db.environment_id));
+              std::int64_t ends_at_ms = 0, Stepping stepping = Stepping::kFree)
+      : db(level), manual(stepping == Stepping::kManual) {
+    auto w = EnvironmentWorker::start(options(db.writer.get(), clock, db.environment_id, stepping));
     EXPECT_TRUE(w.ok()) << (w.ok() ? "" : w.error().to_string());
     worker = std::move(*w);
     SessionOptions so;
@@ -180,8 +186,17 @@ class LiveFixture {
   // grasp executor does.
   void settle(sim::Arm arm, double extra = 0.2) {
     worker->drain();
-    const double t0 = worker->snapshot().sim_time;
     const int a = static_cast<int>(arm);
+    if (manual) {
+      // at least 0.1 s, at most 4 s of simulated time, in 0.1 s steps
+      for (int i = 0; i < 40; ++i) {
+        advance(0.1);
+        if (!worker->snapshot().arm_moving[a]) break;
+      }
+      advance(extra);
+      return;
+    }
+    const double t0 = worker->snapshot().sim_time;
     for (int i = 0; i < 20000; ++i) {
       WorkerSnapshot s = worker->snapshot();
       if (s.sim_time > t0 + 0.1 && !s.arm_moving[a]) break;
@@ -191,8 +206,29 @@ class LiveFixture {
     wait_sim(extra);
   }
   void wait_sim(double seconds) {
+    if (manual) {
+      advance(seconds);
+      return;
+    }
     const double t0 = worker->snapshot().sim_time;
     while (worker->snapshot().sim_time < t0 + seconds) std::this_thread::sleep_for(1ms);
+  }
+
+  // Manual stepping: steps the world by `seconds` of simulated time.
+  void advance(double seconds) {
+    Result<double> t = worker->advance(seconds);
+    EXPECT_TRUE(t.ok()) << (t.ok() ? "" : t.error().to_string());
+  }
+
+  // Manual stepping: advances in 0.1 s steps until a message from `from`
+  // matches (at most `max_sim` simulated seconds).
+  std::optional<json> step_until(const std::function<bool(const json&)>& pred, double max_sim,
+                                 std::size_t from = 0) {
+    for (double t = 0; t < max_sim; t += 0.1) {
+      if (std::optional<json> m = inbox.wait(pred, 0ms, from)) return m;
+      advance(0.1);
+    }
+    return inbox.wait(pred, 10s, from);  // a commit still on its way
   }
 
   json move(sim::Arm arm, const Eigen::Isometry3d& pose) {
@@ -206,6 +242,7 @@ class LiveFixture {
   }
 
   Database db;
+  bool manual = false;
   Inbox inbox;  // outlives the worker (late replies land here)
   std::unique_ptr<EnvironmentWorker> worker;
   std::unique_ptr<Session> session;
@@ -228,8 +265,8 @@ std::uint64_t seed_for_first_target(FeedbackLevel level, int section) {
 }
 
 TEST(EnvironmentWorker, HeadCameraFramesDecodeAndChangeAfterAGripperMove) {
-  SystemClock clock;
-  LiveFixture f(FeedbackLevel::score, 1, &clock);
+  ManualClock clock;
+  LiveFixture f(FeedbackLevel::score, 1, &clock, 0, Stepping::kManual);
   json r = f.send({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}, {"quality", 80}});
   ASSERT_EQ(r["type"], "ack") << r.dump();
   PublishedFrame first;
@@ -294,8 +331,10 @@ void grasp_label_place(FeedbackLevel level) {
   const sim::TableGeometry table = (*twin)->config().table;
   twin->reset();
 
-  SystemClock clock;
-  LiveFixture f(level, seed_for_first_target(level, target), &clock);
+  // the world moves only when the script advances it, and idle timers do
+  // not run: the outcome does not depend on how the machine schedules us
+  ManualClock clock;
+  LiveFixture f(level, seed_for_first_target(level, target), &clock, 0, Stepping::kManual);
   json r =
       f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
   ASSERT_EQ(r["type"], "ack");
@@ -391,11 +430,11 @@ void grasp_label_place(FeedbackLevel level) {
   f.wait_sim(2.0);
   r = f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
   ASSERT_EQ(r["type"], "ack");
-  std::optional<json> placed = f.inbox.wait(
+  std::optional<json> placed = f.step_until(
       [](const json& j) {
         return j["type"] == "placement_succeeded" || j["type"] == "placement_failed";
       },
-      120s, mark);
+      20.0, mark);
   ASSERT_TRUE(placed.has_value());
   EXPECT_EQ((*placed)["type"], "placement_succeeded") << placed->dump();
   const std::int64_t expected = scored ? 150 : 0;
@@ -486,20 +525,34 @@ TEST(EnvironmentWorker, AFullCommandQueueAnswersBusyAndEveryAcceptedCommandIsAns
   info.feedback = FeedbackLevel::score;
   (*w)->begin_session(info);
   ASSERT_TRUE(inbox.wait_type("session_start").has_value());
-  int busy = 0, accepted = 0;
+  int busy = 0, accepted = 0, heartbeats = 0;
   for (int i = 1; i <= 20; ++i) {
-    std::vector<std::string> now = s.handle_text(json{{"type", "heartbeat"}, {"id", i}}.dump());
+    std::vector<std::string> now =
+        s.handle_text(json{{"type", "instructions"}, {"id", i}, {"visible", true}}.dump());
     if (now.empty()) {
       ++accepted;
       continue;
     }
     json e = json::parse(now[0]);
     EXPECT_EQ(e["code"], "busy");
-    EXPECT_EQ(e["op"], "heartbeat");
+    EXPECT_EQ(e["op"], "instructions");
     EXPECT_EQ(e["id"], i);
     ++busy;
+    // with the queue full, a heartbeat is still answered, at once, from
+    // the environment's latest state (regression: heartbeats were queued)
+    std::vector<std::string> hb =
+        s.handle_text(json{{"type", "heartbeat"}, {"id", 1000 + i}}.dump());
+    ASSERT_EQ(hb.size(), 1u);
+    json a = json::parse(hb[0]);
+    EXPECT_EQ(a["type"], "ack") << a.dump();
+    EXPECT_EQ(a["op"], "heartbeat");
+    EXPECT_EQ(a["id"], 1000 + i);
+    EXPECT_TRUE(a["sim_time"].is_number());
+    EXPECT_TRUE(a["server_time_ms"].is_number_integer());
+    ++heartbeats;
   }
   EXPECT_GT(busy, 0);
+  EXPECT_EQ(heartbeats, busy);
   EXPECT_GE(accepted, 2);
   (*w)->drain();
   EXPECT_EQ(static_cast<int>(inbox.all("ack").size()), accepted);
@@ -530,8 +583,10 @@ TEST(Session, SpectatorsCannotCommandAndFloodsAreRateLimited) {
   EXPECT_EQ(e["code"], "read_only");
   EXPECT_EQ(e["op"], "gripper");
   EXPECT_EQ(e["id"], 5);
-  EXPECT_TRUE(spectator.handle_text(R"({"type":"heartbeat","id":6})").empty());
-  EXPECT_TRUE(sin.wait_reply(6).has_value());
+  r = spectator.handle_text(R"({"type":"heartbeat","id":6})");
+  ASSERT_EQ(r.size(), 1u);  // answered at once, not through the queue
+  EXPECT_EQ(json::parse(r[0])["type"], "ack");
+  EXPECT_EQ(json::parse(r[0])["id"], 6);
 
   // bad input does not end anything
   r = participant.handle_text(
@@ -542,6 +597,7 @@ TEST(Session, SpectatorsCannotCommandAndFloodsAreRateLimited) {
   ASSERT_TRUE(ws.has_value());
   EXPECT_EQ((*ws)["type"], "error");
   EXPECT_EQ((*ws)["field"], "position.x");
+  EXPECT_EQ((*ws)["code"], "out_of_range");  // docs/protocol.md §2: outside the workspace
   r = participant.handle_text("{oops");
   ASSERT_EQ(r.size(), 1u);
   EXPECT_EQ(json::parse(r[0])["code"], "bad_json");
@@ -562,8 +618,9 @@ TEST(Session, SpectatorsCannotCommandAndFloodsAreRateLimited) {
   EXPECT_GT(limited, 100);
   (*w)->drain();  // commands past the bounded queue were answered busy
   clock.advance_ms(2000);
-  EXPECT_TRUE(participant.handle_text(R"({"type":"heartbeat","id":999})").empty());
-  EXPECT_TRUE(pin.wait_reply(999).has_value());
+  r = participant.handle_text(R"({"type":"heartbeat","id":999})");
+  ASSERT_EQ(r.size(), 1u);
+  EXPECT_EQ(json::parse(r[0])["type"], "ack") << r[0];
 }
 
 TEST(EnvironmentWorker, IdlePhrasesAndSlotEndWithTheManualClock) {

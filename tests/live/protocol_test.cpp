@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <set>
+#include <sstream>
+
 namespace grasplab::live {
 namespace {
 
@@ -217,6 +221,82 @@ TEST(Protocol, RateLimiterAllowsBurstThenRate) {
   passed = 0;
   for (int i = 0; i < 500; ++i) passed += r.allow(62'000);
   EXPECT_EQ(passed, 120);
+}
+
+// ---- docs/protocol.md and the server agree -------------------------------
+// The document is read from the source tree at test time.
+std::string protocol_doc() {
+  std::ifstream f(std::string(GRASPLAB_SOURCE_DIR) + "/docs/protocol.md");
+  EXPECT_TRUE(f.good()) << "docs/protocol.md not found";
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+// The rows of the markdown table whose header line is exactly `header`:
+// each row's first cell (its backticked word) and the whole row.
+std::vector<std::pair<std::string, std::string>> doc_table(const std::string& doc,
+                                                           const std::string& header) {
+  std::vector<std::pair<std::string, std::string>> rows;
+  std::istringstream in(doc);
+  std::string line;
+  bool found = false;
+  while (std::getline(in, line))
+    if (line == header) {
+      found = true;
+      break;
+    }
+  EXPECT_TRUE(found) << "no table '" << header << "' in docs/protocol.md";
+  if (!found) return rows;
+  std::getline(in, line);  // |---|---|
+  while (std::getline(in, line) && line.rfind("| `", 0) == 0) {
+    const std::size_t a = line.find('`'), b = line.find('`', a + 1);
+    if (b == std::string::npos) break;
+    rows.emplace_back(line.substr(a + 1, b - a - 1), line);
+  }
+  return rows;
+}
+
+std::set<std::string> first_cells(const std::vector<std::pair<std::string, std::string>>& t) {
+  std::set<std::string> out;
+  for (const auto& [k, row] : t) out.insert(k);
+  return out;
+}
+
+TEST(ProtocolDocument, ListsExactlyTheErrorCodesTheServerSends) {
+  const auto table = doc_table(protocol_doc(), "| code | when |");
+  const std::set<std::string> documented = first_cells(table);
+  const std::set<std::string> server(kErrorCodes.begin(), kErrorCodes.end());
+  EXPECT_EQ(documented, server);
+  // what the parser answers to bad input is among them
+  for (const char* text :
+       {"{", "[1]", R"({"type":"heartbeat","id":"x"})", R"({"type":"fly","id":1})",
+        R"({"type":"heartbeat","id":1,"x":1})", R"({"type":"gripper","id":1,"arm":"left"})",
+        R"({"type":"head","id":1,"pan_steps":9,"tilt_steps":0})"}) {
+    const std::string code = bad(text).error.code;
+    EXPECT_TRUE(documented.count(code)) << text << " -> " << code;
+  }
+  // a code the document does not list never reaches a client
+  ProtocolError odd{"label", 3, make_error("not_found", "no such thing", "text")};
+  EXPECT_EQ(json::parse(error_message(odd))["code"], "internal");
+  // a gripper target outside the workspace: out_of_range, as §2 says (the
+  // environment's reply is checked in live.Session.SpectatorsCannotCommand...)
+  bool workspace_row = false;
+  for (const auto& [code, row] : table)
+    if (row.find("workspace") != std::string::npos) {
+      EXPECT_EQ(code, "out_of_range") << row;
+      workspace_row = true;
+    }
+  EXPECT_TRUE(workspace_row);
+}
+
+TEST(ProtocolDocument, ListsExactlyTheSessionEndReasonsTheServerSends) {
+  const std::set<std::string> documented =
+      first_cells(doc_table(protocol_doc(), "| reason | when |"));
+  const std::set<std::string> server(kSessionEndReasons.begin(), kSessionEndReasons.end());
+  EXPECT_EQ(documented, server);
+  EXPECT_TRUE(documented.count("finished"));  // POST /api/me/finish (lab test checks the event)
+  EXPECT_FALSE(documented.count("ended"));    // nothing sends it
 }
 
 }  // namespace

@@ -9,5 +9,6 @@ grasplab_add_test(server_tests
     authz_matrix_test.cpp
     studies_test.cpp
     research_routes_test.cpp
+    hashing_test.cpp
   LIBS grasplab_server grasplab_storage nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)
 target_include_directories(server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)

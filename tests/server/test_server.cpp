@@ -1,5 +1,6 @@
 #include "test_server.hpp"
 
+#include <algorithm>
 #include <random>
 
 namespace grasplab::server::testing {
@@ -98,6 +99,8 @@ AppConfig TestServer::default_config() {
 }
 
 void TestServer::start(AppConfig config, HttpServerOptions opt) {
+  // as serve does: more handler threads than can wait for hashing
+  opt.handler_threads = std::max(opt.handler_threads, hashing_handler_threads(config) + 2);
   auto a = App::create(std::move(config));
   ASSERT_TRUE(a.ok()) << a.error().to_string();
   app = std::move(a.value());

@@ -7,10 +7,12 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <deque>
 #include <string>
 
 #include "grasplab/storage/db_writer.hpp"
+#include "grasplab/storage/sqlite_durability.hpp"
 #include "storage_test_util.hpp"
 
 using namespace grasplab::storage;
@@ -27,6 +29,17 @@ int main(int argc, char** argv) {
   if (!store.ok()) {
     std::fprintf(stderr, "open: %s\n", store.error().to_string().c_str());
     return 3;
+  }
+  // what the writer's connection really does at COMMIT (the parent checks it:
+  // a SIGKILL cannot show a missing fsync)
+  auto mode = sqlite_sync_mode(**store);
+  if (!mode.ok()) {
+    std::fprintf(stderr, "sync mode: %s\n", mode.error().to_string().c_str());
+    return 3;
+  }
+  {
+    const char* line = *mode == SyncMode::full ? "SYNC full\n" : "SYNC normal\n";
+    if (write(1, line, std::strlen(line)) < 0) return 5;
   }
   DbWriter writer(std::move(store).value(), {.queue_capacity = 64, .max_batch = 16});
   std::deque<std::pair<std::uint32_t, std::future<grasplab::Result<std::int64_t>>>> inflight;

@@ -33,6 +33,7 @@ using testing::TempDir;
 struct Round {
   std::map<std::int64_t, std::uint32_t> acked;  // id -> seed
   bool exited_early = false;
+  std::string sync;  // the writer connection's PRAGMA synchronous ("full" / "normal")
 };
 
 // Runs the child for kill_after_ms, SIGKILLs it, returns what it acknowledged.
@@ -90,6 +91,7 @@ Round run_child(const std::string& db, std::int64_t session, std::uint32_t first
     std::int64_t id = 0;
     std::uint32_t seed = 0;
     // A torn last line (killed mid-write) has no newline and is skipped.
+    if (line.rfind("SYNC ", 0) == 0 && lines.good()) round.sync = line.substr(5);
     if (l >> tag >> id >> seed && tag == "ACK" && lines.good()) round.acked[id] = seed;
   }
   return round;
@@ -112,6 +114,9 @@ TEST(DurabilityTest, SigkillNeverLosesAnAcknowledgedDemonstration) {
     SCOPED_TRACE("round " + std::to_string(round));
     Round r = run_child(db, session, seed, when(rng));
     EXPECT_FALSE(r.exited_early) << "the child stopped on its own (see its stderr)";
+    // every acknowledged commit was fsynced: the page cache survives a
+    // SIGKILL, so only the mode itself shows a missing fsync
+    EXPECT_EQ(r.sync, "full");
     seed += 100'000;
     all_acked.insert(r.acked.begin(), r.acked.end());
 

@@ -96,10 +96,17 @@ TEST_F(RepositoriesTest, AuthSessionsExpireAndResetTokensAreSingleUse) {
   EXPECT_EQ(store_->auth().find_session("tokenhash1", 1000).error().code, "not_found");
 
   ASSERT_TRUE(store_->auth().create_reset_token({"reset1", u->id, 1000, 2000, std::nullopt}).ok());
+  // checking a token does not use it
+  auto checked = store_->auth().check_reset_token("reset1", 1400);
+  ASSERT_TRUE(checked.ok()) << checked.error().to_string();
+  EXPECT_EQ(*checked, u->id);
+  EXPECT_EQ(store_->auth().check_reset_token("reset1", 2000).error().code, "not_found");
+  EXPECT_EQ(store_->auth().check_reset_token("nope", 0).error().code, "not_found");
   auto used = store_->auth().consume_reset_token("reset1", 1500);
   ASSERT_TRUE(used.ok()) << used.error().to_string();
   EXPECT_EQ(*used, u->id);
   EXPECT_EQ(store_->auth().consume_reset_token("reset1", 1600).error().code, "conflict");
+  EXPECT_EQ(store_->auth().check_reset_token("reset1", 1600).error().code, "conflict");
   ASSERT_TRUE(store_->auth().create_reset_token({"reset2", u->id, 1000, 2000, std::nullopt}).ok());
   EXPECT_EQ(store_->auth().consume_reset_token("reset2", 2000).error().code, "not_found");
   EXPECT_EQ(store_->auth().consume_reset_token("nope", 0).error().code, "not_found");

@@ -159,7 +159,7 @@ async function showEnd() {
   show($('end'), true);
   show($('instructions'), false);
   show($('label-prompt'), false);
-  setText($('end-reason'), e.reason === 'slot_ended' || e.reason === 'ended' ? 'Your session is over.' : 'The session has ended.');
+  setText($('end-reason'), ['slot_ended', 'finished', 'ended'].includes(e.reason) ? 'Your session is over.' : 'The session has ended.');
   setText($('end-pickups'), String(e.measures?.successful_pickups ?? state.pickups));
   if (e.completionCode) {
     setText($('end-code'), e.completionCode);

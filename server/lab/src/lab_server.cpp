@@ -38,7 +38,8 @@ Result<std::unique_ptr<LabServer>> LabServer::start(LabServerOptions options) {
   ho.address = options.address;
   ho.port = options.port;
   ho.io_threads = options.io_threads;
-  ho.handler_threads = options.handler_threads;
+  // handlers waiting for password hashing never take the whole pool
+  ho.handler_threads = std::max(options.handler_threads, server::hashing_handler_threads(ac) + 2);
   ho.log = options.log ? options.log : quiet;
   server::App* raw = impl->app.get();
   impl->http = std::make_unique<server::HttpServer>(
@@ -47,6 +48,7 @@ Result<std::unique_ptr<LabServer>> LabServer::start(LabServerOptions options) {
   LiveLabOptions lo;
   lo.db_path = options.db_path;
   lo.sim_speed = options.sim_speed;
+  lo.manual_stepping = options.manual_stepping;
   lo.clock = options.clock;
   lo.db_sync_full = options.db_sync_full;
   lo.time_remaining_interval_ms = options.time_remaining_interval_ms;

@@ -182,6 +182,7 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     wo.environment.objects = std::move(*objects);
     wo.environment_id = record.id;
     wo.speed = opt.sim_speed;
+    wo.manual_stepping = opt.manual_stepping;
     wo.queue_capacity = opt.command_queue;
     wo.writer = writer.get();
     wo.clock = clock;

@@ -161,6 +161,10 @@ struct EnvironmentWorker::Impl {
   // the oldest command since the last head frame, and when its turn began
   SteadyClock::time_point oldest_command{}, oldest_command_turn{};
   std::deque<ResponseTiming> response_timings;  // newest 4096; guarded by snapshot_mutex
+  // manual stepping: simulated s still owed to advance() callers, and the
+  // callers waiting for it (told the sim time once it is all stepped)
+  double manual_owed = 0;
+  std::vector<std::function<void(double)>> advance_waiters;
 
   std::int64_t now_ms() const { return clock->now_ms(); }
 
@@ -357,8 +361,10 @@ struct EnvironmentWorker::Impl {
   // Blocks (at most 5 s) until the rest segmentation that is out returns.
   // Rare: it runs while the scene rests with open grippers and a pickup
   // takes a close and a lift after that.
+  // Manual stepping waits longer (a loaded machine or a sanitizer build):
+  // the segmentation is part of the turn there.
   void wait_for_segmentation() {
-    const auto deadline = SteadyClock::now() + std::chrono::seconds(5);
+    const auto deadline = SteadyClock::now() + std::chrono::seconds(opt.manual_stepping ? 120 : 5);
     while (segmentation_pending && SteadyClock::now() < deadline) process_inbox_until(deadline);
   }
 
@@ -707,10 +713,12 @@ struct EnvironmentWorker::Impl {
     emit("state", state_json(), false);
     next_time_remaining_ms = now_ms();
     segment_and_publish();
+    if (opt.manual_stepping) wait_for_segmentation();
   }
 
-  void end(const std::string& reason) {
+  void end(std::string reason) {
     if (!session) return;
+    if (!is_session_end_reason(reason)) reason = "aborted";  // only documented reasons go out
     // a pickup being committed is still announced before the end
     const auto deadline = SteadyClock::now() + std::chrono::seconds(10);
     while (pending_commits > 0 && SteadyClock::now() < deadline) process_inbox_until(deadline);
@@ -737,9 +745,8 @@ struct EnvironmentWorker::Impl {
     save_progress();
     if (opt.writer && session->session_id > 0) {
       const std::int64_t id = session->session_id, t = now_ms();
-      const storage::SessionStatus status = reason == "aborted" || reason == "disconnected"
-                                                ? storage::SessionStatus::aborted
-                                                : storage::SessionStatus::completed;
+      const storage::SessionStatus status =
+          reason == "aborted" ? storage::SessionStatus::aborted : storage::SessionStatus::completed;
       std::optional<std::string> code;
       if (!session->completion_code.empty()) code = session->completion_code;
       (void)opt.writer->submit_with_callback(
@@ -830,8 +837,10 @@ struct EnvironmentWorker::Impl {
     // grippers: the segmentation a later pickup will use
     const bool settled = env->sim_time() - version_changed_at >= opt.chunk_seconds - 1e-9 &&
                          !gl.closed && !gr.closed && !gl.arm_moving && !gr.arm_moving;
-    if (session && settled && version != rest_version && !segmentation_pending)
+    if (session && settled && version != rest_version && !segmentation_pending) {
       segment_and_publish();
+      if (opt.manual_stepping) wait_for_segmentation();
+    }
     render_subscribed();
     if (session) {
       if (rules) send_study_events(rules->tick());
@@ -865,6 +874,15 @@ struct EnvironmentWorker::Impl {
     snap.clouds_published = clouds_published;
     snap.commands_busy = busy.load();
     snap.event_log_dropped = log_dropped.load();
+    snap.ends_at_ms = session ? session->ends_at_ms : 0;
+  }
+
+  // Tells the advance() callers once everything they asked for is stepped.
+  void finish_advances() {
+    if (manual_owed > 0 || advance_waiters.empty()) return;
+    std::vector<std::function<void(double)>> waiters;
+    waiters.swap(advance_waiters);
+    for (auto& w : waiters) w(env->sim_time());
   }
 
   // Simulated seconds the coming turn steps. Unpaced (speed 0): one chunk
@@ -873,8 +891,16 @@ struct EnvironmentWorker::Impl {
   // once (so its effect reaches the next frame without waiting for the
   // tick), borrowing at most one chunk ahead of the wall clock.
   double seconds_to_step(bool had_commands) {
-    if (opt.speed <= 0) return opt.chunk_seconds;
     const double dt = env->config().time_step;
+    if (opt.manual_stepping) {
+      // whole physics steps, at most one chunk per turn
+      const long chunk = std::max(1L, std::lround(opt.chunk_seconds / dt));
+      const long n = std::min(chunk, std::lround(manual_owed / dt));
+      manual_owed = n > 0 ? manual_owed - static_cast<double>(n) * dt : 0;
+      if (manual_owed < 0.5 * dt) manual_owed = 0;
+      return static_cast<double>(std::max(0L, n)) * dt;
+    }
+    if (opt.speed <= 0) return opt.chunk_seconds;
     const auto now = SteadyClock::now();
     if (last_turn != SteadyClock::time_point{})
       sim_owed += std::chrono::duration<double>(now - last_turn).count() * opt.speed;
@@ -903,10 +929,18 @@ struct EnvironmentWorker::Impl {
       const auto turn_start = SteadyClock::now();
       try {
         run_turn();
+        finish_advances();
       } catch (const std::exception& ex) {
         emit("warning", {{"what", "worker"}, {"message", ex.what()}}, false);
       }
-      if (opt.speed > 0) {
+      if (opt.manual_stepping) {
+        // nothing owed: wait for a command (or poll the commit inbox)
+        if (manual_owed <= 0) {
+          std::unique_lock lock(queue_mutex);
+          queue_cv.wait_for(lock, std::chrono::milliseconds(5),
+                            [&] { return stopping || !queue.empty(); });
+        }
+      } else if (opt.speed > 0) {
         auto now = SteadyClock::now();
         if (now >= next_tick) {
           next_tick += period;
@@ -919,6 +953,8 @@ struct EnvironmentWorker::Impl {
       }
     }
     if (session) end("server_stopped");
+    manual_owed = 0;
+    finish_advances();
     std::lock_guard lock(inbox->mutex);
     inbox->closed = true;
     inbox->items.clear();
@@ -1070,6 +1106,37 @@ std::vector<ResponseTiming> EnvironmentWorker::take_response_timings() {
     taken.swap(impl_->response_timings);
   }
   return {taken.begin(), taken.end()};
+}
+
+std::string EnvironmentWorker::heartbeat_ack(std::int64_t command_id) const {
+  const WorkerSnapshot s = snapshot();
+  const std::int64_t now = impl_->now_ms();
+  json extra = {{"sim_time", s.sim_time}, {"server_time_ms", now}};
+  if (s.session_active && s.ends_at_ms > 0)
+    extra["time_remaining_ms"] = std::max<std::int64_t>(0, s.ends_at_ms - now);
+  return ack_message(to_string(CommandType::kHeartbeat), command_id, extra);
+}
+
+Result<double> EnvironmentWorker::advance(double sim_seconds) {
+  if (!impl_->opt.manual_stepping)
+    return make_error("invalid_state", "advance() needs WorkerOptions::manual_stepping",
+                      "manual_stepping");
+  if (!(sim_seconds >= 0 && sim_seconds <= 600))
+    return make_error("out_of_range", "sim_seconds must be in 0..600", "sim_seconds");
+  auto done = std::make_shared<std::promise<double>>();
+  std::future<double> f = done->get_future();
+  Impl* p = impl_.get();
+  {
+    std::lock_guard lock(p->queue_mutex);
+    if (p->stopping) return make_error("stopped", "the environment is shutting down", "advance");
+    p->queue.push_back(Impl::Item{std::nullopt, nullptr, [p, sim_seconds, done] {
+                                    p->manual_owed += sim_seconds;
+                                    p->advance_waiters.push_back(
+                                        [done](double t) { done->set_value(t); });
+                                  }});
+    p->queue_cv.notify_all();
+  }
+  return f.get();
 }
 
 void EnvironmentWorker::drain() {

@@ -298,12 +298,22 @@ std::string ack_message(std::string_view op, std::int64_t id, const nlohmann::js
   return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
+bool is_error_code(std::string_view code) {
+  return std::find(kErrorCodes.begin(), kErrorCodes.end(), code) != kErrorCodes.end();
+}
+
+bool is_session_end_reason(std::string_view reason) {
+  return std::find(kSessionEndReasons.begin(), kSessionEndReasons.end(), reason) !=
+         kSessionEndReasons.end();
+}
+
 std::string error_message(const ProtocolError& e) {
   json j;
   j["type"] = "error";
   j["op"] = e.op;
   j["id"] = e.id ? json(*e.id) : json(nullptr);
-  j["code"] = e.error.code;
+  // only documented codes go out (an unexpected one is a server fault)
+  j["code"] = is_error_code(e.error.code) ? e.error.code : std::string("internal");
   j["message"] = e.error.message;
   j["field"] = e.error.field;
   return j.dump(-1, ' ', false, json::error_handler_t::replace);

@@ -53,6 +53,12 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
       return out;
     }
   }
+  // heartbeats are answered here from the worker's snapshot: never queued
+  // behind commands, never "busy" (docs/protocol.md §1)
+  if (c.type == CommandType::kHeartbeat) {
+    out.push_back(worker_.heartbeat_ack(c.id));
+    return out;
+  }
   if (c.type == CommandType::kSelectCamera) camera_ = c.camera;
   TextSink sink = out_;
   Status st = worker_.submit(c, [sink](const std::string& reply) {

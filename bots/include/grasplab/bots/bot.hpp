@@ -84,6 +84,12 @@ struct BotOptions {
   int camera_quality = 75;
   double max_session_s = 3600;    // leaves the session after this (wall), bounded anyway
   double max_queue_wait_s = 900;  // gives up waiting in the queue / for the slot
+  // Task mode: finishes the session (POST /api/me/finish) after this many
+  // grasp attempts (closed on an object) or four times as many task turns
+  // (unreachable or unseen objects included), 0 = until the session ends. A
+  // run bounded in attempts, not wall seconds, measures the same work on a
+  // slow machine as on a fast one.
+  int max_attempts = 0;
   // Optional: chooses the profile once the server assigned the condition
   // (a crowd run balances profiles within each condition).
   std::function<Profile(std::int64_t condition_id)> profile_for_condition;

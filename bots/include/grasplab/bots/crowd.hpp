@@ -32,6 +32,10 @@ struct CrowdOptions {
   std::uint64_t seed = 1;
   int camera_fps = 15;
   double max_minutes = 120;  // hard bound for the whole run
+  // Each bot finishes its session after this many grasp attempts (0 = it
+  // works until the session length is over): the run's outcome then does
+  // not depend on how fast the machine is.
+  int attempts_per_bot = 0;
   std::function<void(const std::string&)> log;
   bool verbose = false;  // every bot logs every step
 };

@@ -44,12 +44,35 @@ struct AppConfig {
   bool secure_cookies = false;  // add Secure even without built-in TLS (behind a TLS proxy)
   RateLimit login_per_account{5, 15 * 60 * 1000};  // failed logins per account name
   RateLimit login_per_ip{30, 15 * 60 * 1000};      // failed logins per client IP
-  int db_connections = 4;                          // [1, 64]; use >= handler threads
+  // Unauthenticated routes that hash (register, reset): every attempt per
+  // client IP, refused 429 with Retry-After beyond it.
+  RateLimit hashing_per_ip{20, 10 * 60 * 1000};
+  // Password hashing runs on its own pool: hash_threads [1, 16] at once,
+  // hash_queue [0, 256] more waiting, beyond that 503 `busy`. At most
+  // hashing_handler_threads() HTTP handler threads ever wait for it: keep
+  // the handler pool larger (serve and LabServer add what is missing).
+  int hash_threads = 2;
+  int hash_queue = 4;
+  // Walk-in queue liveness [5, 3600] s: a waiting entry whose participant
+  // stopped polling (GET /api/queue/{id}) for this long leaves the queue,
+  // and an environment handed to it but not entered returns at once. An
+  // entry from before a restart counts as polled at the start.
+  std::int64_t queue_liveness_s = 20;
+  // Tests only: runs on the hashing thread before each hash (holds the
+  // pool to show what the server does while it is saturated). Null = none.
+  std::function<void()> before_hash;
+  int db_connections = 4;        // [1, 64]; use >= handler threads
   bool db_sync_full = true;      // fsync at every commit (false: survive kill -9 only)
   const Clock* clock = nullptr;  // null = system clock; must outlive the App
   // Server log (password reset tokens, startup notes). Null = stderr.
   std::function<void(const std::string&)> log;
 };
+
+// HTTP handler threads that can wait for password hashing at once (the
+// pool's threads and its queue); the handler pool needs more than that.
+inline int hashing_handler_threads(const AppConfig& c) {
+  return c.hash_threads + c.hash_queue;
+}
 
 class App {
  public:

@@ -29,12 +29,21 @@ class RateLimiter {
   std::int64_t retry_after_s(const std::string& key);
   // Records one event for the key.
   void record(const std::string& key);
+  // Atomically: when the key is under its limit, records one event and
+  // returns 0; else records nothing and returns retry_after_s(). Parallel
+  // callers can never pass the limit together (check and record are one
+  // step), so reserve before the expensive work and release() the
+  // reservation when it turned out not to count.
+  std::int64_t try_reserve(const std::string& key);
+  // Takes back the key's newest event (a reservation that did not count).
+  void release(const std::string& key);
   // Forgets the key (e.g. after a successful login).
   void reset(const std::string& key);
   std::size_t tracked_keys() const;
 
  private:
   void prune(std::deque<std::int64_t>& q, std::int64_t now) const;
+  void record_locked(const std::string& key);  // mu_ held
 
   const Clock& clock_;
   RateLimit limit_;

@@ -64,6 +64,10 @@ class AuthRepository {
   // not_found when absent or expired; conflict when already used.
   virtual Result<std::int64_t> consume_reset_token(const std::string& token_hash,
                                                    std::int64_t now_ms) = 0;
+  // The user id of a token consume_reset_token() would accept now, without
+  // using it (a cheap check before expensive work). Same errors.
+  virtual Result<std::int64_t> check_reset_token(const std::string& token_hash,
+                                                 std::int64_t now_ms) = 0;
 };
 
 class StudyRepository {

@@ -28,6 +28,7 @@ struct LabServerOptions {
   std::uint16_t port = 0;             // 0 = ephemeral
   const Clock* clock = nullptr;       // App and live lab; null = system clock
   double sim_speed = 1.0;             // simulated s per wall s (0 .. 50; 0 = unthrottled)
+  bool manual_stepping = false;       // physics only through the workers' advance() (tests)
   int io_threads = 2;
   int handler_threads = 4;
   server::KdfStrength kdf = server::KdfStrength::min;  // cheap hashing for tests and bots

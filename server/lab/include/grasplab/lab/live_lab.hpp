@@ -57,6 +57,9 @@ struct LiveLabOptions {
   // Simulated seconds per wall second: 1 = real time; > 1 faster (tests,
   // crowd runs); 0 = as fast as the CPU allows. Range 0 .. 50.
   double sim_speed = 1.0;
+  // Tests that assert a physical outcome: the workers step physics only
+  // through EnvironmentWorker::advance() (sim_speed is then ignored).
+  bool manual_stepping = false;
   const Clock* clock = nullptr;    // the App's clock (slot ends, idle timers); null = system
   int max_spectators = 8;          // per environment, 0 .. 64
   bool start_all = true;           // start every environment's worker at start (else on first use)

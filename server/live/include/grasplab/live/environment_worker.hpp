@@ -50,6 +50,11 @@ struct WorkerOptions {
   std::size_t queue_capacity = 64;      // commands waiting, 1..4096
   storage::DbWriter* writer = nullptr;  // may be null (nothing stored); must outlive the worker
   const Clock* clock = nullptr;         // idle timers and slot ends; null = system clock
+  // Tests that assert a physical outcome: physics moves only through
+  // advance() (speed is then ignored), so where a command lands in
+  // simulated time does not depend on thread scheduling, and a rest
+  // segmentation finishes before the turn that started it ends.
+  bool manual_stepping = false;
   std::int64_t time_remaining_interval_ms = 30'000;  // time_remaining events
 };
 
@@ -91,6 +96,7 @@ struct WorkerSnapshot {
   std::uint64_t clouds_published = 0;
   std::uint64_t commands_busy = 0;
   std::uint64_t event_log_dropped = 0;  // event log writes refused by a busy DbWriter
+  std::int64_t ends_at_ms = 0;          // the bound session's slot end (Clock ms); 0 = none
 };
 
 // Where the time of a response went: a command that moved a scene at rest,
@@ -119,6 +125,19 @@ class EnvironmentWorker {
   // when the queue is full, "stopped" after stop().
   Status submit(const Command& command, TextSink reply);
 
+  // The ack of a heartbeat, answered on the caller's thread from the
+  // latest snapshot (never queued, never "busy"): sim_time, server_time_ms
+  // and, inside a slot, time_remaining_ms.
+  std::string heartbeat_ack(std::int64_t command_id) const;
+
+  // Manual stepping only (WorkerOptions::manual_stepping): steps the world
+  // `sim_seconds` (0 .. 600, rounded to physics steps) in turns of at most
+  // one chunk, each handling commands queued before it, sim events and the
+  // study rules like a paced turn; blocks until done and returns the
+  // simulated time then (s). Errors: invalid_state (not in manual mode),
+  // out_of_range, stopped.
+  Result<double> advance(double sim_seconds);
+
   // Listeners receive every event of the bound session (participant and
   // spectators alike) and frame notifications. Thread-safe.
   int add_listener(TextSink events, FrameNotify frames = nullptr);
@@ -130,7 +149,8 @@ class EnvironmentWorker {
   // (storage, optimistic version), prepares the next session, sends
   // "session_end" with score and completion code.
   void begin_session(SessionInfo info);
-  void end_session(std::string reason = "ended");
+  // `reason` one of kSessionEndReasons (anything else is sent as "aborted").
+  void end_session(std::string reason = "finished");
 
   // Sends `to` (only) where the session stands, for a connection that
   // joins a running session (a spectator, a participant's reconnect): a

@@ -5,6 +5,7 @@
 // field. Transport-independent (takes and returns strings).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -25,6 +26,23 @@ inline constexpr int kMaxHeadSteps = 5;  // |pan_steps|, |tilt_steps| per comman
 inline constexpr int kMinFps = 1, kMaxFps = 30;
 inline constexpr int kMinQuality = 10, kMaxQuality = 95;
 inline constexpr std::size_t kMaxLabelChars = 64;
+
+// Every code an error reply can carry (docs/protocol.md §2, whose table a
+// test compares with this list). error_message() sends any other code as
+// "internal", so a client never sees a code the document does not list.
+inline constexpr std::array<std::string_view, 15> kErrorCodes = {
+    "bad_json",      "too_large",    "wrong_type", "unknown_type",     "unknown_field",
+    "missing_field", "out_of_range", "not_finite", "invalid_argument", "invalid_state",
+    "rate_limited",  "busy",         "read_only",  "stopped",          "internal"};
+// Every reason a session_end event can carry (docs/protocol.md §3).
+//   slot_ended: the slot or the session length is over; finished: ended
+//   early as completed (the participant finished, or a researcher ended
+//   it); aborted: a researcher aborted it; replaced: another session was
+//   bound to the environment; server_stopped: the server shut down.
+inline constexpr std::array<std::string_view, 5> kSessionEndReasons = {
+    "slot_ended", "finished", "aborted", "replaced", "server_stopped"};
+bool is_error_code(std::string_view code);
+bool is_session_end_reason(std::string_view reason);
 
 enum class CommandType {
   kSetGripperTarget,
