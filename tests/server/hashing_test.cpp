@@ -120,7 +120,8 @@ TEST(PasswordHashing, ASaturatedHashPoolAnswersBusyAndEverythingElseStillAnswers
   auto c = srv.client();
   Reply h = c->get("/healthz");
   EXPECT_EQ(h.status, 200) << h.body;
-  EXPECT_EQ(c->get("/api/studies").status, 200);
+  // a public route that reads and writes the database but hashes nothing
+  EXPECT_EQ(c->post("/api/auth/reset-request", json{{"username", "rita"}}).status, 202);
   constexpr int kResets = 12;
   Tally resets;
   {
