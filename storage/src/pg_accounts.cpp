@@ -299,6 +299,21 @@ class PgAuth final : public AuthRepository {
     });
   }
 
+  Result<std::int64_t> check_reset_token(const std::string& token_hash,
+                                         std::int64_t now_ms) override {
+    GL_LOCK(db_);
+    PG_PREPARE(s, db_,
+               "SELECT user_id, expires_at_ms, used_at_ms FROM password_resets "
+               "WHERE token_hash = ?");
+    s.bind(1, token_hash);
+    Result<bool> row = s.step("read reset token");
+    if (!row.ok()) return row.error();
+    if (!*row) return not_found("reset token does not exist");
+    if (!s.is_null(2)) return make_error("conflict", "reset token was already used", "token");
+    if (s.i64(1) <= now_ms) return not_found("reset token has expired");
+    return s.i64(0);
+  }
+
  private:
   Db& db_;
 };
