@@ -262,6 +262,11 @@ HttpResponse App::handle(const HttpRequest& req) {
     const RouteMatch m = impl_->router.match(req.method, req.path);
     if (m.route) route_label = m.route->info.pattern;
     res = impl_->dispatch(req);
+    // a browser navigating to a page or a link sees a readable page, never
+    // a JSON error body (the API under /api/ always answers JSON)
+    if (res.status >= 400 && res.content_type.rfind("application/json", 0) == 0 &&
+        req.path.rfind("/api/", 0) != 0 && wants_html_page(req))
+      res = html_error_page(res);
   } catch (const std::exception& e) {
     impl_->log(std::string("handler exception: ") + e.what());
     impl_->metrics.add("grasplab_http_handler_exceptions_total", {});

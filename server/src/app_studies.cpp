@@ -824,6 +824,32 @@ HttpResponse list_links(RequestContext& ctx) {
   return json_reply(200, {{"links", arr}});
 }
 
+// The study of the used link with this token hash when `user_id` claimed it
+// (one look over the links of the studies the user is assigned in).
+std::optional<std::int64_t> link_owned_by(storage::Store& db, const std::string& token_hash,
+                                          std::int64_t user_id) {
+  auto studies = db.studies().list_studies();
+  if (!studies) return std::nullopt;
+  for (const auto& st : *studies) {
+    if (!db.studies().get_assignment(st.id, user_id).ok()) continue;
+    auto links = db.schedule().list_links(st.id);
+    if (!links) continue;
+    for (const auto& l : *links)
+      if (l.user_id && *l.user_id == user_id && l.token_hash == token_hash) return st.id;
+  }
+  return std::nullopt;
+}
+
+HttpResponse see_other_participant_page(std::int64_t study_id) {
+  HttpResponse res;
+  res.status = 303;
+  res.content_type.clear();
+  res.set_header("Location", "/participant.html?study_id=" + std::to_string(study_id));
+  res.set_header("Cache-Control", "no-store");
+  res.set_header("Referrer-Policy", "no-referrer");
+  return res;
+}
+
 // Claims a link (atomic, single use), creates the anonymous participant and
 // signs them in. On success returns the reply with the session cookie.
 HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& token, bool redirect) {
@@ -831,17 +857,45 @@ HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& toke
     return error_reply(404, "not_found", "participant link unknown or expired", "token");
   auto& db = ctx.db();
   const std::int64_t now = ctx.now_ms();
-  auto link = db.schedule().claim_link(token_digest(token), std::nullopt, now);
+  const std::string hash = token_digest(token);
+  // re-opening a used link in the browser that claimed it: back to the
+  // participant page, which resumes the session or shows its end page
+  if (redirect && ctx.who) {
+    if (auto study_id = link_owned_by(db, hash, ctx.who->user.id))
+      return see_other_participant_page(*study_id);
+  }
+  auto link = db.schedule().claim_link(hash, std::nullopt, now);
   if (!link) {
-    if (link.error().code == "not_found")
+    if (link.error().code == "not_found") {
+      if (redirect)
+        return html_message_page(
+            404, "This link does not work", "This participant link is unknown or has expired.",
+            "Check that you opened the whole link (copy it again from the message you were sent). "
+            "If it still does not work, contact the researcher who sent it to you.");
       return error_reply(404, "not_found", "participant link unknown or expired", "token");
-    if (link.error().code == "conflict")
+    }
+    if (link.error().code == "conflict") {
+      if (redirect)
+        return html_message_page(
+            409, "This link was already used",
+            "Each participant link works once, in the browser where it was first opened, and "
+            "this one has been opened before.",
+            "If you opened it earlier, open it again in that same browser (and the same "
+            "profile, not a private window): it takes you back to your session or to your "
+            "completion code. Otherwise, contact the researcher who sent it to you for a new "
+            "link.");
       return error_reply(409, "conflict", "participant link was already used", "token");
+    }
     return error_reply(link.error());
   }
   TRY_ASSIGN(study, db.studies().get_study(link->study_id));
-  if (!study.anonymous_allowed || study.status != storage::StudyStatus::active)
+  if (!study.anonymous_allowed || study.status != storage::StudyStatus::active) {
+    if (redirect)
+      return html_message_page(409, "This study is not open",
+                               "The study this link belongs to is not taking participants now.",
+                               "Please contact the researcher who sent you the link.");
     return error_reply(409, "conflict", "study is not open to anonymous participants", "token");
+  }
   storage::NewUser nu;
   nu.username = "anon-" + random_code(12);
   nu.role = Role::participant;
@@ -863,11 +917,7 @@ HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& toke
   TRY_STATUS(db.auth().create_session(s));
   HttpResponse res;
   if (redirect) {
-    res.status = 303;
-    res.content_type.clear();
-    res.set_header("Location", "/participant.html?study_id=" + std::to_string(study.id));
-    res.set_header("Cache-Control", "no-store");
-    res.set_header("Referrer-Policy", "no-referrer");
+    res = see_other_participant_page(study.id);
   } else {
     res = json_reply(201, {{"user", user_json(u)},
                            {"csrf_token", csrf},

@@ -1,6 +1,8 @@
 #include "json_util.hpp"
 
+#include <cctype>
 #include <charconv>
+#include <string_view>
 
 namespace grasplab::server {
 
@@ -36,6 +38,90 @@ HttpResponse error_reply(const Error& e) {
   // never leak internals of a 500
   if (status == 500) return error_reply(500, "internal", "internal error", {});
   return error_reply(status, e.code, e.message, e.field);
+}
+
+namespace {
+
+std::string html_escape(std::string_view in) {
+  std::string out;
+  out.reserve(in.size() + 16);
+  for (char c : in) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+HttpResponse html_message_page(int status, const std::string& title, const std::string& what,
+                               const std::string& todo) {
+  HttpResponse r;
+  r.status = status;
+  r.content_type = "text/html; charset=utf-8";
+  r.body =
+      "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+      "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+      "<link rel=\"icon\" href=\"/favicon.svg\" type=\"image/svg+xml\">"
+      "<title>" +
+      html_escape(title) +
+      " - grasplab</title><style>body{font:17px/1.5 system-ui,sans-serif;margin:0;"
+      "background:#f4f5f7;color:#1d2330}main{max-width:36em;margin:12vh auto;padding:2em;"
+      "background:#fff;border-radius:8px;box-shadow:0 1px 4px #0002}h1{font-size:1.4em;"
+      "margin-top:0}</style></head><body><main class=\"message-page\" data-status=\"" +
+      std::to_string(status) + "\"><h1>" + html_escape(title) + "</h1><p id=\"what\">" +
+      html_escape(what) + "</p><p id=\"todo\">" + html_escape(todo) + "</p></main></body></html>\n";
+  r.set_header("Cache-Control", "no-store");
+  return r;
+}
+
+bool wants_html_page(const HttpRequest& req) {
+  if (req.method != "GET" && req.method != "HEAD") return false;
+  return req.header("accept").find("text/html") != std::string::npos;
+}
+
+HttpResponse html_error_page(const HttpResponse& json_error) {
+  std::string message = "Something went wrong.";
+  auto j = json::parse(json_error.body, nullptr, false);
+  if (j.is_object() && j.contains("error") && j["error"].is_object() &&
+      j["error"].contains("message") && j["error"]["message"].is_string())
+    message = j["error"]["message"].get<std::string>();
+  if (message.empty()) message = "Something went wrong.";
+  message[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(message[0])));
+  if (message.back() != '.') message += '.';
+  const int s = json_error.status;
+  const std::string title = s == 404               ? "Page not found"
+                            : s == 409             ? "This cannot be done now"
+                            : s == 401 || s == 403 ? "Not allowed"
+                            : s == 429             ? "Too many requests"
+                            : s >= 500             ? "The lab has a problem"
+                                                   : "This request cannot be handled";
+  const std::string todo = s >= 500 || s == 429
+                               ? "Please wait a minute and reload the page. If it keeps happening, "
+                                 "contact the researcher who sent you the link."
+                               : "Check that you opened the whole link you were given. If you need "
+                                 "help, contact the researcher who sent it to you.";
+  HttpResponse r = html_message_page(s, title, message, todo);
+  for (const auto& [k, v] : json_error.headers)
+    if (k == "Allow" || k == "Retry-After") r.set_header(k, v);
+  return r;
 }
 
 HttpResponse json_reply(int status, const json& body) {

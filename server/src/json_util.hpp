@@ -43,6 +43,18 @@ int status_for(const Error& e);
 HttpResponse error_reply(const Error& e);
 HttpResponse json_reply(int status, const json& body);
 
+// A small self-contained HTML page (text/html, no scripts, no external
+// resources) for people who navigated somewhere: a heading, what happened,
+// and what to do. All text is HTML-escaped; `status` is the HTTP status.
+HttpResponse html_message_page(int status, const std::string& title, const std::string& what,
+                               const std::string& todo);
+// True when the request is a browser's page navigation (GET/HEAD whose
+// Accept header asks for text/html), as opposed to fetch()/API clients.
+bool wants_html_page(const HttpRequest& req);
+// The HTML page for a JSON error reply shown to a browser navigation
+// (unknown page, link errors): the error's message, generic advice.
+HttpResponse html_error_page(const HttpResponse& json_error);
+
 // A parsed request body: must be a JSON object whose fields are all listed.
 class JsonBody {
  public:

@@ -159,8 +159,28 @@ TEST_F(StudiesTest, OneTimeLinksAreSingleUseAndGiveACompletionCode) {
   EXPECT_TRUE(me.j()["user"]["anonymous"].get<bool>());
   EXPECT_EQ(me.j()["user"]["role"], "participant");
   p->csrf = me.j()["csrf_token"];
-  // a second use fails, for anyone
-  EXPECT_EQ(srv.client()->get("/p/" + t0).status, 409);
+  // the browser that claimed it may open it again: back to its study page
+  r = p->get("/p/" + t0);
+  ASSERT_EQ(r.status, 303) << r.body;
+  EXPECT_NE(r.header("location").find("study_id=" + s(id)), std::string::npos);
+  EXPECT_TRUE(r.header("set-cookie").empty());  // the same sign-in, no new participant
+  // a second use fails for anyone else, with a readable page (never JSON)
+  r = srv.client()->get("/p/" + t0);
+  EXPECT_EQ(r.status, 409);
+  EXPECT_EQ(r.header("content-type").rfind("text/html", 0), 0u) << r.header("content-type");
+  EXPECT_NE(r.body.find("already used"), std::string::npos) << r.body;
+  EXPECT_EQ(r.body.find("\"error\""), std::string::npos) << r.body;
+  r = srv.client()->get("/p/unknown-token-123");
+  EXPECT_EQ(r.status, 404);
+  EXPECT_EQ(r.header("content-type").rfind("text/html", 0), 0u);
+  // a browser navigating to an unknown page gets HTML; API clients keep JSON
+  r = srv.client()->send("GET", "/no-such-page", "", {{"Accept", "text/html,*/*;q=0.8"}});
+  EXPECT_EQ(r.status, 404);
+  EXPECT_EQ(r.header("content-type").rfind("text/html", 0), 0u) << r.body;
+  r = srv.client()->send("GET", "/api/no-such-route", "", {{"Accept", "text/html,*/*;q=0.8"}});
+  EXPECT_EQ(r.status, 404);
+  EXPECT_EQ(r.j()["error"]["code"], "not_found");
+  EXPECT_EQ(srv.client()->get("/no-such-page").j()["error"]["code"], "not_found");
   EXPECT_EQ(srv.client()->post("/api/participant/enter", json{{"token", t0}}).status, 409);
   EXPECT_EQ(srv.client()->post("/api/participant/enter", json{{"token", "forged"}}).status, 404);
   // the token never appears in the request log (but the requests do)
