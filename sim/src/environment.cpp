@@ -44,10 +44,11 @@ struct ArmEvents {
   bool motion_done = true;  // the last open/close finished
   double still_since = 0;   // s, fingers not moving since
   double last_opening = 0.09;
-  double close_tool_z = 0;    // tool height when the close finished
-  bool attempt_open = false;  // a close happened and has not been judged
-  int held = -1;              // object index held by both fingers
-  int picked = -1;            // object picked up (success reported)
+  double close_tool_z = 0;           // tool height when the close finished
+  Iso close_tool = Iso::Identity();  // tool frame (base_link) when the close finished
+  bool attempt_open = false;         // a close happened and has not been judged
+  int held = -1;                     // object index held by both fingers
+  int picked = -1;                   // object picked up (success reported)
   double lost_contact_since = -1;
   bool beyond_table = false;
 };
@@ -179,6 +180,7 @@ struct Environment::Impl {
     int base = -1, torso = -1, head = -1, upper_arm = -1, forearm = -1, palm = -1, finger = -1;
   } robot_mesh;
   std::array<CameraFrame, 3> frames;
+  std::array<bool, 3> rendered{};  // frames[c] holds a render
   JpegEncoder jpeg;
   std::vector<DrawItem> draw_items;
   std::vector<Iso> part_pose_scratch;
@@ -505,6 +507,7 @@ struct Environment::Impl {
     e.sim_time = world->sim_time();
     e.arm = arm;
     e.gripper_opening = world->gripper(arm).opening;
+    e.tool_pose = to_pose(arms[static_cast<int>(arm)].tool);
     if (object >= 0) {
       e.object = world->object_spec(object).name;
       e.object_pose = to_pose(world->observation(object).pose);
@@ -549,6 +552,7 @@ struct Environment::Impl {
                          arm, ev.held));
           if (ev.closed) {
             ev.close_tool_z = tool_z;
+            ev.close_tool = arms[a].tool;
             ev.attempt_open = true;
           }
         }
@@ -564,7 +568,9 @@ struct Environment::Impl {
           ev.lost_contact_since = -1;
           ev.beyond_table = false;
           rest_since[ev.picked] = -1;
-          events.push_back(make_event(SimEventType::kPickupSucceeded, arm, ev.picked));
+          SimEvent e = make_event(SimEventType::kPickupSucceeded, arm, ev.picked);
+          e.close_tool_pose = to_pose(ev.close_tool);
+          events.push_back(std::move(e));
         }
       }
       // failure: lifted 5 cm with nothing in the hand
@@ -967,6 +973,7 @@ struct Environment::Impl {
     req.want_depth = depth;
     req.want_labels = labels;
     if (Status s = renderer->render(req, draw_items, f.view); !s) return s.error();
+    rendered[static_cast<int>(c)] = true;
     f.sim_time = world->sim_time();
     f.scene_version = version;
     return &f;
@@ -1163,6 +1170,12 @@ Result<std::vector<std::uint8_t>> Environment::render_jpeg(CameraId camera, int 
   if (!f) return f.error();
   return impl_->jpeg.encode_rgb((*f)->view.rgb.data(), (*f)->view.width, (*f)->view.height,
                                 quality);
+}
+
+const CameraFrame* Environment::last_render(CameraId camera) const {
+  const int c = static_cast<int>(camera);
+  if (c < 0 || c >= static_cast<int>(impl_->frames.size()) || !impl_->rendered[c]) return nullptr;
+  return &impl_->frames[c];
 }
 
 Result<PointCloud> Environment::head_cloud(std::vector<std::uint16_t>* labels) {

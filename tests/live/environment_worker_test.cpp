@@ -307,9 +307,21 @@ void grasp_label_place(FeedbackLevel level) {
   f.move(arm, high);
   f.move(arm, pre);
   f.move(arm, plan->grasp);
+  const std::size_t before_close = f.inbox.size();
   r = f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "close"}});
   ASSERT_EQ(r["type"], "ack");
   f.wait_sim(1.0);
+  // where the fingers closed on the ball: the arm's tool pose in the state
+  // once the gripper is closed and the arm stands (base_link, m)
+  const std::size_t arm_index = arm == sim::Arm::kLeft ? 0 : 1;
+  std::optional<json> closed_state = f.inbox.wait(
+      [arm_index](const json& j) {
+        return j["type"] == "state" && j["arms"][arm_index]["closed"] == true &&
+               j["arms"][arm_index]["moving"] == false;
+      },
+      60s, before_close);
+  ASSERT_TRUE(closed_state.has_value());
+  const json closed_at = (*closed_state)["arms"][arm_index]["tool_pose"]["position"];
   Eigen::Isometry3d up = plan->grasp;
   up.translation().z() += plan->lift_height;
   f.move(arm, up);
@@ -346,6 +358,13 @@ void grasp_label_place(FeedbackLevel level) {
     ASSERT_TRUE(d.ok()) << d.error().to_string();
     EXPECT_GT(d->cloud.points.size(), 50u);
     EXPECT_EQ(d->summary.gripper_pose.frame, "base_link");
+    // the grasp is the pose at which the gripper closed, within 1 cm, not
+    // the lifted pose at which the pickup was detected (>= 5 cm higher)
+    const auto& gp = d->summary.gripper_pose.position;
+    EXPECT_LT(std::hypot(gp.x - closed_at["x"].get<double>(), gp.y - closed_at["y"].get<double>(),
+                         gp.z - closed_at["z"].get<double>()),
+              0.01)
+        << "stored z " << gp.z << ", closed at z " << closed_at["z"].get<double>();
     EXPECT_EQ(d->summary.session_id, f.db.session_id);
     EXPECT_EQ(d->summary.condition_id, f.db.condition_id);
     EXPECT_EQ(d->left_finger.rows, 5);
@@ -425,6 +444,15 @@ void grasp_label_place(FeedbackLevel level) {
   ASSERT_TRUE(log.ok());
   std::set<std::string> types;
   for (const storage::Event& e : *log) types.insert(e.type);
+  // the event log keeps both poses of the pickup, named
+  for (const storage::Event& e : *log) {
+    if (e.type != "sim.pickup_succeeded") continue;
+    const json p = json::parse(e.payload_json);
+    ASSERT_TRUE(p.contains("grasp_pose") && p.contains("lift_pose")) << e.payload_json;
+    EXPECT_NEAR(p["grasp_pose"]["position"]["z"].get<double>(), closed_at["z"].get<double>(), 0.01);
+    EXPECT_GT(p["lift_pose"]["position"]["z"].get<double>(),
+              p["grasp_pose"]["position"]["z"].get<double>() + 0.03);
+  }
   for (const char* t : {"session_start", "command.set_gripper_target", "command.gripper",
                         "sim.pickup_succeeded", "pickup_succeeded", "label_requested",
                         "command.label", "placement_target", "placement_succeeded"})

@@ -3,6 +3,7 @@
 #include "grasplab/core/thread_name.hpp"
 
 #include <algorithm>
+#include <array>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -341,9 +342,13 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
       sent_clouds_ = clouds.sequence;
       return clouds.bytes;
     }
-    live::PublishedFrame frame = session_->next_camera_frame(sent_frame_);
+    // frame sequences count per camera: remember the last one sent of each,
+    // so a newly selected camera's first frame is never taken for one
+    // already sent of another camera with the same number
+    const auto cam = static_cast<std::size_t>(session_->camera());
+    live::PublishedFrame frame = session_->next_camera_frame(sent_frames_.at(cam));
     if (frame.bytes) {
-      sent_frame_ = frame.sequence;
+      sent_frames_.at(cam) = frame.sequence;
       return frame.bytes;
     }
     return nullptr;
@@ -368,7 +373,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   std::unique_ptr<live::Session> session_;
   std::shared_ptr<std::atomic<int>> camera_;
   std::uint32_t sent_clouds_ = 0;
-  std::uint32_t sent_frame_ = 0;
+  std::array<std::uint32_t, live::kCameraCount> sent_frames_{};  // per sim::CameraId
 };
 
 }  // namespace

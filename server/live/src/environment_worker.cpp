@@ -88,6 +88,7 @@ struct EnvironmentWorker::Impl {
     SteadyClock::time_point next_due{};
     std::uint32_t sequence = 0;
     SteadyClock::time_point last_frame_at{};  // wall time of the last frame published
+    json camera_model = nullptr;              // the last camera_model event sent
   };
 
   WorkerOptions opt;
@@ -286,12 +287,18 @@ struct EnvironmentWorker::Impl {
   }
 
   void handle_sim_event(const sim::SimEvent& e) {
-    log_event(std::string("sim.") + std::string(sim::to_string(e.type)),
-              {{"object", e.object},
-               {"arm", std::string(sim::arm_name(e.arm))},
-               {"section", e.section},
-               {"sim_time", e.sim_time},
-               {"detail", e.detail}});
+    json logged = {{"object", e.object},
+                   {"arm", std::string(sim::arm_name(e.arm))},
+                   {"section", e.section},
+                   {"sim_time", e.sim_time},
+                   {"detail", e.detail}};
+    if (e.type == sim::SimEventType::kPickupSucceeded) {
+      // base_link: where the fingers closed (the demonstration's gripper
+      // pose) and where the pickup was detected (after the lift)
+      logged["grasp_pose"] = to_json(e.close_tool_pose);
+      logged["lift_pose"] = to_json(e.tool_pose);
+    }
+    log_event(std::string("sim.") + std::string(sim::to_string(e.type)), logged);
     if (e.type == sim::SimEventType::kPickupSucceeded && opt.writer) {
       Result<storage::NewDemonstration> d = build_demonstration(e);
       if (!d) {
@@ -389,7 +396,10 @@ struct EnvironmentWorker::Impl {
     d.time_ms = now_ms();
     d.arm = to_storage(e.arm);
     const sim::GripperReading g = env->gripper(e.arm);
-    d.gripper_pose = g.tool_pose;
+    // the grasp: the tool pose at which the fingers closed on the object
+    // (what the learning core's trials execute: approach, close, lift), not
+    // the lifted pose of the pickup event (tool_pose, in the event log)
+    d.gripper_pose = e.close_tool_pose;
     d.left_finger = to_pressure(g.pads[0]);  // finger on the tool frame's +y side
     d.right_finger = to_pressure(g.pads[1]);
     d.cloud = cluster->segment.cloud;
@@ -543,6 +553,15 @@ struct EnvironmentWorker::Impl {
         frames[c] = PublishedFrame{std::move(bytes), h.sequence};  // latest wins
       }
       ++frames_rendered;
+      // the camera model of this frame, whenever it changed (the page
+      // projects the placement target into the image with it)
+      if (const sim::CameraFrame* cf = env->last_render(static_cast<sim::CameraId>(c))) {
+        json model = camera_model_json(*cf);
+        if (model != s.camera_model) {
+          s.camera_model = model;
+          emit("camera_model", std::move(model), false);
+        }
+      }
       notify_frame(FrameKind::kCameraJpeg, c, h.sequence);
       if (c == static_cast<int>(sim::CameraId::kHead) &&
           oldest_command != SteadyClock::time_point{}) {
@@ -559,6 +578,33 @@ struct EnvironmentWorker::Impl {
         oldest_command = {};
       }
     }
+  }
+
+  // camera, image size, pinhole intrinsics (pixels; u right, v down, integer
+  // values are pixel centres) and the optical frame (x right, y down, z
+  // along the view) in base_link; numbers rounded so a still camera gives
+  // the same message.
+  static json camera_model_json(const sim::CameraFrame& f) {
+    auto r = [](double v, double q) { return std::round(v / q) * q; };
+    const Pose& p = f.camera_pose;
+    return {{"camera", std::string(sim::to_string(f.camera))},
+            {"width", f.intrinsics.width},
+            {"height", f.intrinsics.height},
+            {"fx", r(f.intrinsics.fx, 1e-3)},
+            {"fy", r(f.intrinsics.fy, 1e-3)},
+            {"cx", r(f.intrinsics.cx, 1e-3)},
+            {"cy", r(f.intrinsics.cy, 1e-3)},
+            {"pose",
+             {{"position",
+               {{"x", r(p.position.x, 1e-5)},
+                {"y", r(p.position.y, 1e-5)},
+                {"z", r(p.position.z, 1e-5)}}},
+              {"orientation",
+               {{"w", r(p.orientation.w, 1e-6)},
+                {"x", r(p.orientation.x, 1e-6)},
+                {"y", r(p.orientation.y, 1e-6)},
+                {"z", r(p.orientation.z, 1e-6)}}},
+              {"frame", "base_link"}}}};
   }
 
   json state_json() const {
@@ -678,7 +724,8 @@ struct EnvironmentWorker::Impl {
     Subscription& s = subs[static_cast<int>(camera)];
     s.fps = std::clamp(fps, 0, kMaxFps);
     s.quality = std::clamp(quality, kMinQuality, kMaxQuality);
-    s.rendered_version = 0;  // a new subscriber gets a frame at once
+    s.rendered_version = 0;    // a new subscriber gets a frame at once
+    s.camera_model = nullptr;  // ... and the camera model with it
     s.next_due = {};
   }
 
@@ -702,6 +749,12 @@ struct EnvironmentWorker::Impl {
     deferred.clear();
     task_demo_id.reset();
     emit("session_start", body);
+    // whatever camera is subscribed renders the new session's first frame
+    // (and sends its camera model) even if the scene did not change
+    for (Subscription& sub : subs) {
+      sub.rendered_version = 0;
+      sub.camera_model = nullptr;
+    }
     if (session->feedback != FeedbackLevel::none)
       emit("score", {{"score", 0}, {"delta", 0}}, false);
     emit("state", state_json(), false);

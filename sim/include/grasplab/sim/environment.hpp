@@ -214,6 +214,9 @@ class Environment {
   Result<const CameraFrame*> render(CameraId camera, bool with_depth, bool with_labels);
   // Renders and encodes a JPEG (quality 1..100).
   Result<std::vector<std::uint8_t>> render_jpeg(CameraId camera, int quality);
+  // The camera model (intrinsics, optical-frame pose in base_link) of the
+  // camera's last render (render or render_jpeg); nullptr before the first.
+  const CameraFrame* last_render(CameraId camera) const;
   // Head camera depth with Kinect noise -> cloud -> robot self-filter ->
   // table-top segmentation. One cluster per visible object.
   Result<std::vector<ObjectCluster>> segment_objects();
