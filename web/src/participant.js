@@ -4,8 +4,10 @@
 // only; DOM text is written only when it changes.
 import { get, post, setCsrf, ApiError } from './lib/api.js';
 import { LiveSocket, wsUrl } from './lib/live_socket.js';
-import { initialState, applyMessage, remainingAt, formatRemaining, instructions } from './lib/participant_state.js';
-import { ControlScene } from './lib/scene3d.js';
+import { initialState, applyMessage, remainingAt, formatRemaining, instructions, taskText } from './lib/participant_state.js';
+import { ControlScene, sectionBounds, TABLE } from './lib/scene3d.js';
+import { projectRectangle, outlineInImage } from './lib/camera_overlay.js';
+import { KIND_CLOUDS } from './lib/frames.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
@@ -19,7 +21,7 @@ let skewMs = 0;
 let endedShown = false;
 
 // counters the browser tests read (window.grasplab)
-const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, decodeErrors: 0, lastFrameAt: 0, messages: [] };
+const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, decodeErrors: 0, lastFrameAt: 0, messages: [], overlay: null };
 
 function setText(el, text) {
   if (el.textContent !== text) el.textContent = text;
@@ -28,23 +30,83 @@ function show(el, visible) {
   if (el.hidden === visible) el.hidden = !visible;
 }
 
-// ---- camera frames: worker decode, latest-wins ----------------------------------
+// ---- camera frames: worker decode, latest-wins per stream ------------------------
+// One frame is in the worker at a time. While it decodes, each stream keeps
+// its own newest waiting frame (a camera slot and a cloud slot), so a cloud
+// frame never displaces a camera frame or the other way round: the server
+// renders a camera only when the scene changed, and a dropped camera frame
+// would leave the view black until something moved.
 const worker = new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' });
 const cameraCanvas = $('camera');
 const bitmapCtx = cameraCanvas.getContext('bitmaprenderer');
 let workerBusy = false;
-let pendingFrame = null;
+const waiting = { camera: null, clouds: null };
+let nextFromWaiting = 'camera'; // alternate when both wait
 let frameSeq = 0;
+
+// ---- the placement target in the camera image ------------------------------------
+// The highlighted section's outline, projected with the camera model the
+// server sent for the camera shown (camera_model events), on a transparent
+// canvas over the camera image (same 640x480 pixel grid).
+const overlay = $('camera-overlay');
+const overlayCtx = overlay.getContext('2d');
+let overlayKey = '';
+
+function drawOverlay() {
+  const target = state.placementTarget;
+  const model = state.cameraModels[camera];
+  const key = target && model ? `${target.section}|${camera}|${JSON.stringify(model.pose)}|${model.fx}` : '';
+  if (key === overlayKey) return;
+  overlayKey = key;
+  if (model && (overlay.width !== model.width || overlay.height !== model.height)) {
+    overlay.width = model.width;
+    overlay.height = model.height;
+  }
+  overlayCtx.clearRect(0, 0, overlay.width, overlay.height);
+  stats.overlay = null;
+  if (!key) return;
+  const lines = projectRectangle(model, sectionBounds(target.section), TABLE.topZ);
+  overlayCtx.lineJoin = 'round';
+  for (const [width, color] of [[7, 'rgba(0, 0, 0, 0.55)'], [3.5, '#ffd400']]) {
+    overlayCtx.lineWidth = width;
+    overlayCtx.strokeStyle = color;
+    for (const l of lines) {
+      overlayCtx.beginPath();
+      l.forEach((p, i) => (i ? overlayCtx.lineTo(p.u + 0.5, p.v + 0.5) : overlayCtx.moveTo(p.u + 0.5, p.v + 0.5)));
+      overlayCtx.stroke();
+    }
+  }
+  stats.overlay = { section: target.section, camera, lines: lines.length, points: lines.reduce((n, l) => n + l.length, 0), inImage: outlineInImage(lines, overlay.width, overlay.height) };
+}
+
+function onCameraFrame() {
+  drawOverlay();
+}
+
+// byte 5 of the GLBF header is the kind (lib/frames.js)
+function frameStream(buffer) {
+  return buffer.byteLength > 5 && new Uint8Array(buffer, 5, 1)[0] === KIND_CLOUDS ? 'clouds' : 'camera';
+}
 
 function submitFrame(buffer) {
   if (workerBusy) {
-    // keep only the newest camera frame; never drop a cloud frame for a camera frame
-    if (!pendingFrame || new Uint8Array(buffer, 5, 1)[0] === 2 || new Uint8Array(pendingFrame, 5, 1)[0] !== 2)
-      pendingFrame = buffer;
+    waiting[frameStream(buffer)] = buffer; // latest wins within its own stream
     return;
   }
   workerBusy = true;
   worker.postMessage({ seq: ++frameSeq, buffer }, [buffer]);
+}
+
+function submitWaiting() {
+  const order = nextFromWaiting === 'camera' ? ['camera', 'clouds'] : ['clouds', 'camera'];
+  for (const k of order) {
+    if (!waiting[k]) continue;
+    const b = waiting[k];
+    waiting[k] = null;
+    nextFromWaiting = k === 'camera' ? 'clouds' : 'camera';
+    submitFrame(b);
+    return;
+  }
 }
 
 worker.onmessage = (ev) => {
@@ -58,6 +120,7 @@ worker.onmessage = (ev) => {
       stats.cameraFrames++;
       stats.cameraSeq = m.header.sequence;
       stats.lastFrameAt = performance.now();
+      onCameraFrame(m.header);
     } else {
       m.bitmap.close();
     }
@@ -67,11 +130,7 @@ worker.onmessage = (ev) => {
   } else {
     stats.decodeErrors++;
   }
-  if (pendingFrame) {
-    const b = pendingFrame;
-    pendingFrame = null;
-    submitFrame(b);
-  }
+  submitWaiting();
 };
 
 // ---- rendering of the state ------------------------------------------------------
@@ -107,11 +166,9 @@ function render() {
     $('feedback').className = 'feedback visible off_table';
   }
   // task line
-  let task = '';
-  if (s.placementTarget) task = `Put the ${s.placementTarget.object ? 'object' : 'object'} in the highlighted yellow section of the table.`;
-  else if (s.heldObject) task = 'You are holding an object. Lift it up!';
-  else task = 'Pick up an object from the table.';
-  setText($('task'), task);
+  setText($('task'), taskText(s));
+  $('task').classList.toggle('slipped', !!s.slipped);
+  drawOverlay();
   // label prompt
   const wantLabel = !!s.labelRequest && !s.ended;
   if (wantLabel && $('label-prompt').hidden) {
@@ -121,6 +178,10 @@ function render() {
     $('label-input').focus();
   } else if (!wantLabel) {
     show($('label-prompt'), false);
+  }
+  if (wantLabel) {
+    setText($('label-note'), s.slipped ? 'It slipped out of the gripper, but the pickup counts: please still name it.' : '');
+    show($('label-note'), !!s.slipped);
   }
   for (const arm of ['left', 'right']) {
     if (!s.reachable[arm]) {
@@ -159,7 +220,7 @@ async function showEnd() {
   show($('end'), true);
   show($('instructions'), false);
   show($('label-prompt'), false);
-  setText($('end-reason'), e.reason === 'slot_ended' || e.reason === 'ended' ? 'Your session is over.' : 'The session has ended.');
+  setText($('end-reason'), e.reason === 'aborted' ? 'The researcher ended your session.' : e.reason === 'slot_ended' || e.reason === 'ended' ? 'Your session is over.' : 'The session has ended.');
   setText($('end-pickups'), String(e.measures?.successful_pickups ?? state.pickups));
   if (e.completionCode) {
     setText($('end-code'), e.completionCode);
@@ -219,8 +280,18 @@ function selectCamera(name) {
   socket?.send('select_camera', { camera: name, fps: 30, quality: 75 });
 }
 
+// Closing the instructions is remembered per session (a reload keeps them closed).
+const instructionsKey = () => `grasplab.instructions-closed.${state.sessionId}`;
 function setInstructions(visible) {
   show($('instructions'), visible);
+  try {
+    if (state.sessionId != null) {
+      if (visible) sessionStorage.removeItem(instructionsKey());
+      else sessionStorage.setItem(instructionsKey(), '1');
+    }
+  } catch {
+    /* storage disabled: they open again on reload */
+  }
   $('toggle-instructions').setAttribute('aria-expanded', String(visible));
   socket?.send('instructions', { visible });
   if (!visible) $('camera').focus();
@@ -342,8 +413,16 @@ async function enter() {
       return p;
     }),
   );
-  show($('instructions'), true);
-  $('close-instructions').focus();
+  let closedBefore = false;
+  try {
+    closedBefore = state.sessionId != null && sessionStorage.getItem(instructionsKey()) === '1';
+  } catch {
+    /* storage disabled */
+  }
+  show($('instructions'), !closedBefore);
+  $('toggle-instructions').setAttribute('aria-expanded', String(!closedBefore));
+  if (closedBefore) $('camera').focus();
+  else $('close-instructions').focus();
   scene = new ControlScene($('scene'), { onTarget });
   render();
   connect();
@@ -434,6 +513,11 @@ window.grasplab = {
   },
   get scene() {
     return scene;
+  },
+  // test hook: hand binary frames to the page exactly as the socket does,
+  // all in one task (a burst, as after a queue hand-off)
+  receiveFrames(buffers) {
+    for (const b of buffers) submitFrame(b);
   },
   // test hook: break the connection (as a network drop would)
   dropConnection() {

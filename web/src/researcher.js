@@ -35,7 +35,8 @@ function flash(text, kind = 'ok') {
   el.hidden = !text;
 }
 function table(headers, rows, attrs = {}) {
-  return h('table', attrs, h('thead', {}, h('tr', {}, headers.map((x) => h('th', { scope: 'col' }, x)))), h('tbody', {}, rows));
+  // wide tables scroll inside their box, never the page
+  return h('div', { class: 'scroll-x' }, h('table', attrs, h('thead', {}, h('tr', {}, headers.map((x) => h('th', { scope: 'col' }, x)))), h('tbody', {}, rows)));
 }
 function field(label, input) {
   const id = input.id || `f-${Math.random().toString(36).slice(2, 8)}`;
@@ -254,6 +255,24 @@ function calendar(slots, days = 7) {
   return h('div', { class: 'calendar', role: 'grid', 'aria-label': 'slot calendar' }, cols);
 }
 
+// Ends a participant's live session (status aborted; the participant's page
+// says the researcher ended it) after a confirmation.
+function endSessionButton(sessionId, after) {
+  return h('button', {
+    type: 'button', class: 'end-session', 'data-session': sessionId,
+    onclick: async () => {
+      if (!window.confirm(`End session ${sessionId} now? The participant is shown their end page and completion code.`)) return;
+      try {
+        await post(`/api/sessions/${sessionId}/end`, {});
+        flash(`Session ${sessionId} was ended.`);
+        after?.();
+      } catch (e) {
+        flash(errorText(e), 'error');
+      }
+    },
+  }, 'End session');
+}
+
 async function studyPage(id) {
   const [{ study }, slots, links, sessions, assignments] = await Promise.all([
     get(`/api/studies/${id}`), get(`/api/studies/${id}/slots`), get(`/api/studies/${id}/links`), get(`/api/studies/${id}/sessions?limit=1000`), get(`/api/studies/${id}/assignments`),
@@ -342,12 +361,12 @@ async function studyPage(id) {
     h('p', {}, study.description || ''),
     h('p', {}, h('label', {}, 'Status ', status), ` · session length ${study.session_length_s} s · anonymous links ${study.anonymous_allowed ? 'allowed' : 'off'}`),
     h('section', {}, h('h3', {}, 'Conditions'), table(['id', 'name', 'feedback', 'participants'], conditions.map((c) => h('tr', {}, h('td', {}, c.id), h('td', {}, c.name), h('td', {}, c.feedback), h('td', {}, counts[c.id] ?? 0))), { id: 'conditions' }), cform),
-    h('section', {}, h('h3', {}, 'Slots'), calendar(slots.slots), sform),
+    h('section', {}, h('h3', {}, 'Slots'), h('div', { class: 'scroll-x' }, calendar(slots.slots)), sform),
     h('section', {}, h('h3', {}, 'Participant links'), lform, newLinks,
       table(['link', 'created', 'expires', 'used', 'participant', 'completion code'], links.links.map((l) => h('tr', {}, h('td', {}, l.link_id), h('td', {}, fmtTime(l.created_at_ms)), h('td', {}, fmtTime(l.expires_at_ms)), h('td', {}, fmtTime(l.used_at_ms)), h('td', {}, l.user_id ?? ''), h('td', {}, l.completion_code ?? ''))))),
     h('section', {}, h('h3', {}, 'Participants and sessions'),
       table(['session', 'participant', 'condition', 'started', 'status', 'score', 'pickups', 'placements ok/failed', ''], sessions.sessions.map((s) => h('tr', { 'data-session': s.id }, h('td', {}, s.id), h('td', {}, s.user_id), h('td', {}, condName(s.condition_id)), h('td', {}, fmtTime(s.started_at_ms)), h('td', {}, s.status), h('td', {}, s.score), h('td', {}, s.measures.successful_pickups), h('td', {}, `${s.measures.successful_placements}/${s.measures.failed_placements}`),
-        h('td', {}, s.status === 'active' ? [h('a', { href: `#/live/${s.id}` }, 'watch'), ' · '] : null, h('a', { href: `#/events/${s.id}` }, 'events'), ' · ', h('a', { href: `#/demos?session_id=${s.id}` }, 'demos')))), { id: 'sessions' })),
+        h('td', {}, s.status === 'active' ? [h('a', { href: `#/live/${s.id}` }, 'watch'), ' · ', endSessionButton(s.id, reload), ' · '] : null, h('a', { href: `#/events/${s.id}` }, 'events'), ' · ', h('a', { href: `#/demos?session_id=${s.id}` }, 'demos')))), { id: 'sessions' })),
     h('section', {}, h('h3', {}, 'Measures per condition'), plots),
     h('section', {}, h('h3', {}, 'Exports'), exports),
   );
@@ -381,7 +400,8 @@ async function livePage(sessionId) {
   const log = h('ol', { class: 'event-stream', id: 'live-events', 'aria-live': 'polite' });
   const score = h('span', { id: 'live-score' }, session.score);
   const camSel = h('select', {}, ['head', 'left_forearm', 'right_forearm'].map((c) => h('option', { value: c }, c)));
-  main.replaceChildren(h('h2', {}, `Live session ${sessionId}`),
+  const endBtn = session.status === 'active' ? endSessionButton(sessionId, () => endBtn.remove()) : null;
+  main.replaceChildren(h('h2', {}, `Live session ${sessionId} `, endBtn),
     h('p', {}, `participant ${session.user_id} · condition ${session.condition?.name ?? session.condition_id} (${session.condition?.feedback ?? ''}) · environment ${session.environment_id} · score `, score, ' · ', h('label', {}, 'camera ', camSel)),
     h('div', { class: 'live-view' }, cam, sceneCanvas), h('h3', {}, 'Events'), log);
   const view = new ControlScene(sceneCanvas, { interactive: false });
@@ -396,7 +416,7 @@ async function livePage(sessionId) {
       st = applyMessage(st, m);
       if (m.type === 'state') return view.update(st);
       if (m.type === 'score') score.textContent = m.score;
-      if (m.type === 'ack' || m.type === 'reachability') return;
+      if (m.type === 'ack' || m.type === 'reachability' || m.type === 'camera_model') return;
       log.prepend(h('li', {}, `${new Date(m.t_ms || Date.now()).toLocaleTimeString()} ${m.type} ${JSON.stringify(Object.fromEntries(Object.entries(m).filter(([k]) => k !== 'type' && k !== 't_ms')))}`));
       while (log.children.length > 200) log.lastChild.remove();
       view.update(st);

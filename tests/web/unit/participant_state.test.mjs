@@ -1,7 +1,7 @@
 // The participant page's session model: what is shown after each event.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { initialState, applyMessage, remainingAt, formatRemaining, instructions } from '../../../web/src/lib/participant_state.js';
+import { initialState, applyMessage, remainingAt, formatRemaining, instructions, taskText } from '../../../web/src/lib/participant_state.js';
 import { backoffMs } from '../../../web/src/lib/live_socket.js';
 
 const run = (msgs, s = initialState()) => msgs.reduce((st, m) => applyMessage(st, m, 1000), s);
@@ -13,7 +13,7 @@ test('task loop: pickup asks for the label, the label ack clears it, the target 
   assert.equal(s.pickups, 1);
   s = run([{ type: 'ack', op: 'label', id: 3, text: 'mug' }, { type: 'placement_target', object: 'cup', section: 4 }], s);
   assert.equal(s.labelRequest, null);
-  assert.deepEqual(s.placementTarget, { object: 'cup', section: 4 });
+  assert.deepEqual(s.placementTarget, { object: 'cup', section: 4, label: 'mug' });
   s = run([{ type: 'placement_succeeded', object: 'cup', section: 4 }], s);
   assert.equal(s.placementTarget, null);
 });
@@ -80,4 +80,39 @@ test('unknown messages leave the state untouched; reconnection backs off up to 5
   assert.equal(applyMessage(s, { type: 'nonsense' }), s);
   assert.equal(applyMessage(s, null), s);
   assert.deepEqual([0, 1, 2, 3, 4, 10].map(backoffMs), [500, 1000, 2000, 4000, 5000, 5000]);
+});
+
+const held = (object) => ({ type: 'state', sim_time: 1, scene_version: 2, arms: [], head: { pan: 0, tilt: 0 }, held_object: object });
+
+test('task line: names the object by the participant\'s label, never the server\'s id', () => {
+  let s = run([start('score'), held('cup'), { type: 'pickup_succeeded', object: 'cup', arm: 'right' }, { type: 'label_requested', object: 'cup' }]);
+  assert.match(taskText(s), /holding an object/);
+  s = run([{ type: 'ack', op: 'label', id: 3, text: 'blue mug' }, { type: 'placement_target', object: 'cup', section: 2 }], s);
+  assert.match(taskText(s), /Put the "blue mug" in the highlighted yellow section/);
+  assert.doesNotMatch(taskText(s), /cup/);
+  s = run([{ type: 'placement_failed', object: 'cup', section: 1 }, held(null)], s);
+  assert.equal(taskText(s), 'Pick up an object from the table.');
+});
+
+test('task line: an object that slipped before it was named says so, and the next pickup clears it', () => {
+  let s = run([start('full'), held('cup'), { type: 'pickup_succeeded', object: 'cup', arm: 'right' }, { type: 'label_requested', object: 'cup' }, held('cup')]);
+  assert.equal(s.slipped, null);
+  s = run([held(null)], s);
+  assert.deepEqual(s.slipped, { object: 'cup', label: null });
+  assert.match(taskText(s), /slipped out of the gripper\. Please still tell us/);
+  s = run([{ type: 'ack', op: 'label', id: 4, text: 'mug' }], s);
+  assert.match(taskText(s), /The "mug" slipped out of the gripper before it was named, so there is no section/);
+  s = run([held('ball'), { type: 'pickup_succeeded', object: 'ball', arm: 'left' }], s);
+  assert.equal(s.slipped, null);
+  // still held when named: a target and no slip message
+  s = run([{ type: 'label_requested', object: 'ball' }, held('ball'), { type: 'ack', op: 'label', id: 5, text: 'ball' }, { type: 'placement_target', object: 'ball', section: 0 }], s);
+  assert.equal(s.slipped, null);
+  assert.match(taskText(s), /Put the "ball"/);
+});
+
+test('camera models are kept per camera', () => {
+  const m = { type: 'camera_model', camera: 'head', width: 640, height: 480, fx: 525, fy: 525, cx: 319.5, cy: 239.5, pose: { position: { x: 0, y: 0, z: 1 }, orientation: { w: 1, x: 0, y: 0, z: 0 } } };
+  const s = run([start('none'), m, { ...m, camera: 'right_forearm', fx: 320 }]);
+  assert.equal(s.cameraModels.head.fx, 525);
+  assert.equal(s.cameraModels.right_forearm.fx, 320);
 });

@@ -18,7 +18,10 @@ export function initialState() {
     feedbackKind: '',
     feedbackSeq: 0,
     labelRequest: null, // {object, demonstrationId}
-    placementTarget: null, // {object, section}
+    placementTarget: null, // {object, section, label}
+    taskLabel: null, // the participant's name for the object of the current task
+    slipped: null, // {object, label}: the task's object left the gripper before it was named
+    cameraModels: {}, // camera -> camera_model event (intrinsics, optical frame in base_link)
     arms: { left: null, right: null }, // {pose, opening, closed, moving}
     reachable: { left: true, right: true },
     head: { pan: 0, tilt: 0 },
@@ -53,6 +56,12 @@ export function applyMessage(state, msg, nowMs = Date.now()) {
           s.arms[a.arm] = { pose: a.tool_pose, opening: a.opening, closed: a.closed, moving: a.moving };
       if (msg.head) s.head = { pan: msg.head.pan, tilt: msg.head.tilt };
       s.heldObject = msg.held_object ?? null;
+      // the object to be named is no longer held: it slipped (or was let go)
+      if (s.labelRequest && !s.slipped && state.heldObject === s.labelRequest.object && s.heldObject !== s.labelRequest.object)
+        s.slipped = { object: s.labelRequest.object, label: null };
+      break;
+    case 'camera_model':
+      if (typeof msg.camera === 'string') s.cameraModels = { ...s.cameraModels, [msg.camera]: msg };
       break;
     case 'reachability':
       if (msg.arm === 'left' || msg.arm === 'right') s.reachable = { ...s.reachable, [msg.arm]: !!msg.reachable };
@@ -60,7 +69,11 @@ export function applyMessage(state, msg, nowMs = Date.now()) {
     case 'ack':
       if (msg.op === 'set_gripper_target' && (msg.arm === 'left' || msg.arm === 'right'))
         s.reachable = { ...s.reachable, [msg.arm]: !!msg.reachable };
-      if (msg.op === 'label') s.labelRequest = null;
+      if (msg.op === 'label') {
+        s.labelRequest = null;
+        if (typeof msg.text === 'string') s.taskLabel = msg.text;
+        if (s.slipped) s.slipped = { ...s.slipped, label: s.taskLabel };
+      }
       if (msg.op === 'heartbeat' && typeof msg.time_remaining_ms === 'number') {
         s.remainingMs = msg.time_remaining_ms;
         s.remainingAtMs = nowMs;
@@ -72,17 +85,21 @@ export function applyMessage(state, msg, nowMs = Date.now()) {
     case 'pickup_succeeded':
       s.pickups += 1;
       s.placementTarget = null;
+      s.taskLabel = null;
+      s.slipped = null;
       break;
     case 'label_requested':
       s.labelRequest = { object: msg.object, demonstrationId: msg.demonstration_id ?? null };
       break;
     case 'placement_target':
       s.labelRequest = null;
-      s.placementTarget = { object: msg.object, section: msg.section };
+      s.slipped = null; // it was still held: there is a section to put it in
+      s.placementTarget = { object: msg.object, section: msg.section, label: s.taskLabel };
       break;
     case 'placement_succeeded':
     case 'placement_failed':
       s.placementTarget = null;
+      s.taskLabel = null;
       break;
     case 'score':
       if (s.feedback === 'none') break; // never shown without score
@@ -156,3 +173,19 @@ export function instructions(feedback) {
 }
 
 export const SECTION_COUNT = 6;
+
+// The task line under the header. Names the object by the participant's own
+// label (the server's object ids are ground truth and never shown).
+export function taskText(s) {
+  if (s.placementTarget) {
+    const name = s.placementTarget.label || s.taskLabel;
+    return `Put the ${name ? `"${name}"` : 'object'} in the highlighted yellow section of the table (outlined in the camera image too).`;
+  }
+  if (s.slipped && !s.labelRequest) {
+    const name = s.slipped.label ? `"${s.slipped.label}"` : 'object';
+    return `The ${name} slipped out of the gripper before it was named, so there is no section to put it in. Pick up an object again.`;
+  }
+  if (s.slipped) return 'The object slipped out of the gripper. Please still tell us what it was.';
+  if (s.heldObject) return 'You are holding an object. Lift it up!';
+  return 'Pick up an object from the table.';
+}
