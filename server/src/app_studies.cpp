@@ -543,6 +543,14 @@ HttpResponse my_session(RequestContext& ctx) {
     return json_reply(200, {{"state", "wait"},
                             {"slot", slot_json(*next)},
                             {"seconds_until_start", (next->start_ms - now + 999) / 1000}});
+  if (!study.repeatable && !current && !past) {
+    // a one-time participant (link, queue) whose session is over: the end
+    // page with the completion code, not the queue again
+    if (auto last = last_ended_session(db, uid, study.id))
+      return json_reply(200, {{"state", "ended"},
+                              {"session", session_json(*last)},
+                              {"completion_code", opt_json(last->completion_code)}});
+  }
   if (current || past) {
     auto last = last_ended_session(db, uid, study.id);
     json j = {{"state", "ended"}};
