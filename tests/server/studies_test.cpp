@@ -204,6 +204,12 @@ TEST_F(StudiesTest, OneTimeLinksAreSingleUseAndGiveACompletionCode) {
   for (const auto& l : links_after)
     if (l.completion_code && *l.completion_code == code) recorded = true;
   EXPECT_TRUE(recorded);
+  // the link opened again afterwards: back to the study page, which finds
+  // the session over and shows its code (not the queue again)
+  EXPECT_EQ(p->get("/p/" + t0).status, 303);
+  r = p->get("/api/me/session?study_id=" + s(id));
+  EXPECT_EQ(r.j()["state"], "ended") << r.body;
+  EXPECT_EQ(r.j()["completion_code"], code);
   // links need a study that allows anonymous participants
   const auto closed = make_study();
   EXPECT_EQ(researcher->post("/api/studies/" + s(closed) + "/links", json{{"count", 1}}).status,
