@@ -191,7 +191,10 @@ test('queue hand-off with a burst of frames: the camera shows the lab, not black
   await P.readAndCloseInstructions(waiterPage, null, 60000);
   await until('the burst after the hand-off', () => waiterPage.evaluate(() => window.__burst.delivered), 30000);
   await until('the camera frame', () => P.gl(waiterPage, 'g.stats.cameraFrames >= 1 && g.stats.cloudFrames >= 2'), 15000);
-  const lit = await until('a lit camera image', async () => (await litCameraPixels(waiterPage)) > 1000 || null, 5000).catch(async () => litCameraPixels(waiterPage));
+  const lit = await until('a lit camera image', async () => {
+    const n = await litCameraPixels(waiterPage);
+    return n > 1000 ? n : null;
+  }, 5000).catch(() => litCameraPixels(waiterPage));
   await screenshot(waiterPage, 'crowd-handoff-camera');
   assert.ok(lit > 1000, `the camera view shows the lab (${lit} lit pixels)`);
 
