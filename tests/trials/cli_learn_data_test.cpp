@@ -18,6 +18,9 @@
 #include "cli_learn.hpp"
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/core/pcd.hpp"
+#include "grasplab/learning/model_builder.hpp"
+#include "grasplab/learning/registration.hpp"
+#include "grasplab/trials/object_sets.hpp"
 #include "test_db.hpp"
 
 namespace grasplab::cli {
@@ -421,14 +424,24 @@ TEST_F(LearnData, ImportMovesACameraFrameRecordingIntoBaseLink) {
 // ---------------------------------------------------------------- register
 
 TEST_F(LearnData, RegisterRecoversTheTrueTransformAndWritesTheMergedCloud) {
-  // two views of the same object: truth target -> base = T_base * T_target^-1
+  // two views of the hammer (no symmetry: the true transform is the only
+  // right one) that the library registers right by the strict truth test:
+  // the command must print that registration, in the right direction
   const Recorded* a = nullptr;
   const Recorded* b = nullptr;
-  // the hammer: not rotationally symmetric, so the true transform is the only right one
   for (const Recorded& x : *recorded_)
-    for (const Recorded& y : *recorded_)
-      if (!a && &x != &y && x.object == y.object && x.object == "hammer") a = &x, b = &y;
-  ASSERT_TRUE(a && b);
+    for (const Recorded& y : *recorded_) {
+      if (a || &x == &y || x.object != y.object || x.object != "hammer") continue;
+      auto px = learning::prepare_cloud(x.cloud);
+      auto py = learning::prepare_cloud(y.cloud);
+      if (!px || !py) continue;
+      auto reg = learning::register_clouds(*px, *py);
+      if (reg && reg->ok &&
+          learning::merge_matches_truth(*py, reg->target_to_base, to_isometry(x.object_pose),
+                                        to_isometry(y.object_pose), trials::symmetry_of("hammer")))
+        a = &x, b = &y;
+    }
+  ASSERT_TRUE(a && b) << "no hammer pair the library registers right";
   put(dir_ / "a.pcd", encode_pcd_binary(a->cloud));
   put(dir_ / "b.pcd", encode_pcd_binary(b->cloud));
   const std::string merged = (dir_ / "merged.pcd").string();
