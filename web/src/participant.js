@@ -220,7 +220,7 @@ async function showEnd() {
   show($('end'), true);
   show($('instructions'), false);
   show($('label-prompt'), false);
-  setText($('end-reason'), e.reason === 'aborted' ? 'The researcher ended your session.' : ['slot_ended', 'finished'].includes(e.reason) ? 'Your session is over.' : 'The session has ended.');
+  setText($('end-reason'), e.reason === 'aborted' ? 'The researcher ended your session.' : ['slot_ended', 'finished', 'ended'].includes(e.reason) ? 'Your session is over.' : 'The session has ended.');
   setText($('end-pickups'), String(e.measures?.successful_pickups ?? state.pickups));
   if (e.completionCode) {
     setText($('end-code'), e.completionCode);
