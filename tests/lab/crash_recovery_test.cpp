@@ -265,7 +265,9 @@ TEST(CrashRecovery, AfterSigkillTheLabComesBackCleanAndTheNextParticipantGetsAnE
   {
     auto store = storage::open_sqlite_store(db);
     ASSERT_TRUE(store.ok()) << store.error().to_string();
-    EXPECT_EQ((*store)->integrity_check().value_or("?"), "ok");
+    auto integrity = (*store)->integrity_check();
+    ASSERT_TRUE(integrity.ok()) << integrity.error().to_string();
+    EXPECT_EQ(*integrity, "ok");
     auto d = (*store)->demonstrations().get(demo_id);
     ASSERT_TRUE(d.ok()) << "acknowledged demonstration " << demo_id << ": "
                         << d.error().to_string();
