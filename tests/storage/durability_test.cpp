@@ -110,13 +110,19 @@ TEST(DurabilityTest, SigkillNeverLosesAnAcknowledgedDemonstration) {
   std::uniform_int_distribution<int> when(40, 400);
   std::map<std::int64_t, std::uint32_t> all_acked;
   std::uint32_t seed = 1;
+  int sync_reported = 0;
   for (int round = 0; round < 20; ++round) {
     SCOPED_TRACE("round " + std::to_string(round));
     Round r = run_child(db, session, seed, when(rng));
     EXPECT_FALSE(r.exited_early) << "the child stopped on its own (see its stderr)";
     // every acknowledged commit was fsynced: the page cache survives a
-    // SIGKILL, so only the mode itself shows a missing fsync
-    EXPECT_EQ(r.sync, "full");
+    // SIGKILL, so only the mode itself shows a missing fsync. A kill that
+    // lands before the child reported its mode (a slow start, e.g. under
+    // ASan) leaves it empty; every mode reported must be full
+    if (!r.sync.empty()) {
+      EXPECT_EQ(r.sync, "full");
+      ++sync_reported;
+    }
     seed += 100'000;
     all_acked.insert(r.acked.begin(), r.acked.end());
 
@@ -144,8 +150,10 @@ TEST(DurabilityTest, SigkillNeverLosesAnAcknowledgedDemonstration) {
     pclose(p);
     EXPECT_EQ(std::string(out, n), "ok\n");
   }
-  // The test means something only if the child got work acknowledged.
+  // The test means something only if the child got work acknowledged, and
+  // reported its synchronous mode in most rounds.
   EXPECT_GT(all_acked.size(), 20u);
+  EXPECT_GE(sync_reported, 10) << "rounds whose child reported its synchronous mode";
   std::printf("durability: %zu acknowledged demonstrations survived 20 SIGKILLs\n",
               all_acked.size());
 }
