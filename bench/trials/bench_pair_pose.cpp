@@ -18,8 +18,9 @@
 // shape then prefers the unturned answer to the true one.
 //
 // usage: bench_pair_pose [--views N] [--set ten|29] [--seeds tuning|held-out] [--previous]
-//   --previous: the registration as it was before the half-turn test and the
-//   fine coloured ICP, for a before/after comparison in one build
+//   --previous: without the half-turn test and the fine ICP (session 7's
+//   additions; the yaw sweep's pivot on the axis of revolution stays), for a
+//   before/after comparison in one build
 #include <time.h>
 
 #include <algorithm>
