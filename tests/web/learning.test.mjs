@@ -83,6 +83,27 @@ test('a candidate merge is shown in 3D and labelled yes, then no', async () => {
   }
 });
 
+test('a page that finishes loading after the researcher moved on does not overwrite the new page', async () => {
+  // the merge page's list request is held back 1.5 s; meanwhile the researcher opens the demonstrations
+  const held = '**/api/merge-pairs?label=unknown*';
+  await page.route(held, async (r) => {
+    await new Promise((res) => setTimeout(res, 1500));
+    await r.continue();
+  });
+  try {
+    await page.goto(`${server.base}/researcher.html#/runs`);
+    await page.waitForSelector('h2:text("Learning runs")');
+    await page.goto(`${server.base}/researcher.html#/merge`);
+    await page.goto(`${server.base}/researcher.html#/demos`);
+    await page.waitForSelector('#demos tbody tr');
+    await new Promise((res) => setTimeout(res, 2500)); // the held merge page has finished by now
+    assert.equal(await page.textContent('main h2'), 'Demonstrations');
+    assert.equal(await page.$('#merge-cloud'), null);
+  } finally {
+    await page.unroute(held);
+  }
+});
+
 test('a simulated demonstration opens with its cloud and pressures', async () => {
   await page.goto(`${server.base}/researcher.html#/demos`);
   await page.waitForSelector('#demos tbody tr');

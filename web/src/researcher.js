@@ -8,7 +8,11 @@ import { initialState, applyMessage } from './lib/participant_state.js';
 import { boxPlotSvg, measuresByCondition } from './lib/box_plot.js';
 import { ControlScene, CloudViewer } from './lib/scene3d.js';
 
-const main = document.getElementById('main');
+// The page's <main>. Every navigation swaps in a fresh element and each page
+// function keeps the one it started with, so a page still loading (or
+// re-rendering after an answer) when the researcher moves on writes into a
+// detached element, never over the page that replaced it.
+let currentMain = document.getElementById('main');
 const nav = document.getElementById('nav');
 let me = null;
 let cleanups = [];
@@ -66,6 +70,9 @@ const routes = [
 async function route() {
   for (const f of cleanups) f();
   cleanups = [];
+  const main = currentMain.cloneNode(false);
+  currentMain.replaceWith(main);
+  currentMain = main;
   flash('');
   const hash = location.hash.split('?')[0] || '#/';
   if (!me && hash !== '#/login') {
@@ -124,6 +131,7 @@ async function logout() {
 
 // ---- login ---------------------------------------------------------------------------------
 async function loginPage() {
+  const main = currentMain;
   const user = h('input', { name: 'username', autocomplete: 'username', required: true });
   const pass = h('input', { name: 'password', type: 'password', autocomplete: 'current-password', required: true });
   const err = h('p', { class: 'error', role: 'alert' });
@@ -184,6 +192,7 @@ function drawBitmap(canvas, bmp) {
 }
 
 async function dashboard() {
+  const main = currentMain;
   const [envs, studies] = await Promise.all([get('/api/environments'), get('/api/studies')]);
   const live = envs.environments.filter((e) => e.busy && e.session_id);
   const cards = live.map((e) => {
@@ -213,6 +222,7 @@ async function dashboard() {
 
 // ---- studies ----------------------------------------------------------------------------------
 async function studiesPage() {
+  const main = currentMain;
   const list = await get('/api/studies');
   const name = h('input', { name: 'name', required: true, maxlength: 200 });
   const desc = h('textarea', { name: 'description', rows: 2, maxlength: 20000 });
@@ -274,12 +284,13 @@ function endSessionButton(sessionId, after) {
 }
 
 async function studyPage(id) {
+  const main = currentMain;
   const [{ study }, slots, links, sessions, assignments] = await Promise.all([
     get(`/api/studies/${id}`), get(`/api/studies/${id}/slots`), get(`/api/studies/${id}/links`), get(`/api/studies/${id}/sessions?limit=1000`), get(`/api/studies/${id}/assignments`),
   ]);
   const conditions = study.conditions || [];
   const condName = (cid) => conditions.find((c) => c.id === cid)?.name ?? cid;
-  const reload = () => studyPage(id).catch((e) => flash(errorText(e), 'error'));
+  const reload = () => main.isConnected && studyPage(id).catch((e) => flash(errorText(e), 'error'));
 
   // status
   const status = h('select', { name: 'status' }, ['draft', 'active', 'closed'].map((s) => h('option', { value: s, selected: s === study.status }, s)));
@@ -374,6 +385,7 @@ async function studyPage(id) {
 
 // ---- environments -------------------------------------------------------------------------------
 async function environmentsPage() {
+  const main = currentMain;
   const envs = await get('/api/environments');
   const name = h('input', { name: 'env_name', required: true, maxlength: 200 });
   const set = h('input', { name: 'object_set', value: 'default', maxlength: 200 });
@@ -383,7 +395,7 @@ async function environmentsPage() {
     ev.preventDefault();
     try {
       await post('/api/environments', { name: name.value, object_set: set.value, seed: Number(seed.value) });
-      environmentsPage();
+      if (main.isConnected) environmentsPage();
     } catch (e) {
       flash(errorText(e), 'error');
     }
@@ -394,6 +406,7 @@ async function environmentsPage() {
 
 // ---- live session viewer (read-only) ----------------------------------------------------------------
 async function livePage(sessionId) {
+  const main = currentMain;
   const { session } = await get(`/api/sessions/${sessionId}`);
   const cam = h('canvas', { class: 'live-camera', width: 640, height: 480, id: 'live-camera', 'aria-label': 'participant camera' });
   const sceneCanvas = h('canvas', { class: 'live-scene', id: 'live-scene' });
@@ -428,6 +441,7 @@ async function livePage(sessionId) {
 
 // ---- event log --------------------------------------------------------------------------------------------
 async function eventsPage(sessionId) {
+  const main = currentMain;
   const rows = h('tbody', {});
   let after = 0;
   const more = h('button', { type: 'button' }, 'Load more');
@@ -466,6 +480,7 @@ function pressureGrid(title, a) {
 }
 
 async function demosPage() {
+  const main = currentMain;
   const q = new URLSearchParams(location.hash.split('?')[1] || '');
   const studies = (await get('/api/studies')).studies;
   const study = h('select', { name: 'study_id' }, h('option', { value: '' }, 'all studies'), studies.map((s) => h('option', { value: s.id, selected: String(s.id) === q.get('study_id') }, s.name)));
@@ -493,6 +508,7 @@ async function demosPage() {
 }
 
 async function demoPage(id) {
+  const main = currentMain;
   const [meta, cloud] = await Promise.all([api('GET', `/api/demonstrations/${id}`), getBinary(`/api/demonstrations/${id}/cloud`)]);
   const canvas = h('canvas', { class: 'cloud-view', id: 'demo-cloud' });
   const img = h('img', { id: 'demo-image', alt: 'head camera image at the moment of the pickup', src: `/api/demonstrations/${id}/image` });
@@ -512,6 +528,7 @@ async function demoPage(id) {
 
 // ---- learning runs --------------------------------------------------------------------------------------------------
 async function runsPage() {
+  const main = currentMain;
   const [runs, models] = await Promise.all([get('/api/learning/runs'), get('/api/models')]);
   main.replaceChildren(h('h2', {}, 'Learning runs'),
     runs.runs.length ? table(['id', 'kind', 'status', 'created', 'finished', 'report'], runs.runs.map((r) => h('tr', {}, h('td', {}, h('a', { href: `#/runs/${r.id}` }, r.id)), h('td', {}, r.kind), h('td', {}, r.status), h('td', {}, fmtTime(r.created_at_ms)), h('td', {}, fmtTime(r.finished_at_ms)), h('td', {}, r.report_blob_bytes ? h('a', { href: `/api/learning/runs/${r.id}/report`, download: true }, 'archive') : '')))) : h('p', { class: 'muted' }, 'No learning run yet (grasplab learn writes them).'),
@@ -520,6 +537,7 @@ async function runsPage() {
 }
 
 async function runPage(id) {
+  const main = currentMain;
   const { run } = await get(`/api/learning/runs/${id}`);
   main.replaceChildren(h('h2', {}, `Learning run ${id} (${run.kind})`), h('p', {}, `status ${run.status} · created ${fmtTime(run.created_at_ms)} · finished ${fmtTime(run.finished_at_ms)}`),
     h('h3', {}, 'Parameters'), h('pre', {}, JSON.stringify(run.parameters, null, 2)), h('h3', {}, 'Report'), h('pre', { class: 'report' }, run.report_text || '(empty)'));
@@ -527,6 +545,7 @@ async function runPage(id) {
 
 // ---- merge-pair labelling ---------------------------------------------------------------------------------------------
 async function mergePage() {
+  const main = currentMain;
   const pending = await get('/api/merge-pairs?label=unknown&limit=50');
   const labelled = await get('/api/merge-pairs?label=all&limit=1000');
   const done = labelled.merge_pairs.filter((p) => p.label !== 'unknown').length;
@@ -540,7 +559,7 @@ async function mergePage() {
     try {
       await post(`/api/merge-pairs/${p.id}/label`, { label });
       flash(`Pair ${p.id} labelled ${label}.`);
-      mergePage();
+      if (main.isConnected) mergePage();
     } catch (e) {
       flash(errorText(e), 'error');
     }
