@@ -42,14 +42,19 @@ if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   cmake --build build-asan -j "$jobs" --target "${asan_targets[@]}"
   echo "asan build: $((SECONDS - start)) s"
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
+  # the trials suite's one run of the real binary takes the normal build's
+  export GRASPLAB_BIN=$root/build/server/grasplab
   export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   # the frame-rate comparison and the flood timing of the live lab mean
   # nothing in a sanitizer build (the workers run several times slower);
-  # the crowd run's throughput comparison neither
+  # the crowd run's throughput comparison neither. The trials suite's
+  # learning runs and CLI runs repeat, on simulated data, the learning code
+  # the learning suite runs under ASan (8x slower here, 10 minutes of CI):
+  # the untrusted-input cases of trials (imported recordings) stay
   start=$SECONDS
   (cd build-asan && ctest --output-on-failure -j "$jobs" --timeout 1800 \
     -R "^(${asan_suites})\\." \
-    -E 'AClientThatNeverReads|BadInputIsAnswered|Crowd\.')
+    -E 'AClientThatNeverReads|BadInputIsAnswered|Crowd\.|trials\.(LearningRuns|CliLearn)\.')
   echo "asan tests: $((SECONDS - start)) s"
 fi
 

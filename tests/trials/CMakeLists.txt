@@ -13,7 +13,8 @@ grasplab_add_test(trials_tests
     ${PROJECT_SOURCE_DIR}/server/src/cli_learn_data.cpp
   LIBS grasplab_trials nlohmann_json::nlohmann_json)
 target_include_directories(trials_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
-# the snapshot case runs the real binary (sim snapshot --clouds)
-if(TARGET grasplab)
+# the snapshot case runs the real binary (sim snapshot --clouds); the
+# sanitizer build runs it from the normal build (GRASPLAB_BIN, deploy/test.sh)
+if(TARGET grasplab AND NOT GRASPLAB_SANITIZE)
   add_dependencies(trials_tests grasplab)
 endif()

@@ -498,7 +498,12 @@ TEST_F(LearnData, RegisterRecoversTheTrueTransformAndWritesTheMergedCloud) {
 // ------------------------------------------------- snapshot truth + clusters
 
 TEST_F(LearnData, SnapshotTruthBesideThePcdAndRecognitionClusterByCluster) {
-  const fs::path bin = fs::path(GRASPLAB_BINARY_DIR) / "server" / "grasplab";
+  // GRASPLAB_BIN names another build's binary (the sanitizer stage uses the
+  // normal build's, so it need not compile the whole server under ASan)
+  const char* env_bin = std::getenv("GRASPLAB_BIN");
+  const fs::path bin = env_bin != nullptr && *env_bin != '\0'
+                           ? fs::path(env_bin)
+                           : fs::path(GRASPLAB_BINARY_DIR) / "server" / "grasplab";
   ASSERT_TRUE(fs::exists(bin)) << bin << " is not built (target grasplab)";
   const fs::path pcd = dir_ / "scene.pcd";
   auto [c, o] =
