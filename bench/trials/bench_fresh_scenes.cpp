@@ -11,6 +11,9 @@
 //
 // usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29]
 //                           [--seeds tuning|held-out] [--no-physical-checks]
+//                           [--no-fine] [--no-half-turns] [--icp-tolerance X]
+//                           [--icp-iterations N] [--icp-max-points N]
+//                           [--fine-max-points N]   (0 = every point)
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -52,6 +55,18 @@ int main(int argc, char** argv) {
     const bool has = i + 1 < argc;
     if (!std::strcmp(argv[i], "--no-physical-checks")) {
       rp.reject_implausible = false;
+    } else if (!std::strcmp(argv[i], "--icp-tolerance") && has) {
+      rp.registration.icp_tolerance = std::atof(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--icp-iterations") && has) {
+      rp.registration.icp_iterations = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--icp-max-points") && has) {
+      rp.registration.icp_max_points = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--fine-max-points") && has) {
+      rp.registration.fine_icp_max_points = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--no-fine")) {
+      rp.registration.fine_icp_iterations = 0;
+    } else if (!std::strcmp(argv[i], "--no-half-turns")) {
+      rp.registration.test_half_turns = false;
     } else if (!std::strcmp(argv[i], "--views") && has) {
       views = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--scenes") && has) {
@@ -68,7 +83,9 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29] "
-                   "[--seeds tuning|held-out] [--no-physical-checks]\n");
+                   "[--seeds tuning|held-out] [--no-physical-checks] [--no-fine] "
+                   "[--no-half-turns] [--icp-tolerance X] [--icp-iterations N] "
+                   "[--icp-max-points N] [--fine-max-points N]\n");
       return 2;
     }
   }
@@ -178,6 +195,20 @@ int main(int argc, char** argv) {
       "p95 <= 100 at 30 models)\n",
       rec.size(), quantile(r->query_ms, 0.5), quantile(r->query_ms, 0.95),
       quantile(r->query_ms, 1.0));
+  {
+    // where the time goes: queries that needed the 6-DOF pass against the rest
+    std::vector<double> four, six;
+    double regs = 0;
+    for (std::size_t k = 0; k < r->query_ms.size(); ++k) {
+      (r->query_six_dof[k] ? six : four).push_back(r->query_ms[k]);
+      regs += r->query_registrations[k];
+    }
+    std::printf(
+        "queries settled by the 4-DOF pass: %zu (median %.1f, p95 %.1f ms); needing the 6-DOF "
+        "pass: %zu (median %.1f, p95 %.1f ms); registrations per query: %.2f\n",
+        four.size(), quantile(four, 0.5), quantile(four, 0.95), six.size(), quantile(six, 0.5),
+        quantile(six, 0.95), r->query_ms.empty() ? 0.0 : regs / r->query_ms.size());
+  }
   std::printf("scenes: %d in %.1f s\n", r->scenes, seconds_since(t0));
   return 0;
 }

@@ -18,6 +18,7 @@
 // shape then prefers the unturned answer to the true one.
 //
 // usage: bench_pair_pose [--views N] [--set ten|29] [--seeds tuning|held-out] [--previous]
+// [--all-icp-points]
 //   --previous: without the half-turn test and the fine ICP (session 7's
 //   additions; the yaw sweep's pivot on the axis of revolution stays), for a
 //   before/after comparison in one build
@@ -99,6 +100,10 @@ int main(int argc, char** argv) {
                   &bp.registration.fine_icp_max_distance);
     } else if (!std::strcmp(argv[i], "--no-half-turns")) {
       bp.registration.test_half_turns = false;
+    } else if (!std::strcmp(argv[i], "--all-icp-points")) {
+      // every point in every ICP iteration (before the point caps)
+      bp.registration.icp_max_points = 0;
+      bp.registration.fine_icp_max_points = 0;
     } else if (!std::strcmp(argv[i], "--views") && has) {
       views = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--set") && has) {
@@ -113,7 +118,7 @@ int main(int argc, char** argv) {
     } else {
       std::fprintf(stderr,
                    "usage: bench_pair_pose [--views N] [--set ten|29] "
-                   "[--seeds tuning|held-out] [--previous]\n");
+                   "[--seeds tuning|held-out] [--previous] [--all-icp-points]\n");
       return 2;
     }
   }

@@ -539,6 +539,9 @@ struct IcpSettings {
   int iterations = 30;
   double max_distance = 0.012;  // m
   double tolerance = 1e-5;
+  // at most this many target points per iteration (an even stride through
+  // the level's points; 0 = all): bounds the cost on large objects
+  int max_points = 0;
 };
 
 // Point-to-plane ICP (with a weak point-to-point term), yaw + translation
@@ -562,6 +565,9 @@ RegistrationResult icp_levels(const Level& base, const Level& target, const Eige
     }
     return j;
   };
+  const Eigen::Index n = target.xyz.cols();
+  const Eigen::Index stride =
+      s.max_points > 0 && n > s.max_points ? (n + s.max_points - 1) / s.max_points : 1;
   for (int it = 0; it < s.iterations; ++it) {
     Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
     Row atb = Row::Zero();
@@ -571,7 +577,7 @@ RegistrationResult icp_levels(const Level& base, const Level& target, const Eige
     // rotations are linearised about the moved target's centroid, which
     // keeps the system well conditioned far from the frame origin
     const Eigen::Vector3d c = x * tc;
-    for (Eigen::Index i = 0; i < target.xyz.cols(); ++i) {
+    for (Eigen::Index i = 0; i < target.xyz.cols(); i += stride) {
       const Eigen::Vector3f q = r * target.xyz.col(i) + t;
       float sq = 0;
       const int j = base.index.nearest_within(q, max2, &sq);
@@ -653,6 +659,7 @@ RegistrationResult icp(const PreparedCloud::Data& base, const PreparedCloud::Dat
   s.iterations = iterations < 0 ? p.icp_iterations : iterations;
   s.max_distance = p.icp_max_distance;
   s.tolerance = p.icp_tolerance;
+  s.max_points = p.icp_max_points;
   RegistrationResult res =
       icp_levels(coarse_level(base), coarse_level(target), target.centroid, x, s);
   if (score_result)
@@ -671,6 +678,7 @@ void refine_fine(const PreparedCloud::Data& base, const PreparedCloud::Data& tar
   s.four_dof = four_dof;
   s.iterations = p.fine_icp_iterations;
   s.tolerance = p.icp_tolerance * 0.1;
+  s.max_points = p.fine_icp_max_points;
   Eigen::Isometry3d x = best->target_to_base;
   for (double d : {p.fine_icp_max_distance, 0.5 * p.fine_icp_max_distance}) {
     s.max_distance = d;

@@ -93,6 +93,44 @@ INSTANTIATE_TEST_SUITE_P(Objects, Registration4Dof,
                            return info.param.object + (info.param.noise > 0 ? "_noisy" : "_clean");
                          });
 
+// The ICP point caps: with far fewer target points per iteration than the
+// levels hold (an even stride), every pair lands where pairing every point
+// lands, and on the truth.
+TEST(Registration, IcpPointCapsKeepThePose) {
+  const auto& obj = object_named("cereal_box");
+  ViewParams vp;
+  vp.spacing = 0.003;
+  std::mt19937_64 rng(7);
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Isometry3d pb = random_table_pose(obj, vp, rng);
+    Eigen::Isometry3d pt = pb;
+    pt.linear() = Eigen::AngleAxisd(0.2 + 0.15 * i, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                  pb.linear();
+    pt.translation() += Eigen::Vector3d(0.05, -0.03, 0);
+    const auto vb = render_view(obj, pb, vp, rng);
+    const auto vt = render_view(obj, pt, vp, rng);
+    auto b = prepare_cloud(vb.cloud);
+    auto t = prepare_cloud(vt.cloud);
+    ASSERT_TRUE(b.ok() && t.ok());
+    RegistrationParams capped;  // the default caps
+    capped.mode = DofMode::kGravity4Dof;
+    RegistrationParams all = capped;
+    all.icp_max_points = 0;
+    all.fine_icp_max_points = 0;
+    ASSERT_GT(t->size(), static_cast<std::size_t>(capped.icp_max_points))
+        << "the coarse level must exceed the cap for the stride to act";
+    auto ra = register_clouds(*b, *t, all);
+    auto rc = register_clouds(*b, *t, capped);
+    ASSERT_TRUE(ra.ok() && rc.ok());
+    ASSERT_TRUE(ra->ok && rc->ok);
+    const Eigen::Isometry3d truth = pb * pt.inverse();
+    EXPECT_LT(alignment_error(vt.cloud, rc->target_to_base, truth), 0.005) << "pair " << i;
+    EXPECT_LT(rotation_error_deg(rc->target_to_base, truth), 2.0) << "pair " << i;
+    EXPECT_LT(alignment_error(vt.cloud, rc->target_to_base, ra->target_to_base), 0.002)
+        << "pair " << i;
+  }
+}
+
 // Four pairs of the cereal box: one view on its base, one tilted by
 // tilt0 + i * tilt_step about `axis` (leaning over) and shifted by `shift`.
 // Returns how many the auto mode recovers with its 6-DOF fallback within

@@ -111,6 +111,13 @@ Result<FreshSceneResult> evaluate_fresh_scenes(const learning::Recognizer& recog
       const double t0 = thread_cpu_ms();
       auto rec = recognizer.recognise(c.segment.cloud);
       out.query_ms.push_back(thread_cpu_ms() - t0);
+      if (rec.ok()) {
+        out.query_registrations.push_back(rec->registrations);
+        out.query_six_dof.push_back(rec->six_dof_pass);
+      } else {
+        out.query_registrations.push_back(0);
+        out.query_six_dof.push_back(false);
+      }
       if (rec) out.implausible += rec->implausible;
       if (!rec) {
         ++r.unknown;

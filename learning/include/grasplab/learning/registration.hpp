@@ -135,6 +135,12 @@ struct RegistrationParams {
   // pulled the median error from 0.45 to 1.25 mm (bench_pair_pose).
   int fine_icp_iterations = 6;
   double fine_icp_max_distance = 0.005;
+  // ICP cost bound: an iteration pairs at most this many target points, an
+  // even stride through the level (0 = every point, the previous path).
+  // A large object's merged model has thousands; a few hundred evenly
+  // spread hold a rigid transform just as well.
+  int icp_max_points = 600;
+  int fine_icp_max_points = 2000;
   std::uint64_t seed = 1;  // RANSAC sampling seed (results are deterministic)
 };
 

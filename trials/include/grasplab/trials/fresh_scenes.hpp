@@ -65,8 +65,10 @@ struct FreshSceneResult {
   int scenes = 0, clusters = 0, right_label = 0, right_pose = 0, unknown = 0;
   int mixed = 0;  // clusters with under 80 % of their points on one object
   std::map<std::string, FreshObjectResult> per_object;  // by object name
-  std::vector<double> query_ms;  // per cluster, CPU time of the recognising thread
-  int implausible = 0;           // registered candidates refused as physically impossible
+  std::vector<double> query_ms;          // per cluster, CPU time of the recognising thread
+  std::vector<int> query_registrations;  // per cluster, register_clouds calls (both passes)
+  std::vector<bool> query_six_dof;       // per cluster, the 6-DOF pass ran
+  int implausible = 0;                   // registered candidates refused as physically impossible
   double label_accuracy() const { return clusters ? double(right_label) / clusters : 0.0; }
   double pose_accuracy() const { return clusters ? double(right_pose) / clusters : 0.0; }
 };
