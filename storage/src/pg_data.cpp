@@ -92,38 +92,41 @@ class PgDemonstrations final : public DemonstrationRepository {
     const std::vector<std::uint8_t> right = encode_pressure_blob(d.right_finger);
     GL_LOCK(db_);
     return db_.write("add demonstration", [&]() -> Result<std::int64_t> {
-      PG_PREPARE(q, db_,
-                 "SELECT user_id, study_id, condition_id, environment_id FROM participant_sessions "
-                 "WHERE id = ?");
-      q.bind(1, d.session_id);
-      Result<bool> row = q.step("read session");
-      if (!row.ok()) return row.error();
-      if (!*row)
-        return make_error("not_found",
-                          "session " + std::to_string(d.session_id) + " does not exist",
-                          "session_id");
-      const std::int64_t user = d.user_id ? d.user_id : q.i64(0);
-      const std::int64_t study = q.i64(1);
-      const std::int64_t condition = d.condition_id ? d.condition_id : q.i64(2);
-      const std::int64_t environment = d.environment_id ? d.environment_id : q.i64(3);
+      // One round trip: the session's user, study, condition and environment
+      // are read by the INSERT itself, and RETURNING gives the id (no
+      // separate SELECT of the session, no lastval()). No row = no session.
+      auto given = [](std::int64_t v) {
+        return v ? std::optional<std::int64_t>(v) : std::optional<std::int64_t>();
+      };
       PG_PREPARE(s, db_,
                  "INSERT INTO demonstrations(session_id, user_id, study_id, condition_id, "
                  "environment_id, time_ms, label, arm, pose_frame, px, py, pz, qw, qx, qy, qz, "
                  "point_count, image_bytes, left_pressure, right_pressure, cloud, head_image) "
-                 "VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
-      s.bind(1, d.session_id).bind(2, user).bind(3, study).bind(4, condition);
-      s.bind(5, environment).bind(6, d.time_ms).bind(7, d.label).bind(8, to_string(d.arm));
-      bind_pose(s, 9, d.gripper_pose);
-      s.bind(17, static_cast<std::int64_t>(d.cloud.points.size()));
-      s.bind(18, static_cast<std::int64_t>(d.head_image_jpeg.size()));
-      s.bind_blob(19, left).bind_blob(20, right).bind_blob(21, cloud);
-      s.bind_blob(22, d.head_image_jpeg);
-      if (Status st = s.run("add demonstration"); !st.ok()) {
-        Error e = st.error();
+                 "SELECT s.id, COALESCE(?::bigint, s.user_id), s.study_id, "
+                 "COALESCE(?::bigint, s.condition_id), COALESCE(?::bigint, s.environment_id), "
+                 "?::bigint, ?::text, ?::text, ?::text, ?::float8, ?::float8, ?::float8, "
+                 "?::float8, ?::float8, ?::float8, ?::float8, ?::bigint, ?::bigint, ?::bytea, "
+                 "?::bytea, ?::bytea, ?::bytea FROM participant_sessions s WHERE s.id = ?::bigint "
+                 "RETURNING id");
+      s.bind(1, given(d.user_id)).bind(2, given(d.condition_id)).bind(3, given(d.environment_id));
+      s.bind(4, d.time_ms).bind(5, d.label).bind(6, to_string(d.arm));
+      bind_pose(s, 7, d.gripper_pose);
+      s.bind(15, static_cast<std::int64_t>(d.cloud.points.size()));
+      s.bind(16, static_cast<std::int64_t>(d.head_image_jpeg.size()));
+      s.bind_blob(17, left).bind_blob(18, right).bind_blob(19, cloud);
+      s.bind_blob(20, d.head_image_jpeg);
+      s.bind(21, d.session_id);
+      Result<bool> row = s.step("add demonstration");
+      if (!row.ok()) {
+        Error e = row.error();
         if (e.code == "not_found") e.message = "the user, condition or environment does not exist";
         return e;
       }
-      const std::int64_t id = db_.last_insert_id();
+      if (!*row)
+        return make_error("not_found",
+                          "session " + std::to_string(d.session_id) + " does not exist",
+                          "session_id");
+      const std::int64_t id = s.i64(0);
       if (d.ground_truth) {
         PG_PREPARE(g, db_,
                    "INSERT INTO demonstration_ground_truth(demonstration_id, object_id, "
