@@ -228,11 +228,15 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
   d->times.normals = ms_since(t0);
   t0 = Clock::now();
 
-  // uniform keypoints: per cell, the point nearest the cell's mean
-  {
+  // uniform keypoints: per cell, the point nearest the cell's mean; a
+  // cloud with more than max_keypoints cells is gridded again with cells
+  // widened by the square root of the excess (surfaces: count ~ 1 / s^2)
+  double spacing = params.keypoint_spacing;
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    d->keypoints.clear();
     std::unordered_map<std::int64_t, std::pair<Eigen::Vector3f, std::vector<int>>> cells;
     std::vector<std::int64_t> order;
-    const float s = static_cast<float>(params.keypoint_spacing);
+    const float s = static_cast<float>(spacing);
     for (Eigen::Index i = 0; i < n; ++i) {
       const auto kx = static_cast<std::int64_t>(std::floor(d->xyz(0, i) / s));
       const auto ky = static_cast<std::int64_t>(std::floor(d->xyz(1, i) / s));
@@ -254,6 +258,9 @@ Result<PreparedCloud> prepare_cloud(const PointCloud& cloud, const PrepareParams
       }
       d->keypoints.push_back(best);
     }
+    if (params.max_keypoints == 0 || d->keypoints.size() <= params.max_keypoints) break;
+    spacing *= 1.05 * std::sqrt(static_cast<double>(d->keypoints.size()) /
+                                static_cast<double>(params.max_keypoints));
   }
   // descriptors: FPFH (shape) + mean and sd of neighbourhood colour
   const auto fr = static_cast<float>(params.feature_radius);

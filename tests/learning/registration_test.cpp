@@ -131,6 +131,40 @@ TEST(Registration, IcpPointCapsKeepThePose) {
   }
 }
 
+// The keypoint bound: a cloud with more keypoint cells than max_keypoints
+// is gridded again with wider cells, so it keeps between half the bound and
+// the bound (not a handful), and a pair prepared so still registers.
+TEST(Registration, KeypointBoundWidensTheCells) {
+  const auto& obj = object_named("cereal_box");
+  ViewParams vp;
+  vp.spacing = 0.003;
+  std::mt19937_64 rng(3);
+  const Eigen::Isometry3d pb = random_table_pose(obj, vp, rng);
+  Eigen::Isometry3d pt = pb;
+  pt.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix() * pb.linear();
+  pt.translation() += Eigen::Vector3d(0.04, 0.02, 0);
+  const auto vb = render_view(obj, pb, vp, rng);
+  const auto vt = render_view(obj, pt, vp, rng);
+  PrepareParams unbounded;
+  unbounded.max_keypoints = 0;
+  PrepareParams bounded;
+  bounded.max_keypoints = 120;
+  auto a = prepare_cloud(vb.cloud, unbounded);
+  auto b = prepare_cloud(vb.cloud, bounded);
+  auto t = prepare_cloud(vt.cloud, bounded);
+  ASSERT_TRUE(a.ok() && b.ok() && t.ok());
+  ASSERT_GT(a->keypoint_count(), 200u);
+  EXPECT_LE(b->keypoint_count(), 120u);
+  EXPECT_GE(b->keypoint_count(), 60u);
+  RegistrationParams rp;
+  rp.mode = DofMode::kGravity4Dof;
+  auto r = register_clouds(*b, *t, rp);
+  ASSERT_TRUE(r.ok() && r->ok);
+  const Eigen::Isometry3d truth = pb * pt.inverse();
+  EXPECT_LT(alignment_error(vt.cloud, r->target_to_base, truth), 0.005);
+  EXPECT_LT(rotation_error_deg(r->target_to_base, truth), 2.0);
+}
+
 // Four pairs of the cereal box: one view on its base, one tilted by
 // tilt0 + i * tilt_step about `axis` (leaning over) and shifted by `shift`.
 // Returns how many the auto mode recovers with its 6-DOF fallback within

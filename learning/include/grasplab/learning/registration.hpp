@@ -29,8 +29,12 @@ struct PrepareParams {
   double outlier_std_mul = 2.5;     // drop points whose mean k-NN distance > mean + mul * sd
   double normal_radius = 0.02;      // neighbourhood for normals
   double keypoint_spacing = 0.012;  // uniform keypoints: one per cell of this size
-  double feature_radius = 0.035;    // FPFH + colour descriptor neighbourhood
-  double colour_weight = 60.0;  // descriptor weight of colour (0..1 scaled RGB) vs FPFH (0..100)
+  // at most this many keypoints (0 = no bound): a larger cloud (a big
+  // object's merged model) gets wider cells. Matching and RANSAC grow with
+  // the square of the keypoint count.
+  std::size_t max_keypoints = 500;
+  double feature_radius = 0.035;  // FPFH + colour descriptor neighbourhood
+  double colour_weight = 60.0;    // descriptor weight of colour (0..1 scaled RGB) vs FPFH (0..100)
   // the fine level of the final ICP: input points at this voxel (m), with
   // normals; 0 = none (the final ICP is skipped)
   double fine_voxel = 0.003;         // [0.0005, 0.05] or 0
