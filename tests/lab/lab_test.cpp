@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../server/test_server.hpp"
+#include "../storage/pg_test_cluster.hpp"
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/lab/lab_server.hpp"
 #include "grasplab/live/binary_frames.hpp"
@@ -23,6 +24,7 @@
 #include "grasplab/sim/environment.hpp"
 #include "grasplab/sim/grasp_executor.hpp"
 #include "grasplab/sim/jpeg.hpp"
+#include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 #include "ws_test_client.hpp"
 
@@ -61,8 +63,10 @@ class Lab {
  public:
   // manual: the workers step physics only when the test advances them
   // (tests that assert a physical outcome)
-  explicit Lab(double sim_speed = 0, bool manual = false) : dir_(temp_dir()) {
-    db_path = dir_ + "/lab.db";
+  // db: a PostgreSQL URL, or "" for a SQLite file in a temporary directory
+  explicit Lab(double sim_speed = 0, bool manual = false, const std::string& db = "")
+      : dir_(temp_dir()) {
+    db_path = db.empty() ? dir_ + "/lab.db" : db;
     auto id = server::create_user_in_db(db_path, "researcher", "r@example.org", "researcher",
                                         "correct horse battery", server::KdfStrength::min);
     EXPECT_TRUE(id.ok());
@@ -150,8 +154,8 @@ class Lab {
   }
 
   std::unique_ptr<storage::Store> db() {
-    auto s = storage::open_sqlite_store(db_path);
-    EXPECT_TRUE(s.ok());
+    auto s = storage::open_store(db_path);
+    EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error().to_string());
     return std::move(*s);
   }
 
@@ -216,13 +220,13 @@ json gripper(WsTestClient& ws, sim::Arm arm, const char* action) {
 
 // The whole task through the WebSocket in one condition: frames, a grasp,
 // the label, the placement, the score and the stored demonstration.
-void participant_task(const std::string& feedback) {
+void participant_task(const std::string& feedback, const std::string& db = "") {
   // the world moves only when the script steps it: where each command lands
   // in simulated time does not depend on how the machine schedules threads
   // TODO(issue 17): manual stepping (Lab(0, true) and step = the worker)
   // places the ball outside the target in live.EnvironmentWorker's twin of
   // this script; runs free until the script is retuned.
-  Lab lab;
+  Lab lab(0, false, db);
   const std::int64_t env_id = lab.add_environment("bench 1");
   live::EnvironmentWorker* const step = nullptr;
   const std::int64_t study = lab.add_study(feedback);
@@ -402,6 +406,16 @@ TEST(LiveLab, ParticipantTaskWithScore) {
 }
 TEST(LiveLab, ParticipantTaskWithFullFeedback) {
   participant_task("full");
+}
+// The same session end to end on PostgreSQL (a throwaway cluster,
+// tests/storage/pg_test_cluster.hpp): the lab, its DbWriter and every
+// record the participant makes, read back from the PostgreSQL database.
+TEST(LiveLab, ParticipantTaskOnPostgreSQL) {
+  if (storage::testing::skip_pg()) GTEST_SKIP() << "GRASPLAB_SKIP_PG=1";
+  std::string error;
+  const std::string url = storage::testing::new_pg_database(&error);
+  ASSERT_FALSE(url.empty()) << error;
+  participant_task("score", url);
 }
 
 TEST(LiveLab, SlotEndClosesTheSessionWithItsCompletionCode) {
