@@ -9,6 +9,7 @@ add_library(grasplab_live STATIC
   src/environment_worker.cpp
   src/session.cpp
   src/rest_views.cpp
+  src/stream_control.cpp
 )
 target_include_directories(grasplab_live PUBLIC include PRIVATE src)
 target_link_libraries(grasplab_live

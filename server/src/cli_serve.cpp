@@ -45,6 +45,10 @@ void serve_usage(std::FILE* out) {
                "  --secure-cookies       mark cookies Secure (behind a TLS proxy)\n"
                "  --no-registration      disable self-registration\n"
                "  --sim-speed X          simulated seconds per wall second (0.1 .. 50; default 1)\n"
+               "  --stream-fps MIN:MAX   participants' camera frame rate range of the stream\n"
+               "                         adaptation (1..30; default 10:30)\n"
+               "  --stream-quality MIN:MAX  its JPEG quality range (10..95; default 30:75)\n"
+               "  --no-stream-adapt      send camera frames as the page asks, unadapted\n"
                "  --no-live              no environments and no /ws (HTTP API only)\n"
                "  -h, --help             this text\n");
 }
@@ -195,6 +199,22 @@ int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
       cfg.app.registration_open = false;
     } else if (a == "--no-live") {
       cfg.live = false;
+    } else if (a == "--stream-fps" || a == "--stream-quality") {
+      if (!need()) return 2;
+      const bool fps = a == "--stream-fps";
+      const int lo_limit = fps ? 1 : 10, hi_limit = fps ? 30 : 95;
+      int lo = 0, hi = 0;
+      char tail = 0;
+      if (std::sscanf(v, "%d:%d%c", &lo, &hi, &tail) != 2 || lo < lo_limit || hi > hi_limit ||
+          lo > hi) {
+        std::fprintf(stderr, "grasplab serve: %s must be MIN:MAX with %d <= MIN <= MAX <= %d\n",
+                     a.c_str(), lo_limit, hi_limit);
+        return 2;
+      }
+      (fps ? cfg.stream_min_fps : cfg.stream_min_quality) = lo;
+      (fps ? cfg.stream_max_fps : cfg.stream_max_quality) = hi;
+    } else if (a == "--no-stream-adapt") {
+      cfg.stream_adapt = false;
     } else if (a == "--sim-speed") {
       if (!need()) return 2;
       char* end = nullptr;

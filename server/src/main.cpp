@@ -56,6 +56,11 @@ grasplab::Result<std::shared_ptr<void>> attach_live(grasplab::server::App& app,
   grasplab::lab::LiveLabOptions options;
   options.db_path = cfg.app.db_path;
   options.sim_speed = cfg.sim_speed;
+  options.stream_adapt = cfg.stream_adapt;
+  options.stream_limits.min_fps = cfg.stream_min_fps;
+  options.stream_limits.max_fps = cfg.stream_max_fps;
+  options.stream_limits.min_quality = cfg.stream_min_quality;
+  options.stream_limits.max_quality = cfg.stream_max_quality;
   options.db_sync_full = cfg.app.db_sync_full;
   options.log = cfg.app.log;
   auto lab = grasplab::lab::attach_live_lab(app, http, std::move(options));

@@ -167,6 +167,7 @@ class WsConnection : public WsUpgrade<NextLayer>,
     }
     if (next) {
       current_binary_ = std::move(next);
+      binary_started_ = std::chrono::steady_clock::now();
       ws_->binary(true);
       start_write(net::buffer(*current_binary_));
     }
@@ -193,6 +194,15 @@ class WsConnection : public WsUpgrade<NextLayer>,
   void on_write(beast::error_code ec, std::size_t) {
     writing_ = false;
     timer_.cancel();
+    if (current_binary_ && !ec) {
+      const std::chrono::duration<double, std::milli> took =
+          std::chrono::steady_clock::now() - binary_started_;
+      try {
+        handler_->on_binary_written(current_binary_->size(), took.count());
+      } catch (...) {
+        shared_->count_error("ws_handler_exception");
+      }
+    }
     current_binary_.reset();
     current_text_.clear();
     if (ec) {
@@ -247,6 +257,7 @@ class WsConnection : public WsUpgrade<NextLayer>,
   std::size_t text_bytes_ = 0;
   std::string current_text_;
   std::shared_ptr<const std::vector<std::uint8_t>> current_binary_;
+  std::chrono::steady_clock::time_point binary_started_{};
   std::atomic<bool> wake_pending_{false};
   int close_code_ = 0;
   std::string close_reason_;

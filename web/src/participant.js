@@ -206,9 +206,23 @@ function onMessage(msg) {
   if (stats.messages.length > 500) stats.messages.splice(0, 250);
   if (msg.type === 'ack' && msg.op === 'heartbeat' && msg.server_time_ms) skewMs = msg.server_time_ms - Date.now();
   if (msg.type === 'error' && msg.op === 'label') setText($('label-error'), msg.message || 'Please try another name.');
+  if (msg.type === 'stream') showConnection(msg);
   state = applyMessage(state, msg);
   if (msg.type === 'session_start') socket.send('select_camera', { camera, fps: 30, quality: 75 });
   render();
+}
+
+// ---- connection quality (the server's `stream` event, docs/protocol.md §3) -------------
+const GRADE_TEXT = { good: 'Good connection', fair: 'Fair connection: the image is simplified to keep it smooth', poor: 'Poor connection: the view may lag' };
+function showConnection(msg) {
+  const box = $('conn-quality');
+  if (!box || !GRADE_TEXT[msg.grade]) return;
+  stats.stream = msg;
+  box.hidden = false;
+  box.dataset.grade = msg.grade;
+  box.title = `${GRADE_TEXT[msg.grade]} (${msg.fps} frames/s, ${Math.round(msg.kbps)} kbit/s, image quality ${msg.quality})`;
+  setText($('conn-fps'), `${Math.round(msg.fps)} fps`);
+  setText($('conn-grade'), msg.grade);
 }
 
 // ---- end page ---------------------------------------------------------------------
@@ -498,7 +512,7 @@ function connect() {
         }
       },
     },
-    { shouldReconnect: () => !state.ended && (remainingAt(state, Date.now(), skewMs) ?? 1) > 0 },
+    { shouldReconnect: () => !state.ended && (remainingAt(state, Date.now(), skewMs) ?? 1) > 0, ackFrames: true },
   );
   socket.connect();
 }

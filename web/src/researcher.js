@@ -183,6 +183,12 @@ function spectate(sessionId, { onFrame, onMessage, fps = 2, camera = 'head', qua
   return sock;
 }
 
+// The participant's delivered stream (the server's `stream` event, once a second).
+function streamText(m) {
+  const kbps = m.kbps >= 1000 ? `${(m.kbps / 1000).toFixed(1)} Mbit/s` : `${Math.round(m.kbps)} kbit/s`;
+  return `${m.fps} fps · ${kbps} · quality ${m.quality} · ${m.grade}`;
+}
+
 function drawBitmap(canvas, bmp) {
   if (canvas.width !== bmp.width) canvas.width = bmp.width;
   if (canvas.height !== bmp.height) canvas.height = bmp.height;
@@ -197,9 +203,18 @@ async function dashboard() {
   const live = envs.environments.filter((e) => e.busy && e.session_id);
   const cards = live.map((e) => {
     const c = h('canvas', { class: 'thumb', width: 320, height: 240, 'aria-label': `live camera of session ${e.session_id}` });
-    const sock = spectate(e.session_id, { onFrame: (b) => drawBitmap(c, b), fps: 2 });
+    const figures = h('span', { class: 'stream-figures', 'data-stream': '' }, 'stream: —');
+    const sock = spectate(e.session_id, {
+      onFrame: (b) => drawBitmap(c, b),
+      fps: 2,
+      onMessage: (m) => {
+        if (m.type !== 'stream') return;
+        figures.textContent = streamText(m);
+        figures.dataset.stream = JSON.stringify({ fps: m.fps, kbps: m.kbps, quality: m.quality, grade: m.grade });
+      },
+    });
     onCleanup(() => sock.close());
-    return h('figure', { class: 'live-card', 'data-session': e.session_id }, c, h('figcaption', {}, `${e.name}: session ${e.session_id} `, h('a', { href: `#/live/${e.session_id}` }, 'watch'), ' · ', h('a', { href: `#/events/${e.session_id}` }, 'events')));
+    return h('figure', { class: 'live-card', 'data-session': e.session_id }, c, h('figcaption', {}, `${e.name}: session ${e.session_id} `, h('a', { href: `#/live/${e.session_id}` }, 'watch'), ' · ', h('a', { href: `#/events/${e.session_id}` }, 'events'), h('br'), figures));
   });
   const queues = [];
   for (const s of studies.studies.filter((x) => x.status === 'active')) {
@@ -412,10 +427,11 @@ async function livePage(sessionId) {
   const sceneCanvas = h('canvas', { class: 'live-scene', id: 'live-scene' });
   const log = h('ol', { class: 'event-stream', id: 'live-events', 'aria-live': 'polite' });
   const score = h('span', { id: 'live-score' }, session.score);
+  const figures = h('span', { id: 'live-stream', class: 'stream-figures' }, '—');
   const camSel = h('select', {}, ['head', 'left_forearm', 'right_forearm'].map((c) => h('option', { value: c }, c)));
   const endBtn = session.status === 'active' ? endSessionButton(sessionId, () => endBtn.remove()) : null;
   main.replaceChildren(h('h2', {}, `Live session ${sessionId} `, endBtn),
-    h('p', {}, `participant ${session.user_id} · condition ${session.condition?.name ?? session.condition_id} (${session.condition?.feedback ?? ''}) · environment ${session.environment_id} · score `, score, ' · ', h('label', {}, 'camera ', camSel)),
+    h('p', {}, `participant ${session.user_id} · condition ${session.condition?.name ?? session.condition_id} (${session.condition?.feedback ?? ''}) · environment ${session.environment_id} · score `, score, ' · ', h('label', {}, 'camera ', camSel), ' · participant stream ', figures),
     h('div', { class: 'live-view' }, cam, sceneCanvas), h('h3', {}, 'Events'), log);
   const view = new ControlScene(sceneCanvas, { interactive: false });
   onCleanup(() => view.dispose());
@@ -429,6 +445,10 @@ async function livePage(sessionId) {
       st = applyMessage(st, m);
       if (m.type === 'state') return view.update(st);
       if (m.type === 'score') score.textContent = m.score;
+      if (m.type === 'stream') {
+        figures.textContent = streamText(m);
+        return;
+      }
       if (m.type === 'ack' || m.type === 'reachability' || m.type === 'camera_model') return;
       log.prepend(h('li', {}, `${new Date(m.t_ms || Date.now()).toLocaleTimeString()} ${m.type} ${JSON.stringify(Object.fromEntries(Object.entries(m).filter(([k]) => k !== 'type' && k !== 't_ms')))}`));
       while (log.children.length > 200) log.lastChild.remove();

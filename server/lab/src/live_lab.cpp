@@ -4,11 +4,14 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <thread>
 
@@ -17,6 +20,7 @@
 #include "grasplab/live/environment_worker.hpp"
 #include "grasplab/live/protocol.hpp"
 #include "grasplab/live/session.hpp"
+#include "grasplab/live/stream_control.hpp"
 #include "grasplab/server/app.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/sim/object_catalog.hpp"
@@ -268,6 +272,10 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     return {{"rank", better + 1}, {"participants", others + 1}, {"best_score", own_best}};
   }
 
+  // Sends `message` to every spectator of the environment (the
+  // participant's stream figures for the researcher's live views).
+  void to_spectators(std::int64_t environment_id, const std::string& message);
+
   Result<std::shared_ptr<server::WsHandler>> open(const server::HttpRequest& req,
                                                   std::shared_ptr<server::WsChannel> channel);
   void detach(LiveHandler* handler, std::int64_t environment_id);
@@ -287,7 +295,8 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
         session_id_(session_id),
         channel_(std::move(channel)) {}
 
-  void bind(live::EnvironmentWorker& worker, live::SessionRole role) {
+  void bind(live::EnvironmentWorker& worker, live::SessionRole role,
+            const std::optional<live::StreamLimits>& adapt = std::nullopt) {
     live::SessionOptions so;
     so.role = role;
     so.clock = nullptr;  // command rate limits are about wall time, not the session clock
@@ -296,6 +305,12 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     auto camera = std::make_shared<std::atomic<int>>(0);
     camera_ = camera;
     std::lock_guard lock(mu_);
+    worker_ = &worker;
+    if (adapt && !spectator) {
+      // the participant's connection drives the renderer's caps
+      stream_.emplace(*adapt);
+      worker.set_stream_caps(stream_->target_fps(), stream_->quality());
+    }
     session_ = std::make_unique<live::Session>(
         worker, so,
         [ch](const std::string& msg) {
@@ -314,12 +329,20 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
 
   void on_text(std::string_view message) override {
     std::vector<std::string> replies;
+    std::string stream_event;
     {
       std::lock_guard lock(mu_);
       if (!session_) return;
       replies = session_->handle_text(message);
       if (camera_) camera_->store(static_cast<int>(session_->camera()));
+      if (stream_) {
+        const double now = now_ms();
+        for (const live::Session::FrameAck& a : session_->take_frame_acks())
+          stream_->on_acked(frame_key(a.camera, a.seq), now);
+        stream_event = update_stream_locked(now);
+      }
     }
+    send_stream_event(stream_event);
     if (auto c = channel_.lock())
       for (auto& r : replies) c->send_text(std::move(r));
     // a newly selected camera may already have a frame waiting
@@ -337,6 +360,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
 
   std::shared_ptr<const std::vector<std::uint8_t>> next_binary() override {
     std::lock_guard lock(mu_);
+    writing_camera_ = false;
     if (!session_) return nullptr;
     // clouds first (they change rarely and matter), then the newest camera frame
     live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
@@ -347,16 +371,77 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     // frame sequences count per camera: remember the last one sent of each,
     // so a newly selected camera's first frame is never taken for one
     // already sent of another camera with the same number
-    const auto cam = static_cast<std::size_t>(session_->camera());
+    const sim::CameraId camera = session_->camera();
+    const auto cam = static_cast<std::size_t>(camera);
     live::PublishedFrame frame = session_->next_camera_frame(sent_frames_.at(cam));
-    if (frame.bytes) {
-      sent_frames_.at(cam) = frame.sequence;
-      return frame.bytes;
+    if (!frame.bytes) return nullptr;
+    if (stream_) {
+      // the participant: at most the controller's window of frames
+      // unacknowledged; the newest waits in the worker's slot (an ack wakes
+      // the writer again)
+      const double now = now_ms();
+      if (!stream_->may_send(now)) return nullptr;
+      const std::uint32_t last = sent_frames_.at(cam);
+      const std::uint32_t gap =
+          last > 0 && frame.sequence > last ? frame.sequence - last - 1 : 0;
+      stream_->on_sent(frame_key(camera, frame.sequence), frame.bytes->size(), gap, now);
+      writing_camera_ = true;
     }
-    return nullptr;
+    sent_frames_.at(cam) = frame.sequence;
+    return frame.bytes;
+  }
+
+  void on_binary_written(std::size_t bytes, double) override {
+    std::string stream_event;
+    {
+      std::lock_guard lock(mu_);
+      if (!session_ || !stream_) return;
+      const double now = now_ms();
+      if (writing_camera_) stream_->on_written(bytes, now);
+      writing_camera_ = false;
+      stream_event = update_stream_locked(now);
+    }
+    send_stream_event(stream_event);
   }
 
   void on_close() override { lab_->detach(this, environment_id_); }
+
+  static std::uint64_t frame_key(sim::CameraId camera, std::uint32_t seq) {
+    return (static_cast<std::uint64_t>(camera) << 32) | seq;
+  }
+  static double now_ms() {
+    return std::chrono::duration<double, std::milli>(
+               std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  }
+
+  // mu_ held: closes a decision period when one is due (new caps for the
+  // renderer) and returns the `stream` event when one is due (at most one
+  // a second), else "".
+  std::string update_stream_locked(double now) {
+    if (stream_->update(now) && worker_)
+      worker_->set_stream_caps(stream_->target_fps(), stream_->quality());
+    if (now - last_stream_event_ms_ < kStreamEventMs) return {};
+    last_stream_event_ms_ = now;
+    const live::StreamStats st = stream_->stats();
+    auto round1 = [](double x) { return std::round(x * 10) / 10; };
+    return live::event_message(
+        "stream", lab_clock_ms(),
+        {{"session_id", session_id_},
+         {"fps", round1(st.delivered_fps)},
+         {"kbps", std::round(st.bitrate_kbps)},
+         {"quality", st.quality},
+         {"target_fps", st.target_fps},
+         {"delay_ms", std::round(st.delay_ms)},
+         {"grade", std::string(live::to_string(st.grade))},
+         {"acks", st.acks}});
+  }
+  void send_stream_event(const std::string& event) {
+    if (event.empty()) return;
+    if (auto c = channel_.lock()) c->send_text(event);
+    lab_->to_spectators(environment_id_, event);
+  }
+  std::int64_t lab_clock_ms() const;
 
   // Drops the live session (the lab stops or a newer connection took over).
   void release() {
@@ -374,11 +459,33 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   std::mutex mu_;
   std::unique_ptr<live::Session> session_;
   std::shared_ptr<std::atomic<int>> camera_;
+  live::EnvironmentWorker* worker_ = nullptr;   // outlives session_
+  std::optional<live::StreamController> stream_;  // the participant's adaptation
+  bool writing_camera_ = false;                   // the write in progress is a camera frame
+  static constexpr double kStreamEventMs = 1000;
+  double last_stream_event_ms_ = -1e18;
   std::uint32_t sent_clouds_ = 0;
   std::array<std::uint32_t, live::kCameraCount> sent_frames_{};  // per sim::CameraId
 };
 
+std::int64_t LiveHandler::lab_clock_ms() const {
+  return lab_->clock->now_ms();
+}
+
 }  // namespace
+
+void LiveLab::Impl::to_spectators(std::int64_t environment_id, const std::string& message) {
+  std::vector<std::shared_ptr<server::WsChannel>> channels;
+  {
+    std::lock_guard lock(mu);
+    auto it = envs.find(environment_id);
+    if (it == envs.end()) return;
+    for (const auto& w : it->second->spectators)
+      if (auto s = w.lock())
+        if (auto c = s->channel().lock()) channels.push_back(std::move(c));
+  }
+  for (auto& c : channels) c->send_text(message);
+}
 
 void LiveLab::Impl::detach(LiveHandler* handler, std::int64_t environment_id) {
   {
@@ -501,7 +608,9 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
                         "environment_id");
     handler = std::make_shared<LiveHandler>(shared_from_this(), session.environment_id, session.id,
                                             channel);
-    handler->bind(*env.worker, live::SessionRole::kParticipant);
+    handler->bind(*env.worker, live::SessionRole::kParticipant,
+                  opt.stream_adapt ? std::optional<live::StreamLimits>(opt.stream_limits)
+                                   : std::nullopt);
     replaced = env.participant.lock();
     env.participant = handler;
     if (!env.session_id) {
@@ -574,6 +683,7 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
     return make_error("invalid_argument", "max_spectators must be in 0..64", "max_spectators");
   if (options.command_queue < 1 || options.command_queue > 4096)
     return make_error("invalid_argument", "command_queue must be in 1..4096", "command_queue");
+  if (Status st = live::validate(options.stream_limits); !st) return st.error();
   if (options.time_remaining_interval_ms < 1000)
     return make_error("invalid_argument", "time_remaining_interval_ms must be >= 1000",
                       "time_remaining_interval_ms");

@@ -74,6 +74,8 @@ struct EnvironmentWorker::Impl {
     std::function<void()> control;
     SteadyClock::time_point received{};
   };
+  // Caps set by the participant connection's stream adaptation (any thread).
+  std::atomic<int> stream_fps_cap{kMaxFps}, stream_quality_cap{kMaxQuality};
   struct Listener {
     TextSink events;
     FrameNotify frames;
@@ -527,8 +529,11 @@ struct EnvironmentWorker::Impl {
     for (int c = 0; c < kCameraCount; ++c) {
       Subscription& s = subs[c];
       if (s.fps <= 0 || s.rendered_version == version) continue;
+      // the stream adaptation of the participant's connection caps both
+      const int fps = std::min(s.fps, stream_fps_cap.load());
+      const int quality = std::min(s.quality, stream_quality_cap.load());
       const auto frame_period = std::chrono::duration_cast<SteadyClock::duration>(
-          std::chrono::duration<double>(1.0 / s.fps));
+          std::chrono::duration<double>(1.0 / fps));
       if (s.sequence > 0 && now < s.next_due - std::min(frame_period, turn_period()) / 2) continue;
       // a response: the first frame after the camera was quiet for 250 ms
       // (what a participant who just moved a gripper waits for)
@@ -536,7 +541,7 @@ struct EnvironmentWorker::Impl {
           s.sequence == 0 || now - s.last_frame_at > std::chrono::milliseconds(250);
       const auto render_start = SteadyClock::now();
       Result<std::vector<std::uint8_t>> jpeg =
-          env->render_jpeg(static_cast<sim::CameraId>(c), s.quality);
+          env->render_jpeg(static_cast<sim::CameraId>(c), quality);
       if (!jpeg) {
         emit("warning", {{"what", "render"}, {"message", jpeg.error().to_string()}}, false);
         s.fps = 0;
@@ -641,8 +646,9 @@ struct EnvironmentWorker::Impl {
 
   void handle_command(const Command& c, const TextSink& reply) {
     const std::string op(to_string(c.type));
-    const bool needs_session =
-        c.type != CommandType::kHeartbeat && c.type != CommandType::kSelectCamera;
+    const bool needs_session = c.type != CommandType::kHeartbeat &&
+                               c.type != CommandType::kSelectCamera &&
+                               c.type != CommandType::kFrameAck;
     if (needs_session && !session)
       return reply_error(
           c, reply,
@@ -722,6 +728,9 @@ struct EnvironmentWorker::Impl {
         if (reply) reply(ack_message(op, c.id, extra));
         return;  // heartbeats are not logged
       }
+      case CommandType::kFrameAck:  // answered by the connection (Session), never queued
+        if (reply) reply(ack_message(op, c.id));
+        return;
     }
     log_event("command." + op, logged);
   }
@@ -1135,6 +1144,11 @@ void EnvironmentWorker::send_current_state(TextSink to) {
 void EnvironmentWorker::subscribe(sim::CameraId camera, int fps, int quality) {
   Impl* p = impl_.get();
   p->post_control([p, camera, fps, quality] { p->set_subscription(camera, fps, quality); });
+}
+
+void EnvironmentWorker::set_stream_caps(int fps, int quality) {
+  impl_->stream_fps_cap = std::clamp(fps, kMinFps, kMaxFps);
+  impl_->stream_quality_cap = std::clamp(quality, kMinQuality, kMaxQuality);
 }
 
 PublishedFrame EnvironmentWorker::latest_frame(sim::CameraId camera) const {

@@ -200,6 +200,18 @@ Status parse_body(const json& j, Command& c) {
     }
     case CommandType::kHeartbeat:
       return only_fields(j, {"type", "id"}, "");
+    case CommandType::kFrameAck: {
+      if (Status s = only_fields(j, {"type", "id", "camera", "seq"}, ""); !s) return s;
+      GL_TRY(cam, get_string(j, "camera", "camera"));
+      Result<sim::CameraId> id = sim::camera_from_string(*cam);
+      if (!id)
+        return err("out_of_range", "camera must be \"head\", \"left_forearm\" or \"right_forearm\"",
+                   "camera");
+      c.camera = *id;
+      GL_TRY(seq, get_int(j, "seq", 1, 4'294'967'295LL, "seq"));
+      c.seq = static_cast<std::uint32_t>(*seq);
+      return ok_status();
+    }
   }
   return ok_status();
 }
@@ -207,11 +219,11 @@ Status parse_body(const json& j, Command& c) {
 Result<CommandType> command_type(std::string_view s) {
   for (CommandType t : {CommandType::kSetGripperTarget, CommandType::kGripper, CommandType::kHead,
                         CommandType::kSelectCamera, CommandType::kLabel, CommandType::kInstructions,
-                        CommandType::kHeartbeat})
+                        CommandType::kHeartbeat, CommandType::kFrameAck})
     if (to_string(t) == s) return t;
   return err("unknown_type",
              "type must be one of set_gripper_target, gripper, head, select_camera, label, "
-             "instructions, heartbeat",
+             "instructions, heartbeat, frame_ack",
              "type");
 }
 
@@ -233,6 +245,8 @@ std::string_view to_string(CommandType t) {
       return "instructions";
     case CommandType::kHeartbeat:
       return "heartbeat";
+    case CommandType::kFrameAck:
+      return "frame_ack";
   }
   return "unknown";
 }

@@ -8,7 +8,8 @@ Session::Session(EnvironmentWorker& worker, SessionOptions options, TextSink out
       options_(options),
       clock_(options.clock ? options.clock : &system_clock_),
       out_(std::move(out)),
-      limiter_(options.command_rate, options.command_burst) {
+      limiter_(options.command_rate, options.command_burst),
+      ack_limiter_(kFrameAckRate, kFrameAckBurst) {
   listener_ = worker_.add_listener(
       [this](const std::string& msg) {
         // cheap check before the sink sees it
@@ -30,6 +31,22 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
     return out;
   }
   const Command& c = *parsed.command;
+  if (c.type == CommandType::kFrameAck) {
+    // answered here, apart from the command bucket: a client acking every
+    // frame at 30 fps keeps its whole command budget
+    const std::int64_t now = clock_->now_ms();
+    if (!ack_limiter_.allow(now)) {
+      out.push_back(error_message(command_error(
+          c, make_error("rate_limited",
+                        "too many frame_acks: at most " + std::to_string(static_cast<int>(kFrameAckRate)) +
+                            " per second",
+                        "type"))));
+      return out;
+    }
+    if (frame_acks_.size() >= kMaxPendingFrameAcks) frame_acks_.erase(frame_acks_.begin());
+    frame_acks_.push_back({c.camera, c.seq, now});
+    return out;
+  }
   if (!limiter_.allow(clock_->now_ms())) {
     out.push_back(error_message(command_error(
         c, make_error("rate_limited",
@@ -65,6 +82,12 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
     if (sink) sink(reply);
   });
   if (!st) out.push_back(error_message(command_error(c, st.error())));
+  return out;
+}
+
+std::vector<Session::FrameAck> Session::take_frame_acks() {
+  std::vector<FrameAck> out;
+  out.swap(frame_acks_);
   return out;
 }
 

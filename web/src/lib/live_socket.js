@@ -4,6 +4,9 @@
 // 4001 (replaced by a newer connection of the same participant).
 // Text frames are parsed and handed to onMessage; binary frames go to
 // onBinary as ArrayBuffers (decoding happens in the frame worker).
+// With `ackFrames` every camera frame is acknowledged on arrival
+// (`frame_ack`, docs/protocol.md §1): the server adapts the stream's JPEG
+// quality and frame rate to what arrives (docs/protocol.md "Stream adaptation").
 
 export const CLOSE_SESSION_ENDED = 4000;
 export const CLOSE_REPLACED = 4001;
@@ -13,10 +16,24 @@ export function backoffMs(n) {
   return Math.min(5000, 500 * 2 ** Math.min(n, 4));
 }
 
+const CAMERA_NAMES = ['head', 'left_forearm', 'right_forearm'];
+
+// The frame_ack fields of a binary frame, or null when it is not a camera
+// frame (GLBF header: byte 5 kind, byte 6 camera, bytes 8..11 sequence LE).
+export function frameAckOf(buffer) {
+  if (!(buffer instanceof ArrayBuffer) || buffer.byteLength < 32) return null;
+  const v = new DataView(buffer);
+  if (v.getUint8(5) !== 1) return null;
+  const camera = CAMERA_NAMES[v.getUint8(6)];
+  const seq = v.getUint32(8, true);
+  return camera && seq > 0 ? { camera, seq } : null;
+}
+
 export class LiveSocket {
   // url: ws URL; handlers: {onOpen, onMessage, onBinary, onStatus(status, detail)}
   // status: 'connecting' | 'open' | 'reconnecting' | 'ended' | 'replaced' | 'failed'
-  constructor(url, handlers, { shouldReconnect = () => true, heartbeatMs = 10000, WebSocketImpl } = {}) {
+  constructor(url, handlers, { shouldReconnect = () => true, heartbeatMs = 10000, WebSocketImpl, ackFrames = false } = {}) {
+    this.ackFrames = ackFrames;
     this.url = url;
     this.h = handlers;
     this.shouldReconnect = shouldReconnect;
@@ -60,6 +77,10 @@ export class LiveSocket {
         }
         this.h.onMessage?.(msg);
       } else {
+        if (this.ackFrames) {
+          const ack = frameAckOf(ev.data);
+          if (ack) this.send('frame_ack', ack);
+        }
         this.h.onBinary?.(ev.data);
       }
     };

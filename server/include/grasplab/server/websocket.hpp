@@ -63,6 +63,13 @@ class WsHandler {
   virtual void on_binary(std::size_t bytes) = 0;
   // The next binary message to send, or null when nothing newer is waiting.
   virtual std::shared_ptr<const std::vector<std::uint8_t>> next_binary() = 0;
+  // The binary message last returned by next_binary() was written to the
+  // socket (handed to the kernel: `bytes`, the write took `write_ms` wall
+  // ms). The stream adaptation measures with it; default: nothing.
+  virtual void on_binary_written(std::size_t bytes, double write_ms) {
+    (void)bytes;
+    (void)write_ms;
+  }
   // The connection is gone (either side closed, error or shutdown). Last call.
   virtual void on_close() = 0;
 };

@@ -37,6 +37,7 @@
 
 #include "grasplab/core/clock.hpp"
 #include "grasplab/core/result.hpp"
+#include "grasplab/live/stream_control.hpp"
 #include "grasplab/server/websocket.hpp"
 
 namespace grasplab::server {
@@ -66,6 +67,11 @@ struct LiveLabOptions {
   std::size_t command_queue = 64;  // per worker, 1 .. 4096
   std::int64_t time_remaining_interval_ms = 30'000;  // time_remaining events, >= 1000
   bool db_sync_full = true;                          // fsync every commit of the lab's writer
+  // Adapt each participant's camera stream (JPEG quality, frame rate) to
+  // their connection within these limits (live/stream_control.hpp,
+  // docs/protocol.md "Stream adaptation"); false = fixed as requested.
+  bool stream_adapt = true;
+  live::StreamLimits stream_limits;
   std::function<void(const std::string&)> log;       // null = stderr
 };
 

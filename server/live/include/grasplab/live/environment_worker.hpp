@@ -161,6 +161,11 @@ class EnvironmentWorker {
   // Camera subscription (also set by the select_camera command): render
   // `camera` at up to fps with JPEG quality; fps 0 unsubscribes.
   void subscribe(sim::CameraId camera, int fps, int quality);
+  // Caps on every subscription's fps (1..30) and JPEG quality (10..95),
+  // clamped: the participant connection's stream adaptation sets them
+  // (live/stream_control.hpp); 30 and 95 = no cap. Thread-safe, takes
+  // effect at the next render.
+  void set_stream_caps(int fps, int quality);
 
   // Latest-wins slots. Thread-safe; never blocks on the worker.
   PublishedFrame latest_frame(sim::CameraId camera) const;

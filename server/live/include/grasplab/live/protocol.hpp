@@ -52,6 +52,10 @@ enum class CommandType {
   kLabel,
   kInstructions,
   kHeartbeat,
+  // {"type":"frame_ack","id","camera","seq"}: the client received a camera
+  // frame (docs/protocol.md §1). Answered by the connection, never queued,
+  // no reply when accepted; feeds the stream adaptation (stream_control.hpp).
+  kFrameAck,
 };
 std::string_view to_string(CommandType t);  // the "type" token
 
@@ -68,6 +72,7 @@ struct Command {
   int quality = 75;                             // select_camera: JPEG quality 10..95
   std::string text;                             // label: 1..64 printable characters (UTF-8 allowed)
   bool visible = false;                         // instructions
+  std::uint32_t seq = 0;                        // frame_ack: frame sequence 1..2^32-1
 };
 
 // A rejected message: becomes {"type":"error", "op", "id", "code",

@@ -53,6 +53,19 @@ class Session {
   PublishedFrame next_clouds(std::uint32_t seen) const;
   sim::CameraId camera() const { return camera_.load(); }
 
+  // The frame_acks accepted since the last call, oldest first (at most
+  // kMaxPendingFrameAcks; older ones are dropped). frame_ack has its own
+  // token bucket (kFrameAckRate per second, burst kFrameAckBurst) and no
+  // reply when accepted; it does not count as activity.
+  struct FrameAck {
+    sim::CameraId camera = sim::CameraId::kHead;
+    std::uint32_t seq = 0;
+    std::int64_t at_ms = 0;  // when it arrived (the session's clock)
+  };
+  static constexpr std::size_t kMaxPendingFrameAcks = 64;
+  static constexpr double kFrameAckRate = 64, kFrameAckBurst = 128;
+  std::vector<FrameAck> take_frame_acks();
+
   // True once a session_end event went through this session.
   bool ended() const { return ended_.load(); }
   SessionRole role() const { return options_.role; }
@@ -64,6 +77,8 @@ class Session {
   const Clock* clock_;
   TextSink out_;
   RateLimiter limiter_;
+  RateLimiter ack_limiter_;
+  std::vector<FrameAck> frame_acks_;
   int listener_ = 0;
   std::atomic<sim::CameraId> camera_{sim::CameraId::kHead};
   std::atomic<bool> ended_{false};

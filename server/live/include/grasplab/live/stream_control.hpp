@@ -1,0 +1,121 @@
+// StreamController: adapts one participant's camera stream (JPEG quality and
+// frame rate) to what their connection actually delivers. Pure logic: every
+// input carries its own time (ms, any monotonic origin), nothing reads a
+// clock, so tests feed synthetic samples and get deterministic decisions.
+//
+// Measurements (per connection):
+//   - a camera frame handed to the socket (on_sent: its key, bytes, time);
+//   - the client's `frame_ack` of it (on_acked): delivery delay = ack time -
+//     send time (one-way transmission + queueing + the ack's way back);
+//     acknowledged bytes over time = the throughput the path achieved;
+//   - without acks (an old client): the completed socket write (on_written)
+//     stands in for the ack; kernel buffers then hide part of the queue.
+// Flow control (ack mode): at most window() frames are unacknowledged, so
+// a slow link queues a bounded number of frames, never seconds of them;
+// newer frames replace waiting ones (latest-wins upstream).
+//
+// Decisions, every kPeriodMs of traffic, in this priority:
+//   1. command -> frame latency: the window bounds the queue; congestion =
+//      delay above the path's base delay by more than queue_target_ms, or
+//      frames skipped because the window was full.
+//   2. frame rate: under congestion quality goes down first (to
+//      min_quality) so the frame rate holds; only then the frame rate (to
+//      min_fps).
+//   3. quality: with headroom the frame rate comes back first (to max_fps),
+//      then quality (to max_quality), never above a recently measured
+//      capacity.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <string_view>
+
+#include "grasplab/core/result.hpp"
+
+namespace grasplab::live {
+
+// The limits a researcher sets (per study) and the controller's targets.
+struct StreamLimits {
+  int min_fps = 10, max_fps = 30;           // 1..30, min <= max
+  int min_quality = 30, max_quality = 75;   // JPEG quality 10..95, min <= max
+  double queue_target_ms = 80;              // queueing delay tolerated, 10..1000 ms
+};
+// invalid_argument naming the field when a limit is out of range.
+Status validate(const StreamLimits& limits);
+
+// Connection grade shown to the participant and the researcher.
+enum class StreamGrade { kGood, kFair, kPoor };
+std::string_view to_string(StreamGrade g);  // "good" | "fair" | "poor"
+
+struct StreamStats {
+  double delivered_fps = 0;   // acknowledged (or written) camera frames per second, smoothed
+  double bitrate_kbps = 0;    // acknowledged camera bytes, kbit/s (1000 bit), smoothed
+  double delay_ms = 0;        // mean delivery delay of the last period (ms)
+  double base_delay_ms = 0;   // lowest delivery delay of the last ~10 s (ms)
+  int target_fps = 0;         // what the renderer is asked for (within the limits)
+  int quality = 0;            // JPEG quality the renderer is asked for
+  int window = 0;             // frames allowed unacknowledged
+  bool acks = false;          // the client acknowledges frames
+  StreamGrade grade = StreamGrade::kGood;
+};
+
+class StreamController {
+ public:
+  static constexpr double kPeriodMs = 500;       // decision period
+  static constexpr double kAckTimeoutMs = 2000;  // an unacked frame stops counting after this
+  static constexpr std::size_t kMaxInFlight = 8;
+
+  explicit StreamController(StreamLimits limits);
+
+  // A camera frame handed to the socket at t_ms. `key` identifies it in the
+  // client's ack (camera << 32 | sequence); `sequence_gap` = frames of the
+  // same camera the renderer published since the previous one sent (0 = none
+  // skipped).
+  void on_sent(std::uint64_t key, std::size_t bytes, std::uint32_t sequence_gap, double t_ms);
+  // The client acknowledged `key` at t_ms. Unknown keys are ignored
+  // (returns false): a stale ack, or one after a camera switch.
+  bool on_acked(std::uint64_t key, double t_ms);
+  // A camera frame's socket write completed at t_ms (used only while the
+  // client has never acknowledged a frame).
+  void on_written(std::size_t bytes, double t_ms);
+  // May another camera frame go out at t_ms (ack mode: fewer than window()
+  // unacknowledged; frames unacked for kAckTimeoutMs are dropped first)?
+  bool may_send(double t_ms);
+  // Closes a decision period when kPeriodMs passed since the last one.
+  // Returns true when target_fps or quality changed.
+  bool update(double t_ms);
+
+  int target_fps() const { return fps_; }
+  int quality() const { return quality_; }
+  int window() const;
+  const StreamLimits& limits() const { return limits_; }
+  StreamStats stats() const;
+
+ private:
+  struct InFlight {
+    std::uint64_t key;
+    std::size_t bytes;
+    double sent_ms;
+  };
+  void delivered(std::size_t bytes, double delay_ms);
+  void decide(double period_ms);
+
+  StreamLimits limits_;
+  int fps_, quality_;
+  bool acks_ = false;
+  std::deque<InFlight> in_flight_;
+  std::deque<double> written_sent_ms_;  // no-ack mode: send times of frames being written
+  double period_start_ = -1;
+  // this period
+  int period_frames_ = 0, period_sent_ = 0, period_skipped_ = 0;
+  double period_bytes_ = 0, period_delay_sum_ = 0, period_min_delay_ = 0;
+  // smoothed figures
+  double fps_ewma_ = 0, bytes_per_s_ewma_ = 0, frame_bytes_ewma_ = 0, delay_ms_ = 0;
+  std::deque<double> period_min_delays_;  // min delay of each of the last periods with frames
+  double capacity_bytes_per_s_ = 0;       // measured when congested (0 = unknown)
+  int periods_since_congestion_ = 1000;
+  bool congested_ = false;
+};
+
+}  // namespace grasplab::live

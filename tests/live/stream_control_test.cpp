@@ -1,0 +1,251 @@
+// StreamController: the stream adaptation, fed by a deterministic link
+// simulation (1 ms steps, simulated time only): a renderer publishing
+// latest-wins frames at the controller's rate and quality, a bottleneck of
+// fixed capacity with a FIFO queue, a fixed round trip, and the client's
+// frame_ack on arrival. No wall clock anywhere.
+#include "grasplab/live/stream_control.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <vector>
+
+namespace grasplab::live {
+namespace {
+
+// JPEG bytes per frame at a quality: ~30 KB at q75, ~12 KB at q30 (the head
+// camera's 640x480 frames are of this order).
+std::size_t frame_bytes(int quality) {
+  return static_cast<std::size_t>(400 * quality);
+}
+
+struct LinkRun {
+  double delivered_fps = 0;   // frames acknowledged per second, last `measure_s`
+  double mean_delay_ms = 0;   // publish -> arrival at the client, last `measure_s`
+  double max_delay_ms = 0;
+  int final_fps = 0, final_quality = 0;
+  bool invariant_held = true;  // fps below max only with quality at min
+  bool limits_held = true;
+};
+
+class LinkSim {
+ public:
+  LinkSim(StreamController& c, double capacity_bytes_per_s, double rtt_ms, bool acks = true)
+      : c_(c), capacity_(capacity_bytes_per_s), rtt_(rtt_ms), acks_(acks) {}
+
+  void set_capacity(double bytes_per_s) { capacity_ = bytes_per_s; }
+
+  // Runs `seconds`; figures are measured over the last `measure_s`.
+  LinkRun run(double seconds, double measure_s) {
+    LinkRun r;
+    const double end = t_ + seconds * 1000, measure_from = end - measure_s * 1000;
+    int delivered = 0;
+    double delay_sum = 0;
+    for (; t_ < end; t_ += 1) {
+      // renderer: a new frame every 1/fps (the scene moves all the time)
+      if (t_ >= next_render_) {
+        slot_ = Frame{++seq_, frame_bytes(c_.quality()), t_};
+        next_render_ = t_ + 1000.0 / c_.target_fps();
+      }
+      // writer: the newest frame, when the controller allows one
+      if (slot_ && slot_->seq != last_sent_ && c_.may_send(t_)) {
+        const std::uint32_t gap = last_sent_ > 0 ? slot_->seq - last_sent_ - 1 : 0;
+        c_.on_sent(slot_->seq, slot_->bytes, gap, t_);
+        queue_.push_back(*slot_);
+        last_sent_ = slot_->seq;
+      }
+      // bottleneck: `capacity_` bytes/s, FIFO
+      budget_ += capacity_ / 1000.0;
+      while (!queue_.empty() && budget_ >= static_cast<double>(queue_.front().bytes)) {
+        budget_ -= static_cast<double>(queue_.front().bytes);
+        const Frame f = queue_.front();
+        queue_.pop_front();
+        const double arrival = t_ + rtt_ / 2;
+        arrivals_.push_back({f, arrival});
+        if (!acks_) c_.on_written(f.bytes, t_);  // (kernel buffer stands in)
+      }
+      if (queue_.empty()) budget_ = std::min(budget_, capacity_ / 1000.0);  // no saving up
+      while (!arrivals_.empty() && arrivals_.front().second <= t_) {
+        const auto [f, at] = arrivals_.front();
+        arrivals_.pop_front();
+        acks_in_flight_.push_back({f.seq, at + rtt_ / 2});
+        if (at >= measure_from) {
+          ++delivered;
+          const double d = at - f.published;
+          delay_sum += d;
+          r.max_delay_ms = std::max(r.max_delay_ms, d);
+        }
+      }
+      while (!acks_in_flight_.empty() && acks_in_flight_.front().second <= t_) {
+        if (acks_) c_.on_acked(acks_in_flight_.front().first, t_);
+        acks_in_flight_.pop_front();
+      }
+      c_.update(t_);
+      const StreamLimits& l = c_.limits();
+      if (c_.target_fps() < l.max_fps && c_.quality() != l.min_quality) r.invariant_held = false;
+      if (c_.target_fps() < l.min_fps || c_.target_fps() > l.max_fps ||
+          c_.quality() < l.min_quality || c_.quality() > l.max_quality)
+        r.limits_held = false;
+    }
+    r.delivered_fps = delivered / measure_s;
+    r.mean_delay_ms = delivered ? delay_sum / delivered : 0;
+    r.final_fps = c_.target_fps();
+    r.final_quality = c_.quality();
+    return r;
+  }
+
+ private:
+  struct Frame {
+    std::uint32_t seq;
+    std::size_t bytes;
+    double published;
+  };
+  StreamController& c_;
+  double capacity_, rtt_;
+  bool acks_;
+  double t_ = 0, next_render_ = 0, budget_ = 0;
+  std::uint32_t seq_ = 0, last_sent_ = 0;
+  std::optional<Frame> slot_;
+  std::deque<Frame> queue_;
+  std::deque<std::pair<Frame, double>> arrivals_;
+  std::deque<std::pair<std::uint32_t, double>> acks_in_flight_;
+};
+
+constexpr double kMbit = 1e6 / 8;  // bytes per second
+
+TEST(StreamControl, TwoMbitKeepsFrameRateAndLatency) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 2 * kMbit, 100);
+  const LinkRun r = link.run(30, 10);
+  EXPECT_GE(r.delivered_fps, 10.0);
+  EXPECT_LT(r.mean_delay_ms, 300.0);
+  EXPECT_LT(r.max_delay_ms, 400.0);
+  EXPECT_LT(r.final_quality, StreamLimits{}.max_quality);  // it had to give quality up
+  EXPECT_TRUE(r.invariant_held);
+  EXPECT_TRUE(r.limits_held);
+  const StreamStats s = c.stats();
+  EXPECT_TRUE(s.acks);
+  EXPECT_NEAR(s.delivered_fps, r.delivered_fps, r.delivered_fps * 0.3);
+  EXPECT_GT(s.bitrate_kbps, 1000.0);
+  EXPECT_LT(s.bitrate_kbps, 2000.0);  // never more than the link carries
+  EXPECT_NE(s.grade, StreamGrade::kGood);
+}
+
+TEST(StreamControl, FastLinkReachesTheMaximum) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 20 * kMbit, 20);
+  const LinkRun r = link.run(20, 5);
+  EXPECT_EQ(r.final_quality, 75);
+  EXPECT_EQ(r.final_fps, 30);
+  EXPECT_GE(r.delivered_fps, 28.0);
+  EXPECT_LT(r.mean_delay_ms, 60.0);
+  EXPECT_EQ(c.stats().grade, StreamGrade::kGood);
+}
+
+TEST(StreamControl, VerySlowLinkGivesQualityUpBeforeFrameRateAndStopsAtTheMinimum) {
+  StreamLimits l;
+  l.min_fps = 5;
+  StreamController c(l);
+  LinkSim link(c, 0.5 * kMbit, 100);  // 62.5 KB/s: q30 frames (12 KB) at ~5 fps at most
+  const LinkRun r = link.run(30, 10);
+  EXPECT_EQ(r.final_quality, l.min_quality);
+  EXPECT_LT(r.final_fps, l.max_fps);
+  EXPECT_GE(r.final_fps, l.min_fps);
+  EXPECT_TRUE(r.invariant_held);  // the frame rate never dropped while quality could
+  EXPECT_TRUE(r.limits_held);
+  // latency stays bounded by the window even here: no seconds-long queue
+  EXPECT_LT(r.mean_delay_ms, 700.0);
+}
+
+TEST(StreamControl, RecoversWhenTheLinkGetsFaster) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 1 * kMbit, 60);
+  const LinkRun slow = link.run(20, 5);
+  EXPECT_LT(slow.final_quality, 50);
+  link.set_capacity(20 * kMbit);
+  const LinkRun fast = link.run(30, 5);  // the old capacity is forgotten after ~10 s
+  EXPECT_EQ(fast.final_quality, 75);
+  EXPECT_EQ(fast.final_fps, 30);
+  EXPECT_TRUE(fast.invariant_held);
+}
+
+TEST(StreamControl, LimitsOfTheStudyBoundEverything) {
+  StreamLimits l;
+  l.min_fps = 12;
+  l.max_fps = 20;
+  l.min_quality = 40;
+  l.max_quality = 60;
+  {
+    StreamController c(l);
+    LinkSim link(c, 50 * kMbit, 10);
+    const LinkRun r = link.run(15, 5);
+    EXPECT_EQ(r.final_quality, 60);
+    EXPECT_EQ(r.final_fps, 20);
+    EXPECT_TRUE(r.limits_held);
+  }
+  {
+    StreamController c(l);
+    LinkSim link(c, 0.3 * kMbit, 100);
+    const LinkRun r = link.run(20, 5);
+    EXPECT_EQ(r.final_quality, 40);
+    EXPECT_EQ(r.final_fps, 12);
+    EXPECT_TRUE(r.limits_held);
+  }
+}
+
+TEST(StreamControl, WithoutAcksWritesAreTheMeasure) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 2 * kMbit, 100, /*acks=*/false);
+  const LinkRun r = link.run(20, 5);
+  EXPECT_FALSE(c.stats().acks);
+  EXPECT_EQ(c.window(), 1);
+  EXPECT_TRUE(r.limits_held);
+  EXPECT_GT(c.stats().delivered_fps, 0.0);
+}
+
+TEST(StreamControl, StillSceneChangesNothing) {
+  StreamController c(StreamLimits{});
+  const int q = c.quality(), fps = c.target_fps();
+  for (double t = 0; t < 10000; t += 10) EXPECT_FALSE(c.update(t));
+  EXPECT_EQ(c.quality(), q);
+  EXPECT_EQ(c.target_fps(), fps);
+}
+
+TEST(StreamControl, WindowBoundsUnackedFramesAndStaleAcksExpire) {
+  StreamController c(StreamLimits{});
+  c.on_sent(1, 1000, 0, 0);
+  EXPECT_TRUE(c.on_acked(1, 50));  // ack mode from now on
+  EXPECT_FALSE(c.on_acked(1, 60));  // twice: unknown
+  EXPECT_FALSE(c.on_acked(99, 60));
+  int sent = 0;
+  for (std::uint64_t k = 2; k < 20 && c.may_send(100); ++k, ++sent) c.on_sent(k, 1000, 0, 100);
+  EXPECT_EQ(sent, c.window());
+  EXPECT_GE(sent, 2);
+  EXPECT_FALSE(c.may_send(100 + StreamController::kAckTimeoutMs - 1));
+  EXPECT_TRUE(c.may_send(100 + StreamController::kAckTimeoutMs + 1));  // the client went quiet
+}
+
+TEST(StreamControl, ValidateNamesTheField) {
+  StreamLimits l;
+  EXPECT_TRUE(validate(l));
+  l.min_fps = 0;
+  EXPECT_EQ(validate(l).error().field, "min_fps");
+  l = {};
+  l.max_fps = 5;
+  l.min_fps = 10;
+  EXPECT_EQ(validate(l).error().field, "max_fps");
+  l = {};
+  l.min_quality = 5;
+  EXPECT_EQ(validate(l).error().field, "min_quality");
+  l = {};
+  l.max_quality = 20;
+  EXPECT_EQ(validate(l).error().field, "max_quality");
+  l = {};
+  l.queue_target_ms = 0;
+  EXPECT_EQ(validate(l).error().field, "queue_target_ms");
+}
+
+}  // namespace
+}  // namespace grasplab::live

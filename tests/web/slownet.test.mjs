@@ -1,0 +1,156 @@
+// A participant on a slow connection (issue 19, "Slow connections"), in a
+// real browser against a real `grasplab serve`:
+//   1. Chromium's own network emulation (DevTools protocol,
+//      Network.emulateNetworkConditions, 2 Mbit/s down, 100 ms latency) is
+//      checked first: does it throttle the WebSocket at all? The bytes the
+//      page received over the socket while the arm moved, per second, say
+//      so (this Chromium: see the log line). When it does not, the
+//      connection is throttled at the TCP level instead: a throttling proxy
+//      (tests/web/lib/throttle_proxy.mjs) between browser and server, 2
+//      Mbit/s down, 1 Mbit/s up, 100 ms round trip, 64 KiB bottleneck queue.
+//   2. On the throttled connection the participant still gets >= 10 frames
+//      per second while the arm moves, command -> frame latency (keydown of
+//      a head step -> its first decoded frame, from a still scene) under
+//      300 ms, the page's connection indicator shows the delivered frame
+//      rate and a grade, and the session stays usable (a gripper command is
+//      acknowledged, the head still turns).
+//   3. The researcher's dashboard shows the session's delivered fps and
+//      bitrate.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launchBrowser, screenshot, until, sleep, Api } from './lib/harness.mjs';
+import * as P from './lib/participant_steps.mjs';
+import * as R from './lib/researcher_steps.mjs';
+import { startThrottleProxy } from './lib/throttle_proxy.mjs';
+import { measureMotionFps, measureLatencies, median } from './lib/slow_link.mjs';
+
+const serveArgs = (process.env.GRASPLAB_SERVE_ARGS || '').split(' ').filter(Boolean);
+const MBIT = 1e6 / 8; // bytes per second
+
+let server;
+let browser;
+let api;
+let studyId;
+let links = [];
+
+before(async () => {
+  server = await startServer(serveArgs);
+  browser = await launchBrowser();
+  api = new Api(server.base);
+  await api.login();
+  await api.post('/api/environments', { name: 'slow-lab-1', seed: 11 });
+  await api.post('/api/environments', { name: 'slow-lab-2', seed: 12 });
+  const { study } = await api.post('/api/studies', { name: 'Slow links', session_length_s: 900, anonymous_allowed: true, repeatable: false, status: 'active' });
+  studyId = study.id;
+  links = (await api.post(`/api/studies/${studyId}/links`, { count: 2 })).links.map((l) => l.path);
+});
+after(async () => {
+  await browser?.close();
+  if (server && process.env.GRASPLAB_WEB_KEEP_LOG) console.log(server.log());
+  await server?.stop();
+});
+
+// Bytes the page received over WebSocket frames while `fn` ran, per second
+// (the DevTools protocol's own account of the socket).
+async function wsBytesPerSecond(cdp, fn) {
+  let bytes = 0;
+  const onFrame = (e) => {
+    const r = e.response;
+    // binary payloads come base64-encoded (opcode 2)
+    bytes += r.opcode === 2 ? Math.floor((r.payloadData.length * 3) / 4) : r.payloadData.length;
+  };
+  cdp.on('Network.webSocketFrameReceived', onFrame);
+  const t0 = Date.now();
+  await fn();
+  cdp.off('Network.webSocketFrameReceived', onFrame);
+  return bytes / ((Date.now() - t0) / 1000);
+}
+
+async function openParticipant(base, path) {
+  const page = await P.openLink(browser, base + path);
+  await P.readAndCloseInstructions(page);
+  await P.waitForLive(page);
+  return page;
+}
+
+test('Chromium network emulation on the socket, then a 2 Mbit/s, 100 ms connection keeps >= 10 fps and < 300 ms command -> frame', { timeout: 300000 }, async () => {
+  // 1. does Chromium's emulation throttle WebSockets here?
+  const page1 = await openParticipant(server.base, links[0]);
+  const cdp = await page1.context().newCDPSession(page1);
+  await cdp.send('Network.enable');
+  await cdp.send('Network.emulateNetworkConditions', { offline: false, latency: 100, downloadThroughput: 2 * MBIT, uploadThroughput: 1 * MBIT });
+  const emulated = await wsBytesPerSecond(cdp, () => measureMotionFps(page1, 6));
+  const cdpThrottles = emulated <= 2.2 * MBIT;
+  console.log(`# Chromium emulation at 2 Mbit/s: the socket received ${(emulated / MBIT).toFixed(2)} Mbit/s -> ${cdpThrottles ? 'it throttles WebSockets' : 'it does NOT throttle WebSockets; throttling at the TCP level (proxy)'}`);
+  await page1.close();
+
+  // 2. the throttled participant: CDP when it works, else the proxy
+  let proxy = null;
+  let page;
+  if (cdpThrottles) {
+    page = await openParticipant(server.base, links[1]);
+    const c = await page.context().newCDPSession(page);
+    await c.send('Network.enable');
+    await c.send('Network.emulateNetworkConditions', { offline: false, latency: 100, downloadThroughput: 2 * MBIT, uploadThroughput: 1 * MBIT });
+    await page.reload();
+    await P.waitForLive(page);
+  } else {
+    proxy = await startThrottleProxy({ targetPort: server.port, downBps: 2 * MBIT, upBps: 1 * MBIT, rttMs: 100 });
+    page = await openParticipant(proxy.base, links[1]);
+  }
+  try {
+    // let the adaptation settle on the link, then measure
+    await measureMotionFps(page, 6);
+    const before = proxy ? proxy.stats.downBytes : 0;
+    const t0 = Date.now();
+    const motion = await measureMotionFps(page, 8);
+    const linkMbit = proxy ? ((proxy.stats.downBytes - before) * 8) / 1e6 / ((Date.now() - t0) / 1000) : NaN;
+    const lat = await measureLatencies(page, 7);
+    const stream = await P.gl(page, 'g.stats.stream');
+    console.log(`# 2 Mbit/s, 100 ms: ${motion.fps.toFixed(1)} fps delivered (link ${linkMbit.toFixed(2)} Mbit/s); command -> frame median ${median(lat).toFixed(0)} ms, max ${Math.max(...lat).toFixed(0)} ms; server: ${JSON.stringify(stream)}`);
+    await screenshot(page, 'slownet-participant');
+    if (proxy) assert.ok(linkMbit <= 2.1, `the proxy throttles (${linkMbit} Mbit/s)`);
+    assert.ok(motion.fps >= 10, `>= 10 fps on 2 Mbit/s (got ${motion.fps.toFixed(1)})`);
+    assert.ok(median(lat) < 300, `command -> frame under 300 ms (median of ${lat.map((x) => x.toFixed(0)).join(', ')} ms)`);
+    assert.ok(stream && stream.quality < 75, `the server lowered the JPEG quality (${JSON.stringify(stream)})`);
+    assert.ok(stream.kbps > 0 && stream.kbps < 2100, `the reported bitrate fits the link (${stream.kbps} kbit/s)`);
+
+    // the connection indicator: delivered fps and a grade
+    const ind = await page.evaluate(() => {
+      const b = document.getElementById('conn-quality');
+      return { hidden: b.hidden, grade: b.dataset.grade, text: b.textContent, title: b.title };
+    });
+    assert.equal(ind.hidden, false);
+    assert.match(ind.grade, /^(good|fair|poor)$/);
+    assert.match(ind.text, /\d+ fps/);
+    assert.match(ind.title, /frames\/s/);
+
+    // still usable: a gripper command is acknowledged, the head still turns
+    const acks = await P.gl(page, 'g.stats.messages.filter((t) => t === "ack").length');
+    await page.click('button[data-arm="right"][data-action="close"]');
+    await until('the gripper ack', async () => (await P.gl(page, 'g.stats.messages.filter((t) => t === "ack").length')) > acks, 10000);
+    const more = await measureLatencies(page, 1);
+    assert.ok(more[0] < 1000, `the head still turns promptly (${more[0]} ms)`);
+
+    // 3. the researcher's dashboard shows the session's delivered fps and bitrate
+    const rctx = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+    const rpage = await rctx.newPage();
+    await R.signIn(rpage, server.base);
+    let n = 0;
+    const figures = await until('stream figures on the dashboard', async () => {
+      // the participant keeps turning the head: frames flow, figures follow
+      if (++n % 4 === 0) {
+        await page.focus('#camera');
+        await page.keyboard.press(n % 8 ? 'ArrowLeft' : 'ArrowRight');
+      }
+      const t = await rpage.textContent('.live-card .stream-figures').catch(() => '');
+      return /\d+(\.\d)? fps · .*(kbit|Mbit)\/s/.test(t || '') ? t : null;
+    }, 30000, 250);
+    console.log(`# dashboard: ${figures}`);
+    await screenshot(rpage, 'slownet-dashboard');
+    await rctx.close();
+  } finally {
+    await page.close();
+    await proxy?.close();
+  }
+});
