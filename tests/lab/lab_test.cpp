@@ -716,5 +716,72 @@ TEST(LiveLab, AClientThatNeverReadsStaysBoundedAndOthersKeepTheirFrames) {
   EXPECT_EQ((*hb)["type"], "ack");
 }
 
+// Issue 19 "Slow connections": a client that acknowledges its camera
+// frames (frame_ack) gets `stream` figures from the adaptation (acks seen,
+// quality and frame rate within the server's limits), a spectator gets the
+// same figures for the participant's session, and a bad frame_ack is an
+// error naming the field while the session goes on.
+TEST(LiveLab, FrameAcksDriveTheStreamAndItsFiguresReachSpectators) {
+  Lab lab(1.0);
+  lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study("score");
+  Participant p = lab.enter(study);
+  auto ws = lab.connect(p.cookie);
+  ASSERT_TRUE(ws);
+  ASSERT_TRUE(ws->wait_type("session_start").has_value());
+  ASSERT_EQ((*ws->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+            "ack");
+  std::string rcookie = "grasplab_session=" + lab.researcher->http.cookies()["grasplab_session"];
+  auto watch = lab.connect(rcookie, "/ws?watch=" + std::to_string(p.session_id));
+  ASSERT_TRUE(watch);
+  ASSERT_TRUE(watch->wait_type("watching").has_value());
+
+  auto bad = ws->request({{"type", "frame_ack"}, {"camera", "head"}, {"seq", 0}});
+  ASSERT_TRUE(bad.has_value());
+  EXPECT_EQ((*bad)["code"], "out_of_range");
+  EXPECT_EQ((*bad)["field"], "seq");
+
+  // move the head and acknowledge every frame that arrives, until the
+  // participant's socket reports figures measured from acks (bounded)
+  std::optional<json> figures;
+  std::uint64_t acked = 0;
+  int pan = 1, id = 1;
+  for (int turn = 0; turn < 600 && !figures; ++turn) {
+    if (turn % 10 == 0) {
+      ws->send(json{{"type", "head"}, {"id", id++}, {"pan_steps", pan}, {"tilt_steps", 0}});
+      pan = -pan;
+    }
+    if (ws->binary_count(1) > acked) {
+      acked = ws->binary_count(1);
+      const std::vector<std::uint8_t> f = ws->latest_binary(1);
+      ASSERT_GE(f.size(), 32u);
+      const std::uint32_t seq = static_cast<std::uint32_t>(f[8]) | (f[9] << 8) | (f[10] << 16) |
+                                (static_cast<std::uint32_t>(f[11]) << 24);
+      ws->send(json{{"type", "frame_ack"}, {"id", id++}, {"camera", "head"}, {"seq", seq}});
+    }
+    for (const json& m : ws->all("stream"))
+      if (m.value("acks", false) && m.value("fps", 0.0) > 0) figures = m;
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(figures.has_value()) << "no stream event measured from acks; frames " << acked;
+  EXPECT_EQ((*figures)["session_id"], p.session_id);
+  EXPECT_GE((*figures)["quality"].get<int>(), 30);
+  EXPECT_LE((*figures)["quality"].get<int>(), 75);
+  EXPECT_GE((*figures)["target_fps"].get<int>(), 10);
+  EXPECT_LE((*figures)["target_fps"].get<int>(), 30);
+  EXPECT_GT((*figures)["kbps"].get<double>(), 0);
+  const std::string grade = (*figures)["grade"];
+  EXPECT_TRUE(grade == "good" || grade == "fair" || grade == "poor") << grade;
+  // accepted acks have no reply: every ack/error the client got answers another command
+  for (const json& m : ws->all("ack")) EXPECT_NE(m.value("op", ""), "frame_ack");
+  // the researcher's socket carries the participant's figures
+  auto seen = watch->wait_type("stream", 30s);
+  ASSERT_TRUE(seen.has_value());
+  EXPECT_EQ((*seen)["session_id"], p.session_id);
+  auto hb = ws->request({{"type", "heartbeat"}});
+  ASSERT_TRUE(hb.has_value());
+  EXPECT_EQ((*hb)["type"], "ack");
+}
+
 }  // namespace
 }  // namespace grasplab::lab

@@ -59,6 +59,22 @@ TEST(Protocol, EveryCommandParses) {
   EXPECT_EQ(c.type, CommandType::kHeartbeat);
 }
 
+TEST(Protocol, FrameAckParsesAndIsBounded) {
+  Command c = good(R"({"type":"frame_ack","id":3,"camera":"left_forearm","seq":4294967295})");
+  EXPECT_EQ(c.type, CommandType::kFrameAck);
+  EXPECT_EQ(c.camera, sim::CameraId::kLeftForearm);
+  EXPECT_EQ(c.seq, 4294967295u);
+  ProtocolError e = bad(R"({"type":"frame_ack","id":3,"camera":"head","seq":0})");
+  EXPECT_EQ(e.error.code, "out_of_range");
+  EXPECT_EQ(e.error.field, "seq");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"head","seq":4294967296})").error.code,
+            "out_of_range");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"head"})").error.code, "missing_field");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"tail","seq":1})").error.field, "camera");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"head","seq":1,"x":1})").error.code,
+            "unknown_field");
+}
+
 TEST(Protocol, MalformedJsonAndNonObjects) {
   EXPECT_EQ(bad("{\"type\":").error.code, "bad_json");
   EXPECT_EQ(bad("not json").error.field, "message");

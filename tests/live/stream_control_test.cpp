@@ -22,8 +22,8 @@ std::size_t frame_bytes(int quality) {
 }
 
 struct LinkRun {
-  double delivered_fps = 0;   // frames acknowledged per second, last `measure_s`
-  double mean_delay_ms = 0;   // publish -> arrival at the client, last `measure_s`
+  double delivered_fps = 0;  // frames acknowledged per second, last `measure_s`
+  double mean_delay_ms = 0;  // publish -> arrival at the client, last `measure_s`
   double max_delay_ms = 0;
   int final_fps = 0, final_quality = 0;
   bool invariant_held = true;  // fps below max only with quality at min
@@ -216,7 +216,7 @@ TEST(StreamControl, StillSceneChangesNothing) {
 TEST(StreamControl, WindowBoundsUnackedFramesAndStaleAcksExpire) {
   StreamController c(StreamLimits{});
   c.on_sent(1, 1000, 0, 0);
-  EXPECT_TRUE(c.on_acked(1, 50));  // ack mode from now on
+  EXPECT_TRUE(c.on_acked(1, 50));   // ack mode from now on
   EXPECT_FALSE(c.on_acked(1, 60));  // twice: unknown
   EXPECT_FALSE(c.on_acked(99, 60));
   int sent = 0;

@@ -382,8 +382,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
       const double now = now_ms();
       if (!stream_->may_send(now)) return nullptr;
       const std::uint32_t last = sent_frames_.at(cam);
-      const std::uint32_t gap =
-          last > 0 && frame.sequence > last ? frame.sequence - last - 1 : 0;
+      const std::uint32_t gap = last > 0 && frame.sequence > last ? frame.sequence - last - 1 : 0;
       stream_->on_sent(frame_key(camera, frame.sequence), frame.bytes->size(), gap, now);
       writing_camera_ = true;
     }
@@ -425,16 +424,15 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     last_stream_event_ms_ = now;
     const live::StreamStats st = stream_->stats();
     auto round1 = [](double x) { return std::round(x * 10) / 10; };
-    return live::event_message(
-        "stream", lab_clock_ms(),
-        {{"session_id", session_id_},
-         {"fps", round1(st.delivered_fps)},
-         {"kbps", std::round(st.bitrate_kbps)},
-         {"quality", st.quality},
-         {"target_fps", st.target_fps},
-         {"delay_ms", std::round(st.delay_ms)},
-         {"grade", std::string(live::to_string(st.grade))},
-         {"acks", st.acks}});
+    return live::event_message("stream", lab_clock_ms(),
+                               {{"session_id", session_id_},
+                                {"fps", round1(st.delivered_fps)},
+                                {"kbps", std::round(st.bitrate_kbps)},
+                                {"quality", st.quality},
+                                {"target_fps", st.target_fps},
+                                {"delay_ms", std::round(st.delay_ms)},
+                                {"grade", std::string(live::to_string(st.grade))},
+                                {"acks", st.acks}});
   }
   void send_stream_event(const std::string& event) {
     if (event.empty()) return;
@@ -459,7 +457,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   std::mutex mu_;
   std::unique_ptr<live::Session> session_;
   std::shared_ptr<std::atomic<int>> camera_;
-  live::EnvironmentWorker* worker_ = nullptr;   // outlives session_
+  live::EnvironmentWorker* worker_ = nullptr;     // outlives session_
   std::optional<live::StreamController> stream_;  // the participant's adaptation
   bool writing_camera_ = false;                   // the write in progress is a camera frame
   static constexpr double kStreamEventMs = 1000;
@@ -608,9 +606,9 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
                         "environment_id");
     handler = std::make_shared<LiveHandler>(shared_from_this(), session.environment_id, session.id,
                                             channel);
-    handler->bind(*env.worker, live::SessionRole::kParticipant,
-                  opt.stream_adapt ? std::optional<live::StreamLimits>(opt.stream_limits)
-                                   : std::nullopt);
+    handler->bind(
+        *env.worker, live::SessionRole::kParticipant,
+        opt.stream_adapt ? std::optional<live::StreamLimits>(opt.stream_limits) : std::nullopt);
     replaced = env.participant.lock();
     env.participant = handler;
     if (!env.session_id) {

@@ -38,8 +38,8 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
     if (!ack_limiter_.allow(now)) {
       out.push_back(error_message(command_error(
           c, make_error("rate_limited",
-                        "too many frame_acks: at most " + std::to_string(static_cast<int>(kFrameAckRate)) +
-                            " per second",
+                        "too many frame_acks: at most " +
+                            std::to_string(static_cast<int>(kFrameAckRate)) + " per second",
                         "type"))));
       return out;
     }

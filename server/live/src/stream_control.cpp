@@ -7,15 +7,15 @@
 namespace grasplab::live {
 
 namespace {
-constexpr std::size_t kBaseDelayPeriods = 20;   // ~10 s of active periods
-constexpr int kForgetCapacityPeriods = 20;      // probe above the old capacity after ~10 s
-constexpr double kBudgetShare = 0.85;           // of the capacity, when congested
-constexpr double kHeadroomShare = 0.8;          // a raise must fit in this share of capacity
-constexpr double kQualityStepBytes = 1.1;       // +5 quality ~ +10 % bytes per frame (q 30..80)
-constexpr double kEwma = 0.5;                   // weight of the newest period
-constexpr double kMaxPeriodMs = 3000;           // a slow link's period grows to this
-constexpr double kWindowRttCapMs = 200;         // the window fills at most this much path
-constexpr double kMaxDelayMs = 250;             // delivery delay above this is congestion
+constexpr std::size_t kBaseDelayPeriods = 20;  // ~10 s of active periods
+constexpr int kForgetCapacityPeriods = 20;     // probe above the old capacity after ~10 s
+constexpr double kBudgetShare = 0.85;          // of the capacity, when congested
+constexpr double kHeadroomShare = 0.8;         // a raise must fit in this share of capacity
+constexpr double kQualityStepBytes = 1.1;      // +5 quality ~ +10 % bytes per frame (q 30..80)
+constexpr double kEwma = 0.5;                  // weight of the newest period
+constexpr double kMaxPeriodMs = 3000;          // a slow link's period grows to this
+constexpr double kWindowRttCapMs = 200;        // the window fills at most this much path
+constexpr double kMaxDelayMs = 250;            // delivery delay above this is congestion
 }  // namespace
 
 Status validate(const StreamLimits& l) {
@@ -34,9 +34,12 @@ Status validate(const StreamLimits& l) {
 
 std::string_view to_string(StreamGrade g) {
   switch (g) {
-    case StreamGrade::kGood: return "good";
-    case StreamGrade::kFair: return "fair";
-    case StreamGrade::kPoor: return "poor";
+    case StreamGrade::kGood:
+      return "good";
+    case StreamGrade::kFair:
+      return "fair";
+    case StreamGrade::kPoor:
+      return "poor";
   }
   return "fair";
 }
@@ -184,7 +187,8 @@ void StreamController::decide(double period_ms) {
   // measured the last time the link was the bottleneck
   if (++periods_since_congestion_ > kForgetCapacityPeriods) capacity_bytes_per_s_ = 0;
   auto fits = [&](double needed_bytes_per_s) {
-    return capacity_bytes_per_s_ == 0 || needed_bytes_per_s < kHeadroomShare * capacity_bytes_per_s_;
+    return capacity_bytes_per_s_ == 0 ||
+           needed_bytes_per_s < kHeadroomShare * capacity_bytes_per_s_;
   };
   if (fps_ < limits_.max_fps) {
     const int next = std::min(limits_.max_fps, fps_ + std::max(1, fps_ / 4));

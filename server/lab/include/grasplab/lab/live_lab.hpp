@@ -72,7 +72,7 @@ struct LiveLabOptions {
   // docs/protocol.md "Stream adaptation"); false = fixed as requested.
   bool stream_adapt = true;
   live::StreamLimits stream_limits;
-  std::function<void(const std::string&)> log;       // null = stderr
+  std::function<void(const std::string&)> log;  // null = stderr
 };
 
 struct EnvironmentLiveStatus {

@@ -37,9 +37,9 @@ namespace grasplab::live {
 
 // The limits a researcher sets (per study) and the controller's targets.
 struct StreamLimits {
-  int min_fps = 10, max_fps = 30;           // 1..30, min <= max
-  int min_quality = 30, max_quality = 75;   // JPEG quality 10..95, min <= max
-  double queue_target_ms = 80;              // queueing delay tolerated, 10..1000 ms
+  int min_fps = 10, max_fps = 30;          // 1..30, min <= max
+  int min_quality = 30, max_quality = 75;  // JPEG quality 10..95, min <= max
+  double queue_target_ms = 80;             // queueing delay tolerated, 10..1000 ms
 };
 // invalid_argument naming the field when a limit is out of range.
 Status validate(const StreamLimits& limits);
@@ -49,14 +49,14 @@ enum class StreamGrade { kGood, kFair, kPoor };
 std::string_view to_string(StreamGrade g);  // "good" | "fair" | "poor"
 
 struct StreamStats {
-  double delivered_fps = 0;   // acknowledged (or written) camera frames per second, smoothed
-  double bitrate_kbps = 0;    // acknowledged camera bytes, kbit/s (1000 bit), smoothed
-  double delay_ms = 0;        // mean delivery delay of the last period (ms)
-  double base_delay_ms = 0;   // lowest delivery delay of the last ~10 s (ms)
-  int target_fps = 0;         // what the renderer is asked for (within the limits)
-  int quality = 0;            // JPEG quality the renderer is asked for
-  int window = 0;             // frames allowed unacknowledged
-  bool acks = false;          // the client acknowledges frames
+  double delivered_fps = 0;  // acknowledged (or written) camera frames per second, smoothed
+  double bitrate_kbps = 0;   // acknowledged camera bytes, kbit/s (1000 bit), smoothed
+  double delay_ms = 0;       // mean delivery delay of the last period (ms)
+  double base_delay_ms = 0;  // lowest delivery delay of the last ~10 s (ms)
+  int target_fps = 0;        // what the renderer is asked for (within the limits)
+  int quality = 0;           // JPEG quality the renderer is asked for
+  int window = 0;            // frames allowed unacknowledged
+  bool acks = false;         // the client acknowledges frames
   StreamGrade grade = StreamGrade::kGood;
 };
 
