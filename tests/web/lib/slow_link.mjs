@@ -1,9 +1,9 @@
 // Measurements of the participant page on a (throttled) connection, with
 // real input, shared by tests/web/slownet.test.mjs and bench/live's slow
 // link benchmark:
-//   - delivered frame rate while the arm moves all the time (the server
-//     renders only when the scene changes): Shift+PageUp / Shift+PageDown on
-//     the 3D view, alternating, so the arm never comes to rest;
+//   - delivered frame rate while the head turns all the time (the server
+//     renders only when the scene changes): a head step every 40 ms,
+//     alternating left and right;
 //   - command -> frame latency: from the keydown of a head step (ArrowLeft /
 //     ArrowRight, the page sends `head` at once) to the first camera frame
 //     decoded after it, starting from a still scene, so that frame is the
@@ -19,24 +19,37 @@ export async function installKeyProbe(page) {
   });
 }
 
-// Frames per second the page decoded while the arm moved for `seconds`.
-export async function measureMotionFps(page, seconds = 6) {
-  await page.focus('#scene');
+// Frames per second the page decoded while the head turned for `seconds`:
+// ArrowLeft / ArrowRight (one head step each, alternating) every `everyMs`,
+// so the scene changes more often than any frame rate the test expects.
+export async function measureMotionFps(page, seconds = 6, everyMs = 40) {
+  await page.focus('#camera');
   const f0 = await gl(page, 'g.stats.cameraFrames');
   const t0 = Date.now();
-  let up = true;
+  let left = true;
   while (Date.now() - t0 < seconds * 1000) {
-    await page.keyboard.press(up ? 'Shift+PageUp' : 'Shift+PageDown');
-    up = !up;
-    await sleep(350);
+    await page.keyboard.press(left ? 'ArrowLeft' : 'ArrowRight');
+    left = !left;
+    await sleep(everyMs);
   }
   const frames = (await gl(page, 'g.stats.cameraFrames')) - f0;
   return { frames, fps: frames / ((Date.now() - t0) / 1000) };
 }
 
-// Waits until no camera frame arrived for quietMs (the scene is at rest).
+// Waits until neither a camera frame nor an object-cloud frame arrived for
+// quietMs (the scene is at rest and its segmentation was delivered: a cloud
+// frame on the link would delay the next camera frame by its whole size).
 export async function waitStill(page, quietMs = 900, timeoutMs = 20000) {
-  await until('a still scene', () => gl(page, `performance.now() - g.stats.lastFrameAt > ${quietMs}`), timeoutMs, 100);
+  let last = null;
+  let since = Date.now();
+  await until('a still scene', async () => {
+    const now = await gl(page, '[g.stats.cameraFrames, g.stats.cloudFrames].join()');
+    if (now !== last) {
+      last = now;
+      since = Date.now();
+    }
+    return Date.now() - since > quietMs;
+  }, timeoutMs, 50);
 }
 
 // Command -> frame latencies (ms) of `count` head steps from a still scene.
