@@ -98,7 +98,25 @@ json study_json(const storage::Study& s) {
           {"anonymous_allowed", s.anonymous_allowed},
           {"status", std::string(storage::to_string(s.status))},
           {"created_by", opt(s.created_by)},
-          {"created_at_ms", s.created_at_ms}};
+          {"created_at_ms", s.created_at_ms},
+          {"platform", std::string(storage::to_string(s.platform))},
+          {"completion_redirect", s.completion_redirect},
+          {"repeat_rule", std::string(storage::to_string(s.repeat_rule))},
+          {"consent_text", s.consent_text},
+          {"open_path", s.open_token ? json("/s/" + *s.open_token) : json(nullptr)}};
+}
+
+json participant_json(const storage::StudyParticipant& p) {
+  return {{"study_id", p.study_id},
+          {"user_id", p.user_id},
+          {"platform", std::string(storage::to_string(p.platform))},
+          {"platform_pid", opt(p.platform_pid)},
+          {"platform_study_id", opt(p.platform_study_id)},
+          {"platform_session_id", opt(p.platform_session_id)},
+          {"attempt", p.attempt},
+          {"consent", std::string(storage::to_string(p.consent))},
+          {"consent_at_ms", opt(p.consent_at_ms)},
+          {"created_at_ms", p.created_at_ms}};
 }
 
 json condition_json(const storage::Condition& c) {

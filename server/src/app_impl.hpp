@@ -126,6 +126,10 @@ json condition_json(const storage::Condition& c);
 json environment_json(const storage::Environment& e);
 json slot_json(const storage::Slot& s);
 json session_json(const storage::ParticipantSession& s);
+json participant_json(const storage::StudyParticipant& p);
+// The study's completion redirect for this participant and code (app_studies.cpp).
+std::optional<std::string> completion_redirect_for(storage::Store& db, const storage::Study& study,
+                                                   std::int64_t user_id, const std::string& code);
 inline json opt_json(const std::optional<std::string>& v) {
   return v ? json(*v) : json(nullptr);
 }

@@ -63,6 +63,30 @@ Status apply_study_fields(const JsonBody& b, storage::Study& s, bool require_nam
     if (!st) return st.error();
     s.status = *st;
   }
+  // crowd platform settings
+  auto platform = b.string("platform", 1, 16);
+  if (!platform) return platform.error();
+  if (*platform) {
+    auto p = storage::parse_crowd_platform(**platform, "platform");
+    if (!p) return p.error();
+    s.platform = *p;
+  }
+  auto redirect = b.string("completion_redirect", 0, storage::kMaxRedirectUrl);
+  if (!redirect) return redirect.error();
+  if (*redirect) {
+    if (auto st = storage::check_redirect_url("completion_redirect", **redirect); !st) return st;
+    s.completion_redirect = **redirect;
+  }
+  auto rule = b.string("repeat_rule", 1, 16);
+  if (!rule) return rule.error();
+  if (*rule) {
+    auto r = storage::parse_repeat_rule(**rule, "repeat_rule");
+    if (!r) return r.error();
+    s.repeat_rule = *r;
+  }
+  auto consent = b.string("consent_text", 0, storage::kMaxDescription);
+  if (!consent) return consent.error();
+  if (*consent) s.consent_text = **consent;
   return ok_status();
 }
 
@@ -86,7 +110,8 @@ HttpResponse create_study(RequestContext& ctx) {
   TRY_ASSIGN(b,
              JsonBody::parse(ctx.req.body,
                              {"name", "description", "start_ms", "end_ms", "session_length_s",
-                              "repeatable", "anonymous_allowed", "status", "default_conditions"}));
+                              "repeatable", "anonymous_allowed", "status", "default_conditions",
+                              "platform", "completion_redirect", "repeat_rule", "consent_text"}));
   storage::Study s;
   TRY_STATUS(apply_study_fields(b, s, true));
   TRY_ASSIGN(defaults, b.boolean("default_conditions"));
@@ -99,6 +124,10 @@ HttpResponse create_study(RequestContext& ctx) {
   ns.repeatable = s.repeatable;
   ns.anonymous_allowed = s.anonymous_allowed;
   ns.status = s.status;
+  ns.platform = s.platform;
+  ns.completion_redirect = s.completion_redirect;
+  ns.repeat_rule = s.repeat_rule;
+  ns.consent_text = s.consent_text;
   ns.created_by = ctx.who->user.id;
   ns.created_at_ms = ctx.now_ms();
   auto& db = ctx.db();
@@ -135,7 +164,8 @@ HttpResponse patch_study(RequestContext& ctx) {
   TRY_ASSIGN(id, ctx.id("id"));
   TRY_ASSIGN(b, JsonBody::parse(ctx.req.body,
                                 {"name", "description", "start_ms", "end_ms", "session_length_s",
-                                 "repeatable", "anonymous_allowed", "status"}));
+                                 "repeatable", "anonymous_allowed", "status", "platform",
+                                 "completion_redirect", "repeat_rule", "consent_text"}));
   TRY_ASSIGN(s, ctx.db().studies().get_study(id));
   TRY_STATUS(apply_study_fields(b, s, false));
   TRY_STATUS(ctx.db().studies().update_study(s));
@@ -203,8 +233,23 @@ HttpResponse list_sessions(RequestContext& ctx) {
   TRY_ASSIGN(limit, query_int(ctx.req, "limit", 100, 1, 1000));
   TRY_ASSIGN(s, ctx.db().studies().get_study(id));
   TRY_ASSIGN(list, ctx.db().sessions().list_by_study(s.id, after, limit));
+  TRY_ASSIGN(people, ctx.db().studies().list_participants(s.id));
+  std::map<std::int64_t, const storage::StudyParticipant*> by_user;
+  for (const auto& p : people) by_user[p.user_id] = &p;
   json arr = json::array();
-  for (const auto& x : list) arr.push_back(session_json(x));
+  for (const auto& x : list) {
+    json j = session_json(x);
+    // the participant's crowd platform ids, null when they came without
+    const auto it = by_user.find(x.user_id);
+    j["platform"] =
+        it != by_user.end() ? json(std::string(to_string(it->second->platform))) : json(nullptr);
+    j["platform_pid"] = it != by_user.end() ? opt_json(it->second->platform_pid) : json(nullptr);
+    j["platform_study_id"] =
+        it != by_user.end() ? opt_json(it->second->platform_study_id) : json(nullptr);
+    j["platform_session_id"] =
+        it != by_user.end() ? opt_json(it->second->platform_session_id) : json(nullptr);
+    arr.push_back(j);
+  }
   return json_reply(200, {{"sessions", arr}});
 }
 
@@ -456,6 +501,19 @@ std::optional<storage::ParticipantSession> last_ended_session(storage::Store& db
   return out;
 }
 
+// The consent step in the way of entering: a 403 reply naming it, or nullopt.
+std::optional<HttpResponse> consent_gate(storage::Store& db, const storage::Study& study,
+                                         std::int64_t uid) {
+  if (study.consent_text.empty()) return std::nullopt;
+  auto p = db.studies().get_participant(study.id, uid);
+  if (p.ok() && p->consent == storage::ConsentState::accepted) return std::nullopt;
+  if (p.ok() && p->consent == storage::ConsentState::declined)
+    return error_reply(403, "consent_declined", "you declined the consent of this study",
+                       "study_id");
+  return error_reply(403, "consent_required",
+                     "accept the study's consent first (POST /api/me/consent)", "study_id");
+}
+
 }  // namespace
 
 // When a session must end: its slot's end, else start + session length.
@@ -494,7 +552,7 @@ Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Stor
 
 namespace {
 
-HttpResponse my_session(RequestContext& ctx) {
+HttpResponse my_session_state(RequestContext& ctx) {
   TRY_ASSIGN(sid_q, query_int(ctx.req, "study_id", 0, 1, std::numeric_limits<std::int64_t>::max()));
   if (sid_q == 0) return error_reply(400, "missing_field", "study_id is required", "study_id");
   auto& db = ctx.db();
@@ -563,6 +621,32 @@ HttpResponse my_session(RequestContext& ctx) {
   return json_reply(200, {{"state", "none"}});
 }
 
+// The state with the screening and the way out: `consent` (state and text)
+// while the study asks for consent and the session has not started, and
+// `completion_redirect` (filled in) when the session is over and the study
+// has a redirect.
+HttpResponse my_session(RequestContext& ctx) {
+  HttpResponse r = my_session_state(ctx);
+  if (r.status != 200) return r;
+  json j = json::parse(r.body, nullptr, false);
+  if (!j.is_object()) return r;
+  auto& db = ctx.db();
+  TRY_ASSIGN(sid, query_int(ctx.req, "study_id", 0, 1, std::numeric_limits<std::int64_t>::max()));
+  TRY_ASSIGN(study, db.studies().get_study(sid));
+  const std::int64_t uid = ctx.who->user.id;
+  const std::string state = j.value("state", "");
+  if (!study.consent_text.empty() && state != "active" && state != "ended") {
+    auto p = db.studies().get_participant(study.id, uid);
+    const auto consent = p.ok() ? p->consent : storage::ConsentState::pending;
+    j["consent"] = {{"state", std::string(storage::to_string(consent))},
+                    {"text", study.consent_text}};
+  }
+  if (state == "ended" && j.contains("completion_code") && j["completion_code"].is_string())
+    j["completion_redirect"] =
+        opt_json(completion_redirect_for(db, study, uid, j["completion_code"].get<std::string>()));
+  return json_reply(200, j);
+}
+
 HttpResponse enter_study(RequestContext& ctx) {
   TRY_ASSIGN(id, ctx.id("id"));
   TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
@@ -581,6 +665,7 @@ HttpResponse enter_study(RequestContext& ctx) {
     TRY_ASSIGN(ended, finish_session(ctx.app, db, *s, now, storage::SessionStatus::completed));
     (void)ended;
   }
+  if (auto refused = consent_gate(db, study, uid)) return *refused;
   if (!study.repeatable) {
     TRY_ASSIGN(done, db.sessions().count_by_user_in_study(uid, study.id));
     if (done > 0)
@@ -668,12 +753,18 @@ HttpResponse finish_my_session(RequestContext& ctx) {
   if (auto s = active_session(db, uid, study.id)) {
     TRY_ASSIGN(ended,
                finish_session(ctx.app, db, *s, ctx.now_ms(), storage::SessionStatus::completed));
-    return json_reply(200, {{"session", session_json(ended)},
-                            {"completion_code", opt_json(ended.completion_code)}});
+    return json_reply(
+        200, {{"session", session_json(ended)},
+              {"completion_code", opt_json(ended.completion_code)},
+              {"completion_redirect", opt_json(completion_redirect_for(
+                                          db, study, uid, ended.completion_code.value_or("")))}});
   }
   if (auto last = last_ended_session(db, uid, study.id))
-    return json_reply(200, {{"session", session_json(*last)},
-                            {"completion_code", opt_json(last->completion_code)}});
+    return json_reply(
+        200, {{"session", session_json(*last)},
+              {"completion_code", opt_json(last->completion_code)},
+              {"completion_redirect", opt_json(completion_redirect_for(
+                                          db, study, uid, last->completion_code.value_or("")))}});
   return error_reply(404, "not_found", "you have no session in this study", "study_id");
 }
 
@@ -720,6 +811,7 @@ HttpResponse join_queue(RequestContext& ctx) {
   TRY_ASSIGN(study, db.studies().get_study(id));
   TRY_STATUS(require_active(study));
   const std::int64_t uid = ctx.who->user.id;
+  if (auto refused = consent_gate(db, study, uid)) return *refused;
   if (!study.repeatable) {
     TRY_ASSIGN(done, db.sessions().count_by_user_in_study(uid, study.id));
     if (done > 0)
@@ -864,62 +956,125 @@ HttpResponse see_other_participant_page(std::int64_t study_id) {
   return res;
 }
 
-// Claims a link (atomic, single use), creates the anonymous participant and
-// signs them in. On success returns the reply with the session cookie.
-HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& token, bool redirect) {
-  if (token.empty() || token.size() > 128)
-    return error_reply(404, "not_found", "participant link unknown or expired", "token");
+// ---- crowd platforms ------------------------------------------------------------
+// A participant link (one-time /p/<token> or the study's open /s/<token>)
+// carries the recruiting platform's ids as URL parameters; which ones is
+// the study's `platform` (docs/api.md "Crowd platforms").
+
+constexpr const char* kMturkPreview = "ASSIGNMENT_ID_NOT_AVAILABLE";
+
+struct PlatformIds {
+  std::optional<std::string> pid, study, session;
+  bool mturk_preview = false;  // MTurk's preview of a HIT not yet accepted
+};
+
+struct PlatformParams {
+  const char* pid;
+  const char* study;
+  const char* session;
+};
+
+std::optional<PlatformParams> platform_params(storage::CrowdPlatform p) {
+  switch (p) {
+    case storage::CrowdPlatform::prolific:
+      return PlatformParams{"PROLIFIC_PID", "STUDY_ID", "SESSION_ID"};
+    case storage::CrowdPlatform::mturk:
+      return PlatformParams{"workerId", "hitId", "assignmentId"};
+    case storage::CrowdPlatform::generic:
+      return PlatformParams{"pid", nullptr, nullptr};
+    case storage::CrowdPlatform::none:
+      break;
+  }
+  return std::nullopt;
+}
+
+std::string platform_name(storage::CrowdPlatform p) {
+  switch (p) {
+    case storage::CrowdPlatform::prolific:
+      return "Prolific";
+    case storage::CrowdPlatform::mturk:
+      return "Mechanical Turk";
+    default:
+      return "the recruiting site";
+  }
+}
+
+// Reads the study platform's parameters from the query; invalid_argument
+// naming the parameter when one is empty, too long or has other characters.
+Result<PlatformIds> read_platform_ids(const HttpRequest& req, storage::CrowdPlatform platform) {
+  PlatformIds ids;
+  auto names = platform_params(platform);
+  if (!names) return ids;
+  const auto read = [&](const char* name, std::optional<std::string>& out) -> Status {
+    if (!name) return ok_status();
+    auto v = req.query_param(name);
+    if (!v) return ok_status();
+    if (auto st = storage::check_platform_id(name, *v); !st) return st;
+    out = std::move(*v);
+    return ok_status();
+  };
+  if (platform == storage::CrowdPlatform::mturk &&
+      req.query_param("assignmentId") == kMturkPreview) {
+    ids.mturk_preview = true;
+    return ids;
+  }
+  if (auto st = read(names->pid, ids.pid); !st) return st.error();
+  if (auto st = read(names->study, ids.study); !st) return st.error();
+  if (auto st = read(names->session, ids.session); !st) return st.error();
+  return ids;
+}
+
+std::string url_encode(std::string_view s) {
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  std::string out;
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if ((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-' ||
+        c == '_' || c == '.' || c == '~') {
+      out.push_back(c);
+    } else {
+      out.push_back('%');
+      out.push_back(kHex[u >> 4]);
+      out.push_back(kHex[u & 15]);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+// The study's completion redirect with {code}, {pid}, {study_id} and
+// {session_id} (the platform's ids) filled in, URL-encoded; nullopt when
+// the study has none.
+std::optional<std::string> completion_redirect_for(storage::Store& db, const storage::Study& study,
+                                                   std::int64_t user_id, const std::string& code) {
+  if (study.completion_redirect.empty() || code.empty()) return std::nullopt;
+  std::optional<storage::StudyParticipant> p;
+  if (auto r = db.studies().get_participant(study.id, user_id); r.ok()) p = *r;
+  const std::pair<const char*, std::string> fields[] = {
+      {"{code}", code},
+      {"{pid}", p ? p->platform_pid.value_or("") : ""},
+      {"{study_id}", p ? p->platform_study_id.value_or("") : ""},
+      {"{session_id}", p ? p->platform_session_id.value_or("") : ""}};
+  std::string out = study.completion_redirect;
+  for (const auto& [key, value] : fields) {
+    const std::string enc = url_encode(value);
+    for (std::size_t at = out.find(key); at != std::string::npos;
+         at = out.find(key, at + enc.size()))
+      out.replace(at, std::string_view(key).size(), enc);
+  }
+  return out;
+}
+
+namespace {
+
+// Signs `user_id` in (a new login session and its cookie) and sends the
+// browser to the study's participant page (303) or, for the JSON route,
+// answers 201 with the CSRF token.
+HttpResponse sign_in_participant(RequestContext& ctx, const storage::User& u, std::int64_t study_id,
+                                 bool redirect) {
   auto& db = ctx.db();
   const std::int64_t now = ctx.now_ms();
-  const std::string hash = token_digest(token);
-  // re-opening a used link in the browser that claimed it: back to the
-  // participant page, which resumes the session or shows its end page
-  if (redirect && ctx.who) {
-    if (auto study_id = link_owned_by(db, hash, ctx.who->user.id))
-      return see_other_participant_page(*study_id);
-  }
-  auto link = db.schedule().claim_link(hash, std::nullopt, now);
-  if (!link) {
-    if (link.error().code == "not_found") {
-      if (redirect)
-        return html_message_page(
-            404, "This link does not work", "This participant link is unknown or has expired.",
-            "Check that you opened the whole link (copy it again from the message you were sent). "
-            "If it still does not work, contact the researcher who sent it to you.");
-      return error_reply(404, "not_found", "participant link unknown or expired", "token");
-    }
-    if (link.error().code == "conflict") {
-      if (redirect)
-        return html_message_page(
-            409, "This link was already used",
-            "Each participant link works once, in the browser where it was first opened, and "
-            "this one has been opened before.",
-            "If you opened it earlier, open it again in that same browser (and the same "
-            "profile, not a private window): it takes you back to your session or to your "
-            "completion code. Otherwise, contact the researcher who sent it to you for a new "
-            "link.");
-      return error_reply(409, "conflict", "participant link was already used", "token");
-    }
-    return error_reply(link.error());
-  }
-  TRY_ASSIGN(study, db.studies().get_study(link->study_id));
-  if (!study.anonymous_allowed || study.status != storage::StudyStatus::active) {
-    if (redirect)
-      return html_message_page(409, "This study is not open",
-                               "The study this link belongs to is not taking participants now.",
-                               "Please contact the researcher who sent you the link.");
-    return error_reply(409, "conflict", "study is not open to anonymous participants", "token");
-  }
-  storage::NewUser nu;
-  nu.username = "anon-" + random_code(12);
-  nu.role = Role::participant;
-  nu.anonymous = true;
-  nu.created_at_ms = now;
-  TRY_ASSIGN(u, db.users().create(nu));
-  TRY_STATUS(db.schedule().set_link_user(link->id, u.id));
-  TRY_ASSIGN(asg, db.studies().assign_condition_balanced(study.id, u.id, now));
-  (void)asg;
-
   const std::string session_token = random_token(32);
   const std::string csrf = csrf_token_for(session_token);
   storage::AuthSession s;
@@ -931,17 +1086,359 @@ HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& toke
   TRY_STATUS(db.auth().create_session(s));
   HttpResponse res;
   if (redirect) {
-    res = see_other_participant_page(study.id);
+    res = see_other_participant_page(study_id);
   } else {
     res = json_reply(201, {{"user", user_json(u)},
                            {"csrf_token", csrf},
-                           {"study_id", study.id},
+                           {"study_id", study_id},
                            {"expires_at_ms", s.expires_at_ms}});
   }
   res.headers.emplace_back(
       "Set-Cookie",
       ctx.app.session_cookie(session_token, ctx.app.config.session_ttl_s, ctx.req.tls));
   return res;
+}
+
+HttpResponse mturk_preview_page(const storage::Study& study) {
+  return html_message_page(
+      200, "Preview: " + study.name,
+      study.description.empty()
+          ? "In this task you drive a simulated robot in your browser and pick up objects."
+          : study.description,
+      "This is a preview. Accept the HIT to start the task; the robot lab opens then.");
+}
+
+HttpResponse bad_platform_param(const Error& e, bool redirect) {
+  if (!redirect) return error_reply(e);
+  return html_message_page(400, "This link is damaged",
+                           "The link's parameter " + e.field +
+                               " is not a valid id (letters, digits and . _ ~ : @ - only, "
+                               "at most " +
+                               std::to_string(storage::kMaxPlatformId) + " characters).",
+                           "Open the study again from the site where you found it. If that "
+                           "does not help, contact the researcher.");
+}
+
+// A platform id that already has a participant in the study, per the
+// study's repeat rule: the browser that owns it goes back to its page; else
+// resume signs this browser in as that participant (their session or end
+// page with the completion code), refuse answers a readable refusal, allow
+// resumes an unfinished participation or starts a new one (the caller
+// does that when this returns nullopt).
+std::optional<HttpResponse> returning_participant(RequestContext& ctx, const storage::Study& study,
+                                                  const storage::StudyParticipant& prev,
+                                                  bool redirect) {
+  auto& db = ctx.db();
+  if (ctx.who && ctx.who->user.id == prev.user_id) {
+    if (redirect) return see_other_participant_page(study.id);
+    return error_reply(409, "conflict", "you are already signed in to this study", "token");
+  }
+  const auto resume = [&]() -> HttpResponse {
+    auto u = db.users().get(prev.user_id);
+    if (!u) return error_reply(u.error());
+    return sign_in_participant(ctx, *u, study.id, redirect);
+  };
+  switch (study.repeat_rule) {
+    case storage::RepeatRule::resume:
+      return resume();
+    case storage::RepeatRule::refuse:
+      if (!redirect)
+        return error_reply(409, "already_participated",
+                           "this platform id has already taken part in the study", "platform_pid");
+      return html_message_page(
+          409, "You have already taken part",
+          "Your " + platform_name(study.platform) + " ID " + prev.platform_pid.value_or("") +
+              " has already started this study, and each participant takes part once.",
+          "If your session was interrupted, open the study again in the same browser where you "
+          "started it: it takes you back to your session or to your completion code. Otherwise, "
+          "please return the study on " +
+              platform_name(study.platform) + ".");
+    case storage::RepeatRule::allow: {
+      // a participation not finished yet is resumed, never doubled
+      auto done = db.sessions().count_by_user_in_study(prev.user_id, study.id);
+      if (!done || *done == 0 || active_session(db, prev.user_id, study.id)) return resume();
+      return std::nullopt;
+    }
+  }
+  return resume();
+}
+
+// Creates the anonymous participant of a platform id (or of a one-time
+// link without ids): the user, its participant record (`attempt`, 0 = next
+// free attempt), the link's claim and the balanced condition, in one
+// transaction. `link_id` is an already claimed link of the same transaction.
+Result<storage::User> create_participant(RequestContext& ctx, const storage::Study& study,
+                                         const PlatformIds& ids, std::int64_t attempt,
+                                         std::optional<std::int64_t> link_id) {
+  auto& db = ctx.db();
+  const std::int64_t now = ctx.now_ms();
+  storage::NewUser nu;
+  nu.username = "anon-" + random_code(12);
+  nu.role = Role::participant;
+  nu.anonymous = true;
+  nu.created_at_ms = now;
+  auto u = db.users().create(nu);
+  if (!u) return u.error();
+  if (link_id)
+    if (auto st = db.schedule().set_link_user(*link_id, u->id); !st) return st.error();
+  storage::StudyParticipant p;
+  p.study_id = study.id;
+  p.user_id = u->id;
+  p.platform = ids.pid ? study.platform : storage::CrowdPlatform::none;
+  p.platform_pid = ids.pid;
+  p.platform_study_id = ids.study;
+  p.platform_session_id = ids.session;
+  p.attempt = ids.pid ? attempt : 1;
+  p.created_at_ms = now;
+  if (auto r = db.studies().add_participant(p); !r) {
+    if (r.error().code == "conflict")
+      return make_error("pid_taken", "this platform id joined the study at the same moment",
+                        "platform_pid");
+    return r.error();
+  }
+  if (auto a = db.studies().assign_condition_balanced(study.id, u->id, now); !a) return a.error();
+  return u;
+}
+
+HttpResponse study_not_open(bool redirect, const std::string& what) {
+  if (redirect)
+    return html_message_page(409, "This study is not open",
+                             "The study this link belongs to is not taking participants now.",
+                             "Please contact the researcher who sent you the link.");
+  return error_reply(409, "conflict", what, "token");
+}
+
+// Claims a link (atomic, single use), creates the anonymous participant and
+// signs them in. On success returns the reply with the session cookie. A
+// platform id the study already knows is handled by the repeat rule without
+// using up the link; an MTurk preview shows the preview page.
+HttpResponse claim_link_and_sign_in(RequestContext& ctx, const std::string& token, bool redirect) {
+  if (token.empty() || token.size() > 128)
+    return error_reply(404, "not_found", "participant link unknown or expired", "token");
+  auto& db = ctx.db();
+  const std::string hash = token_digest(token);
+  const std::int64_t now = ctx.now_ms();
+  // re-opening a used link in the browser that claimed it: back to the
+  // participant page, which resumes the session or shows its end page
+  if (redirect && ctx.who) {
+    if (auto study_id = link_owned_by(db, hash, ctx.who->user.id))
+      return see_other_participant_page(*study_id);
+  }
+  // a platform id under the allow rule whose participation is over takes
+  // its next attempt; a concurrent first visit of the same id (pid_taken)
+  // is seen as returning on the next round
+  bool new_attempt = false;
+  for (int round = 0; round < 3; ++round) {
+    storage::Study study;
+    std::optional<storage::StudyParticipant> returning;
+    storage::User user;
+    bool preview = false;
+    // the claim is rolled back when the link turns out not to be needed (a
+    // returning platform id, a preview, bad parameters)
+    auto st = db.transaction([&]() -> Status {
+      auto link = db.schedule().claim_link(hash, std::nullopt, now);
+      if (!link) return link.error();
+      auto s = db.studies().get_study(link->study_id);
+      if (!s) return s.error();
+      study = *s;
+      if (!study.anonymous_allowed || study.status != storage::StudyStatus::active)
+        return make_error("study_closed", "study is not open to anonymous participants", "token");
+      auto ids = read_platform_ids(ctx.req, study.platform);
+      if (!ids) return ids.error();
+      if (ids->mturk_preview) {
+        preview = true;
+        return make_error("preview", "MTurk preview");
+      }
+      if (ids->pid && !new_attempt) {
+        if (auto prev = db.studies().find_platform_participant(study.id, *ids->pid); prev.ok()) {
+          returning = *prev;
+          return make_error("returning", "platform id already in the study");
+        }
+      }
+      auto u = create_participant(ctx, study, *ids, new_attempt ? 0 : 1, link->id);
+      if (!u) return u.error();
+      user = *u;
+      return ok_status();
+    });
+    if (st) return sign_in_participant(ctx, user, study.id, redirect);
+    const Error& e = st.error();
+    if (preview) return mturk_preview_page(study);
+    if (returning) {
+      if (auto r = returning_participant(ctx, study, *returning, redirect)) return *r;
+      new_attempt = true;
+      continue;
+    }
+    if (e.code == "pid_taken") continue;
+    if (e.code == "study_closed") return study_not_open(redirect, e.message);
+    if (e.code == "invalid_argument") return bad_platform_param(e, redirect);
+    if (e.code == "not_found") {
+      if (redirect)
+        return html_message_page(
+            404, "This link does not work", "This participant link is unknown or has expired.",
+            "Check that you opened the whole link (copy it again from the message you were "
+            "sent). If it still does not work, contact the researcher who sent it to you.");
+      return error_reply(404, "not_found", "participant link unknown or expired", "token");
+    }
+    if (e.code == "conflict") {
+      if (redirect)
+        return html_message_page(
+            409, "This link was already used",
+            "Each participant link works once, in the browser where it was first opened, and "
+            "this one has been opened before.",
+            "If you opened it earlier, open it again in that same browser (and the same "
+            "profile, not a private window): it takes you back to your session or to your "
+            "completion code. Otherwise, contact the researcher who sent it to you for a new "
+            "link.");
+      return error_reply(409, "conflict", "participant link was already used", "token");
+    }
+    return error_reply(e);
+  }
+  return error_reply(503, "busy", "participants with this platform id joined at the same moment",
+                     "platform_pid");
+}
+
+// The study's open link /s/<token>: a participant per platform id (which
+// the link must carry), through the same repeat rule; they then enter like
+// every link participant (slot or walk-in queue, one environment each).
+HttpResponse open_study_link(RequestContext& ctx) {
+  const std::string& token = ctx.params.at("token");
+  auto& db = ctx.db();
+  auto found = db.studies().find_study_by_open_token(token);
+  if (!found) {
+    if (found.error().code != "not_found") return error_reply(found.error());
+    return html_message_page(
+        404, "This link does not work", "This study link is unknown or no longer open.",
+        "Check that you opened the whole link. If it still does not work, contact the researcher.");
+  }
+  const storage::Study study = *found;
+  if (!study.anonymous_allowed || study.status != storage::StudyStatus::active ||
+      study.platform == storage::CrowdPlatform::none)
+    return study_not_open(true, "study is not open");
+  auto ids = read_platform_ids(ctx.req, study.platform);
+  if (!ids) return bad_platform_param(ids.error(), true);
+  if (ids->mturk_preview) return mturk_preview_page(study);
+  if (!ids->pid) {
+    const auto names = platform_params(study.platform);
+    return html_message_page(400, "Your participant ID is missing",
+                             "This study link needs your " + platform_name(study.platform) +
+                                 " ID (the link parameter " + names->pid +
+                                 "), and it is not in "
+                                 "the link you opened.",
+                             "Open the study from " + platform_name(study.platform) +
+                                 " again: the site adds your ID to the link. If it still "
+                                 "does not work, contact the researcher.");
+  }
+  bool new_attempt = false;
+  for (int round = 0; round < 3; ++round) {
+    if (!new_attempt) {
+      if (auto prev = db.studies().find_platform_participant(study.id, *ids->pid); prev.ok()) {
+        if (auto r = returning_participant(ctx, study, *prev, true)) return *r;
+        new_attempt = true;
+      } else if (prev.error().code != "not_found") {
+        return error_reply(prev.error());
+      }
+    }
+    storage::User user;
+    auto st = db.transaction([&]() -> Status {
+      auto u = create_participant(ctx, study, *ids, new_attempt ? 0 : 1, std::nullopt);
+      if (!u) return u.error();
+      user = *u;
+      return ok_status();
+    });
+    if (st) return sign_in_participant(ctx, user, study.id, true);
+    if (st.error().code != "pid_taken") return error_reply(st.error());
+    new_attempt = false;  // someone else created it meanwhile: returning now
+  }
+  return error_reply(503, "busy", "participants with this platform id joined at the same moment",
+                     "platform_pid");
+}
+
+// Creates (or replaces) the study's open link token; DELETE removes it.
+HttpResponse create_open_link(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {}));
+  (void)b;
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  if (!study.anonymous_allowed)
+    return error_reply(409, "conflict", "study does not allow anonymous participants",
+                       "anonymous_allowed");
+  if (study.platform == storage::CrowdPlatform::none)
+    return error_reply(409, "conflict",
+                       "set the study's crowd platform first (the open link reads its ids)",
+                       "platform");
+  study.open_token = random_token(24);
+  TRY_STATUS(db.studies().update_study(study));
+  return json_reply(201, {{"open_path", "/s/" + *study.open_token}});
+}
+
+HttpResponse delete_open_link(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(id));
+  study.open_token.reset();
+  TRY_STATUS(db.studies().update_study(study));
+  HttpResponse r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
+// The participant records of a study (platform ids, consent), for the
+// researcher pages.
+HttpResponse list_study_participants(RequestContext& ctx) {
+  TRY_ASSIGN(id, ctx.id("id"));
+  TRY_ASSIGN(study, ctx.db().studies().get_study(id));
+  TRY_ASSIGN(list, ctx.db().studies().list_participants(study.id));
+  json arr = json::array();
+  for (const auto& p : list) arr.push_back(participant_json(p));
+  return json_reply(200, {{"participants", arr}});
+}
+
+// ---- screening: consent and the browser's throughput probe ----------------------
+
+HttpResponse record_consent(RequestContext& ctx) {
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"study_id", "accept"}));
+  TRY_ASSIGN(sid, b.integer("study_id", 1, std::numeric_limits<std::int64_t>::max(), true));
+  TRY_ASSIGN(accept, b.boolean("accept", true));
+  auto& db = ctx.db();
+  TRY_ASSIGN(study, db.studies().get_study(*sid));
+  const std::int64_t uid = ctx.who->user.id;
+  const auto want = *accept ? storage::ConsentState::accepted : storage::ConsentState::declined;
+  if (auto p = db.studies().get_participant(study.id, uid); p.ok()) {
+    if (p->consent == want) return json_reply(200, {{"consent", std::string(to_string(want))}});
+    if (p->consent != storage::ConsentState::pending)
+      return error_reply(
+          409, "conflict",
+          "you already " + std::string(to_string(p->consent)) + " the consent of this study",
+          "accept");
+  } else if (p.error().code != "not_found") {
+    return error_reply(p.error());
+  }
+  if (active_session(db, uid, study.id))
+    return error_reply(409, "conflict", "your session has already started", "accept");
+  TRY_STATUS(db.studies().set_consent(study.id, uid, want, ctx.now_ms()));
+  return json_reply(200, {{"consent", std::string(to_string(want))}});
+}
+
+// GET /api/probe?bytes=N: N (1..kMaxProbeBytes) incompressible bytes the
+// participant page times to estimate its throughput.
+constexpr std::int64_t kMaxProbeBytes = 1 << 20;
+
+HttpResponse throughput_probe(RequestContext& ctx) {
+  TRY_ASSIGN(n, query_int(ctx.req, "bytes", 256 * 1024, 1, kMaxProbeBytes));
+  HttpResponse r;
+  r.content_type = "application/octet-stream";
+  r.body.resize(static_cast<std::size_t>(n));
+  std::uint64_t x = 0x9E3779B97F4A7C15ULL ^ static_cast<std::uint64_t>(ctx.now_ms());
+  for (auto& c : r.body) {  // xorshift64: not compressible by a proxy
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+    c = static_cast<char>(x & 0xff);
+  }
+  r.set_header("Cache-Control", "no-store");
+  return r;
 }
 
 HttpResponse open_link(RequestContext& ctx) {
@@ -1176,6 +1673,19 @@ void register_study_routes(App::Impl& app) {
   r.add("GET", "/api/studies/{id}/links", A::researcher, "participant links and their use",
         list_links);
   r.add("GET", "/p/{token}", A::public_, "open a one-time participant link (redirects)", open_link);
+  r.add("GET", "/s/{token}", A::public_,
+        "open a study's open link with the platform's ids (redirects)", open_study_link);
+  r.add("POST", "/api/studies/{id}/open-link", A::researcher,
+        "create or replace the study's open link", create_open_link);
+  r.add("DELETE", "/api/studies/{id}/open-link", A::researcher, "close the study's open link",
+        delete_open_link);
+  r.add("GET", "/api/studies/{id}/participants", A::researcher,
+        "participant records: crowd platform ids and consent", list_study_participants);
+  r.add("POST", "/api/me/consent", A::participant, "accept or decline the study's consent",
+        record_consent);
+  r.add("GET", "/api/probe", A::authenticated,
+        "bytes for the browser check's throughput probe (?bytes=, at most 1 MiB)",
+        throughput_probe);
   r.add("POST", "/api/participant/enter", A::public_, "claim a one-time participant link (JSON)",
         enter_with_token);
   r.add("GET", "/api/studies/{id}/export", A::researcher, "the whole study as .tar.gz",

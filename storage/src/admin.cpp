@@ -24,7 +24,7 @@ std::string sqlite_path(const std::string& location) {
 // Tables with an identity id (the rest are keyed by a token or a parent).
 bool has_id(const std::string& t) {
   return t != "auth_sessions" && t != "password_resets" && t != "condition_assignments" &&
-         t != "demonstration_ground_truth";
+         t != "study_participants" && t != "demonstration_ground_truth";
 }
 
 Result<std::vector<TableCount>> sqlite_counts(detail::Db& db) {
@@ -127,6 +127,7 @@ const std::vector<std::string>& lab_tables() {
       "slots",
       "appointments",
       "participant_links",
+      "study_participants",
       "queue_entries",
       "participant_sessions",
       "events",

@@ -134,6 +134,28 @@ Status export_demonstration(Store& store, std::int64_t id, const std::filesystem
   return ok_status();
 }
 
+// The participant records of a study by user id (platform ids, consent).
+Result<std::map<std::int64_t, StudyParticipant>> participants_by_user(Store& store,
+                                                                      std::int64_t study_id) {
+  auto list = store.studies().list_participants(study_id);
+  if (!list.ok()) return list.error();
+  std::map<std::int64_t, StudyParticipant> out;
+  for (auto& p : *list) out.emplace(p.user_id, std::move(p));
+  return out;
+}
+
+// The platform columns of one user: platform, platform_pid,
+// platform_study_id, platform_session_id (empty when the user has none).
+std::string platform_columns(const std::map<std::int64_t, StudyParticipant>& by_user,
+                             std::int64_t user_id) {
+  auto it = by_user.find(user_id);
+  if (it == by_user.end()) return ",,,";
+  const StudyParticipant& p = it->second;
+  return std::string(to_string(p.platform)) + ',' + csv_field(p.platform_pid.value_or("")) + ',' +
+         csv_field(p.platform_study_id.value_or("")) + ',' +
+         csv_field(p.platform_session_id.value_or(""));
+}
+
 Status export_events_csv(Store& store, std::int64_t study_id, std::ostream& out) {
   Result<Study> study = store.studies().get_study(study_id);
   if (!study.ok()) return study.error();
@@ -141,7 +163,9 @@ Status export_events_csv(Store& store, std::int64_t study_id, std::ostream& out)
   if (!sessions.ok()) return sessions.error();
   std::map<std::int64_t, const ParticipantSession*> by_id;
   for (const auto& s : *sessions) by_id[s.id] = &s;
-  out << "event_id,session_id,user_id,condition_id,time_ms,type,payload_json" << kCrlf;
+  auto people = participants_by_user(store, study_id);
+  if (!people.ok()) return people.error();
+  out << "event_id,session_id,user_id,condition_id,time_ms,type,payload_json,platform_pid" << kCrlf;
   std::int64_t after = 0;
   for (;;) {
     auto page = store.events().list_study(study_id, after, 5000);
@@ -152,7 +176,12 @@ Status export_events_csv(Store& store, std::int64_t study_id, std::ostream& out)
       const ParticipantSession* s = e.session_id ? by_id[*e.session_id] : nullptr;
       out << e.id << ',' << opt_str(e.session_id) << ',' << (s ? std::to_string(s->user_id) : "")
           << ',' << (s ? std::to_string(s->condition_id) : "") << ',' << e.time_ms << ','
-          << csv_field(e.type) << ',' << csv_field(e.payload_json) << kCrlf;
+          << csv_field(e.type) << ',' << csv_field(e.payload_json) << ',';
+      if (s) {
+        auto p = people->find(s->user_id);
+        if (p != people->end()) out << csv_field(p->second.platform_pid.value_or(""));
+      }
+      out << kCrlf;
     }
   }
   out.flush();
@@ -169,6 +198,8 @@ Status export_participant_metrics_csv(Store& store, std::int64_t study_id, std::
   for (const auto& c : *conditions) cond[c.id] = c;
   auto sessions = all_sessions(store, study_id);
   if (!sessions.ok()) return sessions.error();
+  auto people = participants_by_user(store, study_id);
+  if (!people.ok()) return people.error();
 
   struct Row {
     std::int64_t condition_id = 0;
@@ -193,7 +224,8 @@ Status export_participant_metrics_csv(Store& store, std::int64_t study_id, std::
   }
   out << "user_id,username,condition_id,condition_name,feedback_level,sessions,"
          "successful_pickups,failed_pickups,successful_placements,failed_placements,"
-         "correct_placement_rate,best_score"
+         "correct_placement_rate,best_score,platform,platform_pid,platform_study_id,"
+         "platform_session_id,consent"
       << kCrlf;
   for (const auto& [user_id, r] : rows) {
     Result<User> u = store.users().get(user_id);
@@ -211,7 +243,10 @@ Status export_participant_metrics_csv(Store& store, std::int64_t study_id, std::
         << csv_field(c != cond.end() ? c->second.name : "") << ','
         << (c != cond.end() ? to_string(c->second.feedback) : "") << ',' << r.sessions << ','
         << r.m.successful_pickups << ',' << r.m.failed_pickups << ',' << r.m.successful_placements
-        << ',' << r.m.failed_placements << ',' << rate << ',' << r.best << kCrlf;
+        << ',' << r.m.failed_placements << ',' << rate << ',' << r.best << ','
+        << platform_columns(*people, user_id) << ',';
+    if (auto p = people->find(user_id); p != people->end()) out << to_string(p->second.consent);
+    out << kCrlf;
   }
   out.flush();
   if (!out) return make_error("io_error", "writing the metrics CSV failed");
@@ -244,6 +279,11 @@ Status export_study_archive(Store& store, std::int64_t study_id, std::ostream& o
              {"anonymous_allowed", study->anonymous_allowed},
              {"status", std::string(to_string(study->status))},
              {"created_at_ms", study->created_at_ms},
+             {"platform", std::string(to_string(study->platform))},
+             {"completion_redirect", study->completion_redirect},
+             {"repeat_rule", std::string(to_string(study->repeat_rule))},
+             {"consent_text", study->consent_text},
+             {"open_link", study->open_token.has_value()},
              {"sessions", sessions->size()}};
   json cj = json::array();
   std::ostringstream conds;
@@ -260,20 +300,35 @@ Status export_study_archive(Store& store, std::int64_t study_id, std::ostream& o
   GL_TRY_EXPORT(tar.add_file(root + "study.json", sj.dump(2), now_s));
   GL_TRY_EXPORT(tar.add_file(root + "conditions.csv", conds.str(), now_s));
 
+  auto people = participants_by_user(store, study_id);
+  if (!people.ok()) return people.error();
   std::ostringstream sess;
   sess << "session_id,user_id,condition_id,environment_id,slot_id,started_at_ms,ended_at_ms,"
           "status,score,successful_pickups,failed_pickups,successful_placements,"
-          "failed_placements,completion_code"
+          "failed_placements,completion_code,platform,platform_pid,platform_study_id,"
+          "platform_session_id"
        << kCrlf;
   for (const auto& s : *sessions) {
     sess << s.id << ',' << s.user_id << ',' << s.condition_id << ',' << s.environment_id << ','
          << opt_str(s.slot_id) << ',' << s.started_at_ms << ',' << opt_str(s.ended_at_ms) << ','
          << to_string(s.status) << ',' << s.score << ',' << s.measures.successful_pickups << ','
          << s.measures.failed_pickups << ',' << s.measures.successful_placements << ','
-         << s.measures.failed_placements << ',' << csv_field(s.completion_code.value_or(""))
-         << kCrlf;
+         << s.measures.failed_placements << ',' << csv_field(s.completion_code.value_or("")) << ','
+         << platform_columns(*people, s.user_id) << kCrlf;
   }
   GL_TRY_EXPORT(tar.add_file(root + "sessions.csv", sess.str(), now_s));
+
+  // participants.csv: every participant record, also those without a
+  // session (declined consent, still waiting)
+  std::ostringstream parts;
+  parts << "user_id,platform,platform_pid,platform_study_id,platform_session_id,attempt,consent,"
+           "consent_at_ms,created_at_ms"
+        << kCrlf;
+  for (const auto& [uid, p] : *people)
+    parts << uid << ',' << platform_columns(*people, uid) << ',' << p.attempt << ','
+          << to_string(p.consent) << ',' << opt_str(p.consent_at_ms) << ',' << p.created_at_ms
+          << kCrlf;
+  GL_TRY_EXPORT(tar.add_file(root + "participants.csv", parts.str(), now_s));
 
   std::ostringstream events;
   GL_TRY_EXPORT(export_events_csv(store, study_id, events));

@@ -266,6 +266,35 @@ ALTER TABLE merge_pairs ADD COLUMN b_to_a_qy DOUBLE PRECISION;
 ALTER TABLE merge_pairs ADD COLUMN b_to_a_qz DOUBLE PRECISION;
 )SQL";
 
+// v6: crowd platforms and screening: per-study platform settings, the open
+// link token, and a participant record per (study, user) with the platform
+// ids and the consent decision.
+constexpr const char* kV6 = R"SQL(
+ALTER TABLE studies ADD COLUMN platform TEXT NOT NULL DEFAULT 'none'
+  CHECK (platform IN ('none','prolific','mturk','generic'));
+ALTER TABLE studies ADD COLUMN completion_redirect TEXT NOT NULL DEFAULT '';
+ALTER TABLE studies ADD COLUMN repeat_rule TEXT NOT NULL DEFAULT 'resume'
+  CHECK (repeat_rule IN ('resume','refuse','allow'));
+ALTER TABLE studies ADD COLUMN consent_text TEXT NOT NULL DEFAULT '';
+ALTER TABLE studies ADD COLUMN open_token TEXT;
+CREATE UNIQUE INDEX studies_open_token ON studies(open_token);
+
+CREATE TABLE study_participants(
+  study_id BIGINT NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+  user_id BIGINT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+  platform TEXT NOT NULL CHECK (platform IN ('none','prolific','mturk','generic')),
+  platform_pid TEXT,
+  platform_study_id TEXT,
+  platform_session_id TEXT,
+  attempt BIGINT NOT NULL DEFAULT 1 CHECK (attempt >= 1),
+  consent TEXT NOT NULL DEFAULT 'pending' CHECK (consent IN ('pending','accepted','declined')),
+  consent_at_ms BIGINT,
+  created_at_ms BIGINT NOT NULL,
+  PRIMARY KEY (study_id, user_id));
+CREATE UNIQUE INDEX study_participants_pid ON study_participants(study_id, platform_pid, attempt);
+CREATE INDEX study_participants_user ON study_participants(user_id);
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -279,6 +308,7 @@ constexpr Migration kMigrations[] = {
     {3, "object models, grasps, merge pairs, learning runs", kV3},
     {4, "index sessions by study and id", kV4},
     {5, "merge pairs keep the registration's transform", kV5},
+    {6, "crowd platforms, open links, participant records with consent", kV6},
 };
 
 std::int64_t now_ms() {

@@ -34,6 +34,10 @@ constexpr std::array<std::string_view, 2> kCloudKinds = {"demonstration", "model
 constexpr std::array<std::string_view, 5> kRunStatus = {"queued", "running", "succeeded", "failed",
                                                         "cancelled"};
 
+constexpr std::array<std::string_view, 4> kPlatforms = {"none", "prolific", "mturk", "generic"};
+constexpr std::array<std::string_view, 3> kRepeatRules = {"resume", "refuse", "allow"};
+constexpr std::array<std::string_view, 3> kConsent = {"pending", "accepted", "declined"};
+
 constexpr std::size_t kPressureHeader = 12;
 
 }  // namespace
@@ -98,6 +102,63 @@ Result<CloudKind> parse_cloud_kind(std::string_view s, std::string_view f) {
 }
 Result<RunStatus> parse_run_status(std::string_view s, std::string_view f) {
   return parse_token<RunStatus>(s, f, kRunStatus);
+}
+std::string_view to_string(CrowdPlatform v) {
+  return kPlatforms[static_cast<std::size_t>(v)];
+}
+std::string_view to_string(RepeatRule v) {
+  return kRepeatRules[static_cast<std::size_t>(v)];
+}
+std::string_view to_string(ConsentState v) {
+  return kConsent[static_cast<std::size_t>(v)];
+}
+Result<CrowdPlatform> parse_crowd_platform(std::string_view s, std::string_view f) {
+  return parse_token<CrowdPlatform>(s, f, kPlatforms);
+}
+Result<RepeatRule> parse_repeat_rule(std::string_view s, std::string_view f) {
+  return parse_token<RepeatRule>(s, f, kRepeatRules);
+}
+Result<ConsentState> parse_consent_state(std::string_view s, std::string_view f) {
+  return parse_token<ConsentState>(s, f, kConsent);
+}
+
+Status check_platform_id(std::string_view field, std::string_view s) {
+  if (s.empty() || s.size() > kMaxPlatformId)
+    return make_error("invalid_argument",
+                      std::string(field) + " must be 1.." + std::to_string(kMaxPlatformId) +
+                          " characters (got " + std::to_string(s.size()) + ")",
+                      std::string(field));
+  for (char c : s) {
+    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '~' || c == ':' || c == '@' || c == '-';
+    if (!ok)
+      return make_error(
+          "invalid_argument",
+          std::string(field) + " may hold only letters, digits and . _ ~ : @ - (a platform id)",
+          std::string(field));
+  }
+  return ok_status();
+}
+
+Status check_redirect_url(std::string_view field, std::string_view s) {
+  if (s.empty()) return ok_status();
+  if (s.size() > kMaxRedirectUrl)
+    return make_error("invalid_argument",
+                      std::string(field) + " is longer than " + std::to_string(kMaxRedirectUrl),
+                      std::string(field));
+  if (!(s.starts_with("https://") || s.starts_with("http://")) || s.size() < 10)
+    return make_error("invalid_argument",
+                      std::string(field) + " must be an http:// or https:// URL",
+                      std::string(field));
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u <= 0x20 || u >= 0x7f || c == '"' || c == '\'' || c == '<' || c == '>' || c == '\\')
+      return make_error("invalid_argument",
+                        std::string(field) +
+                            " may not hold spaces, quotes, angle brackets or non-ASCII characters",
+                        std::string(field));
+  }
+  return ok_status();
 }
 
 std::vector<std::uint8_t> encode_pressure_blob(const PressureArray& a) {

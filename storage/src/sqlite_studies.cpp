@@ -9,7 +9,8 @@ namespace {
 
 constexpr const char* kStudySelect =
     "SELECT id, name, description, start_ms, end_ms, session_length_s, repeatable, "
-    "anonymous_allowed, status, created_by, created_at_ms FROM studies";
+    "anonymous_allowed, status, created_by, created_at_ms, platform, completion_redirect, "
+    "repeat_rule, consent_text, open_token FROM studies";
 
 Result<Study> read_study(Stmt& s) {
   Study t;
@@ -26,7 +27,66 @@ Result<Study> read_study(Stmt& s) {
   t.status = *st;
   t.created_by = s.opt_i64(9);
   t.created_at_ms = s.i64(10);
+  Result<CrowdPlatform> pl = parse_crowd_platform(s.text(11));
+  if (!pl.ok()) return make_error("corrupt", "stored study platform is invalid");
+  t.platform = *pl;
+  t.completion_redirect = s.text(12);
+  Result<RepeatRule> rr = parse_repeat_rule(s.text(13));
+  if (!rr.ok()) return make_error("corrupt", "stored study repeat rule is invalid");
+  t.repeat_rule = *rr;
+  t.consent_text = s.text(14);
+  t.open_token = s.opt_text(15);
   return t;
+}
+
+// The crowd settings of a study (both create and update).
+Status check_crowd_fields(const std::string& redirect, const std::string& consent,
+                          const std::optional<std::string>& open_token) {
+  GL_TRY(check_redirect_url("completion_redirect", redirect));
+  GL_TRY(check_text("consent_text", consent, 0, kMaxDescription));
+  if (open_token) {
+    GL_TRY(check_text("open_token", *open_token, kMinOpenToken, kMaxOpenToken));
+    for (char c : *open_token)
+      if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+            c == '_' || c == '-'))
+        return make_error("invalid_argument", "open_token may hold only A-Z a-z 0-9 _ -",
+                          "open_token");
+  }
+  return ok_status();
+}
+
+constexpr const char* kParticipantSelect =
+    "SELECT study_id, user_id, platform, platform_pid, platform_study_id, platform_session_id, "
+    "attempt, consent, consent_at_ms, created_at_ms FROM study_participants";
+
+Result<StudyParticipant> read_participant(Stmt& s) {
+  StudyParticipant p;
+  p.study_id = s.i64(0);
+  p.user_id = s.i64(1);
+  Result<CrowdPlatform> pl = parse_crowd_platform(s.text(2));
+  if (!pl.ok()) return make_error("corrupt", "stored participant platform is invalid");
+  p.platform = *pl;
+  p.platform_pid = s.opt_text(3);
+  p.platform_study_id = s.opt_text(4);
+  p.platform_session_id = s.opt_text(5);
+  p.attempt = s.i64(6);
+  Result<ConsentState> c = parse_consent_state(s.text(7));
+  if (!c.ok()) return make_error("corrupt", "stored consent state is invalid");
+  p.consent = *c;
+  p.consent_at_ms = s.opt_i64(8);
+  p.created_at_ms = s.i64(9);
+  return p;
+}
+
+Status check_participant(const StudyParticipant& p) {
+  GL_TRY(check_id("study_id", p.study_id));
+  GL_TRY(check_id("user_id", p.user_id));
+  if (p.platform_pid) GL_TRY(check_platform_id("platform_pid", *p.platform_pid));
+  if (p.platform_study_id) GL_TRY(check_platform_id("platform_study_id", *p.platform_study_id));
+  if (p.platform_session_id)
+    GL_TRY(check_platform_id("platform_session_id", *p.platform_session_id));
+  GL_TRY(check_range("attempt", p.attempt, 0, 1'000'000));
+  return ok_status();
 }
 
 Status check_study_fields(const std::string& name, const std::string& description,
@@ -59,16 +119,27 @@ class SqliteStudies final : public StudyRepository {
   Result<Study> create_study(const NewStudy& n) override {
     GL_TRY(check_study_fields(n.name, n.description, n.start_ms, n.end_ms, n.session_length_s));
     GL_TRY(check_opt_id("created_by", n.created_by));
+    GL_TRY(check_crowd_fields(n.completion_redirect, n.consent_text, n.open_token));
     GL_LOCK(db_);
     return db_.write("create study", [&]() -> Result<Study> {
       GL_PREPARE(s, db_,
                  "INSERT INTO studies(name, description, start_ms, end_ms, session_length_s, "
-                 "repeatable, anonymous_allowed, status, created_by, created_at_ms) "
-                 "VALUES(?,?,?,?,?,?,?,?,?,?)");
+                 "repeatable, anonymous_allowed, status, created_by, created_at_ms, platform, "
+                 "completion_redirect, repeat_rule, consent_text, open_token) "
+                 "VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
       s.bind(1, n.name).bind(2, n.description).bind(3, n.start_ms).bind(4, n.end_ms);
       s.bind(5, n.session_length_s).bind(6, n.repeatable).bind(7, n.anonymous_allowed);
       s.bind(8, to_string(n.status)).bind(9, n.created_by).bind(10, n.created_at_ms);
-      GL_TRY(s.run("create study"));
+      s.bind(11, to_string(n.platform)).bind(12, n.completion_redirect);
+      s.bind(13, to_string(n.repeat_rule)).bind(14, n.consent_text).bind(15, n.open_token);
+      if (Status st = s.run("create study"); !st.ok()) {
+        Error e = st.error();
+        if (e.code == "conflict") {
+          e.message = "another study has this open link token";
+          e.field = "open_token";
+        }
+        return e;
+      }
       return get_locked(db_.last_insert_id());
     });
   }
@@ -76,15 +147,26 @@ class SqliteStudies final : public StudyRepository {
   Status update_study(const Study& t) override {
     GL_TRY(check_id("id", t.id));
     GL_TRY(check_study_fields(t.name, t.description, t.start_ms, t.end_ms, t.session_length_s));
+    GL_TRY(check_crowd_fields(t.completion_redirect, t.consent_text, t.open_token));
     GL_LOCK(db_);
     return db_.write("update study", [&]() -> Status {
       GL_PREPARE(s, db_,
                  "UPDATE studies SET name=?, description=?, start_ms=?, end_ms=?, "
-                 "session_length_s=?, repeatable=?, anonymous_allowed=?, status=? WHERE id=?");
+                 "session_length_s=?, repeatable=?, anonymous_allowed=?, status=?, platform=?, "
+                 "completion_redirect=?, repeat_rule=?, consent_text=?, open_token=? WHERE id=?");
       s.bind(1, t.name).bind(2, t.description).bind(3, t.start_ms).bind(4, t.end_ms);
       s.bind(5, t.session_length_s).bind(6, t.repeatable).bind(7, t.anonymous_allowed);
-      s.bind(8, to_string(t.status)).bind(9, t.id);
-      GL_TRY(s.run("update study"));
+      s.bind(8, to_string(t.status)).bind(9, to_string(t.platform));
+      s.bind(10, t.completion_redirect).bind(11, to_string(t.repeat_rule));
+      s.bind(12, t.consent_text).bind(13, t.open_token).bind(14, t.id);
+      if (Status st = s.run("update study"); !st.ok()) {
+        Error e = st.error();
+        if (e.code == "conflict") {
+          e.message = "another study has this open link token";
+          e.field = "open_token";
+        }
+        return e;
+      }
       if (db_.changes() == 0) return not_found("study " + std::to_string(t.id) + " does not exist");
       return ok_status();
     });
@@ -109,6 +191,19 @@ class SqliteStudies final : public StudyRepository {
       out.push_back(std::move(*t));
     }
     return out;
+  }
+
+  Result<Study> find_study_by_open_token(const std::string& token) override {
+    if (token.empty() || token.size() > kMaxOpenToken)
+      return not_found("no study has this open link");
+    GL_LOCK(db_);
+    static const std::string sql = std::string(kStudySelect) + " WHERE open_token = ?";
+    GL_PREPARE(s, db_, sql.c_str());
+    s.bind(1, token);
+    Result<bool> row = s.step("find study by open link");
+    if (!row.ok()) return row.error();
+    if (!*row) return not_found("no study has this open link");
+    return read_study(s);
   }
 
   Result<Condition> create_condition(const NewCondition& c) override {
@@ -239,7 +334,122 @@ class SqliteStudies final : public StudyRepository {
     return out;
   }
 
+  Result<StudyParticipant> add_participant(const StudyParticipant& p) override {
+    GL_TRY(check_participant(p));
+    GL_LOCK(db_);
+    return db_.write("add participant", [&]() -> Result<StudyParticipant> {
+      std::int64_t attempt = p.attempt;
+      if (attempt == 0) {
+        // the next attempt of this platform id, inside the write transaction
+        GL_PREPARE(n, db_,
+                   "SELECT coalesce(max(attempt), 0) FROM study_participants "
+                   "WHERE study_id = ? AND platform_pid = ?");
+        n.bind(1, p.study_id).bind(2, p.platform_pid);
+        Result<bool> row = n.step("next attempt");
+        if (!row.ok()) return row.error();
+        attempt = n.i64(0) + 1;
+      }
+      GL_PREPARE(s, db_,
+                 "INSERT INTO study_participants(study_id, user_id, platform, platform_pid, "
+                 "platform_study_id, platform_session_id, attempt, consent, consent_at_ms, "
+                 "created_at_ms) VALUES(?,?,?,?,?,?,?,?,?,?)");
+      s.bind(1, p.study_id).bind(2, p.user_id).bind(3, to_string(p.platform));
+      s.bind(4, p.platform_pid).bind(5, p.platform_study_id).bind(6, p.platform_session_id);
+      s.bind(7, attempt).bind(8, to_string(p.consent)).bind(9, p.consent_at_ms);
+      s.bind(10, p.created_at_ms);
+      if (Status st = s.run("add participant"); !st.ok()) {
+        Error e = st.error();
+        if (e.code == "conflict") {
+          e.message = "this participant or platform id already has a record in the study";
+          e.field = "platform_pid";
+        } else if (e.code == "not_found") {
+          e.message = "the study or user does not exist";
+          e.field = "study_id";
+        }
+        return e;
+      }
+      return participant_locked(p.study_id, p.user_id);
+    });
+  }
+
+  Result<StudyParticipant> get_participant(std::int64_t study_id, std::int64_t user_id) override {
+    GL_LOCK(db_);
+    return participant_locked(study_id, user_id);
+  }
+
+  Result<StudyParticipant> find_platform_participant(std::int64_t study_id,
+                                                     const std::string& platform_pid) override {
+    GL_LOCK(db_);
+    static const std::string sql = std::string(kParticipantSelect) +
+                                   " WHERE study_id = ? AND platform_pid = ? "
+                                   "ORDER BY attempt DESC LIMIT 1";
+    GL_PREPARE(s, db_, sql.c_str());
+    s.bind(1, study_id).bind(2, platform_pid);
+    Result<bool> row = s.step("find platform participant");
+    if (!row.ok()) return row.error();
+    if (!*row) return not_found("no participant with this platform id in the study");
+    return read_participant(s);
+  }
+
+  Status set_consent(std::int64_t study_id, std::int64_t user_id, ConsentState consent,
+                     std::int64_t now_ms) override {
+    GL_TRY(check_id("study_id", study_id));
+    GL_TRY(check_id("user_id", user_id));
+    GL_LOCK(db_);
+    return db_.write("record consent", [&]() -> Status {
+      GL_PREPARE(u, db_,
+                 "UPDATE study_participants SET consent = ?, consent_at_ms = ? "
+                 "WHERE study_id = ? AND user_id = ?");
+      u.bind(1, to_string(consent)).bind(2, now_ms).bind(3, study_id).bind(4, user_id);
+      GL_TRY(u.run("record consent"));
+      if (db_.changes() > 0) return ok_status();
+      GL_PREPARE(s, db_,
+                 "INSERT INTO study_participants(study_id, user_id, platform, attempt, consent, "
+                 "consent_at_ms, created_at_ms) VALUES(?,?,'none',1,?,?,?)");
+      s.bind(1, study_id).bind(2, user_id).bind(3, to_string(consent)).bind(4, now_ms);
+      s.bind(5, now_ms);
+      if (Status st = s.run("record consent"); !st.ok()) {
+        Error e = st.error();
+        if (e.code == "not_found") {
+          e.message = "the study or user does not exist";
+          e.field = "study_id";
+        }
+        return e;
+      }
+      return ok_status();
+    });
+  }
+
+  Result<std::vector<StudyParticipant>> list_participants(std::int64_t study_id) override {
+    GL_LOCK(db_);
+    static const std::string sql =
+        std::string(kParticipantSelect) + " WHERE study_id = ? ORDER BY user_id";
+    GL_PREPARE(s, db_, sql.c_str());
+    s.bind(1, study_id);
+    std::vector<StudyParticipant> out;
+    for (;;) {
+      Result<bool> row = s.step("list participants");
+      if (!row.ok()) return row.error();
+      if (!*row) break;
+      Result<StudyParticipant> p = read_participant(s);
+      if (!p.ok()) return p.error();
+      out.push_back(std::move(*p));
+    }
+    return out;
+  }
+
  private:
+  Result<StudyParticipant> participant_locked(std::int64_t study_id, std::int64_t user_id) {
+    static const std::string sql =
+        std::string(kParticipantSelect) + " WHERE study_id = ? AND user_id = ?";
+    GL_PREPARE(s, db_, sql.c_str());
+    s.bind(1, study_id).bind(2, user_id);
+    Result<bool> row = s.step("read participant");
+    if (!row.ok()) return row.error();
+    if (!*row) return not_found("user has no participant record in this study");
+    return read_participant(s);
+  }
+
   Result<Study> get_locked(std::int64_t id) {
     static const std::string sql = std::string(kStudySelect) + " WHERE id = ?";
     GL_PREPARE(s, db_, sql.c_str());

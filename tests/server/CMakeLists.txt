@@ -8,6 +8,7 @@ grasplab_add_test(server_tests
     accounts_test.cpp
     authz_matrix_test.cpp
     studies_test.cpp
+    crowd_test.cpp
     research_routes_test.cpp
     hashing_test.cpp
   LIBS grasplab_server grasplab_storage nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)

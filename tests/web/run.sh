@@ -25,7 +25,7 @@ echo "== web browser tests (artefacts in $GRASPLAB_WEB_ARTIFACTS) =="
 # one file at a time: each starts its own server and browser (2 cores);
 # a file that hangs is stopped after 7 minutes
 failed=0
-for f in tests/web/researcher.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs tests/web/journey.test.mjs; do
+for f in tests/web/researcher.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs tests/web/platforms.test.mjs tests/web/journey.test.mjs; do
   echo "-- $f"
   timeout --signal=TERM --kill-after=20 420 node --test "$f" || failed=1
 done

@@ -8,6 +8,7 @@ import { initialState, applyMessage, remainingAt, formatRemaining, instructions,
 import { ControlScene, sectionBounds, TABLE } from './lib/scene3d.js';
 import { projectRectangle, outlineInImage } from './lib/camera_overlay.js';
 import { KIND_CLOUDS } from './lib/frames.js';
+import { runScreening, showCompletionRedirect } from './lib/screening.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
@@ -241,17 +242,17 @@ async function showEnd() {
       /* the leaderboard is optional on the end page */
     }
   }
-  if (!e.completionCode) {
-    try {
-      const st = await get(`/api/me/session?study_id=${studyId}`);
-      const code = st.completion_code || st.session?.completion_code;
-      if (code) {
-        setText($('end-code'), code);
-        show($('end-code-line'), true);
-      }
-    } catch {
-      /* keep the page as it is */
+  // the code (when the live message had none) and the study's completion redirect
+  try {
+    const st = await get(`/api/me/session?study_id=${studyId}`);
+    const code = st.completion_code || st.session?.completion_code;
+    if (code && !e.completionCode) {
+      setText($('end-code'), code);
+      show($('end-code-line'), true);
     }
+    showCompletionRedirect(st.completion_redirect);
+  } catch {
+    /* keep the page as it is */
   }
 }
 
@@ -367,6 +368,7 @@ async function enter() {
     showWait('You are not signed in. Please open the link you were given again.');
     return;
   }
+  let screened = false;
   for (let i = 0; i < 720; ++i) {
     let st;
     try {
@@ -380,6 +382,11 @@ async function enter() {
       state.feedback = 'none';
       showEnd();
       return;
+    }
+    // screening once, before the session: browser check, consent (lib/screening.js)
+    if (!screened) {
+      screened = true;
+      if (!(await runScreening(studyId, st, (r) => (stats.screening = r)))) return;
     }
     if (st.state === 'wait') {
       showWait(`Your slot starts in ${formatRemaining((st.seconds_until_start ?? 0) * 1000)}. This page opens it by itself.`);

@@ -285,8 +285,8 @@ function endSessionButton(sessionId, after) {
 
 async function studyPage(id) {
   const main = currentMain;
-  const [{ study }, slots, links, sessions, assignments] = await Promise.all([
-    get(`/api/studies/${id}`), get(`/api/studies/${id}/slots`), get(`/api/studies/${id}/links`), get(`/api/studies/${id}/sessions?limit=1000`), get(`/api/studies/${id}/assignments`),
+  const [{ study }, slots, links, sessions, assignments, participants] = await Promise.all([
+    get(`/api/studies/${id}`), get(`/api/studies/${id}/slots`), get(`/api/studies/${id}/links`), get(`/api/studies/${id}/sessions?limit=1000`), get(`/api/studies/${id}/assignments`), get(`/api/studies/${id}/participants`),
   ]);
   const conditions = study.conditions || [];
   const condName = (cid) => conditions.find((c) => c.id === cid)?.name ?? cid;
@@ -356,6 +356,9 @@ async function studyPage(id) {
     }
   });
 
+  const crowd = crowdSection(study, reload);
+  const pidOf = (s) => (s.platform_pid ? `${s.platform_pid}${s.platform_session_id ? ` / ${s.platform_session_id}` : ''}` : '');
+
   // measures (paper Fig. 9)
   const m = measuresByCondition(sessions.sessions, conditions);
   const plots = h('div', { class: 'plots', id: 'measures' },
@@ -373,14 +376,66 @@ async function studyPage(id) {
     h('p', {}, h('label', {}, 'Status ', status), ` · session length ${study.session_length_s} s · anonymous links ${study.anonymous_allowed ? 'allowed' : 'off'}`),
     h('section', {}, h('h3', {}, 'Conditions'), table(['id', 'name', 'feedback', 'participants'], conditions.map((c) => h('tr', {}, h('td', {}, c.id), h('td', {}, c.name), h('td', {}, c.feedback), h('td', {}, counts[c.id] ?? 0))), { id: 'conditions' }), cform),
     h('section', {}, h('h3', {}, 'Slots'), h('div', { class: 'scroll-x' }, calendar(slots.slots)), sform),
+    crowd,
     h('section', {}, h('h3', {}, 'Participant links'), lform, newLinks,
       table(['link', 'created', 'expires', 'used', 'participant', 'completion code'], links.links.map((l) => h('tr', {}, h('td', {}, l.link_id), h('td', {}, fmtTime(l.created_at_ms)), h('td', {}, fmtTime(l.expires_at_ms)), h('td', {}, fmtTime(l.used_at_ms)), h('td', {}, l.user_id ?? ''), h('td', {}, l.completion_code ?? ''))))),
     h('section', {}, h('h3', {}, 'Participants and sessions'),
-      table(['session', 'participant', 'condition', 'started', 'status', 'score', 'pickups', 'placements ok/failed', ''], sessions.sessions.map((s) => h('tr', { 'data-session': s.id }, h('td', {}, s.id), h('td', {}, s.user_id), h('td', {}, condName(s.condition_id)), h('td', {}, fmtTime(s.started_at_ms)), h('td', {}, s.status), h('td', {}, s.score), h('td', {}, s.measures.successful_pickups), h('td', {}, `${s.measures.successful_placements}/${s.measures.failed_placements}`),
+      table(['session', 'participant', 'platform id / session', 'condition', 'started', 'status', 'score', 'pickups', 'placements ok/failed', ''], sessions.sessions.map((s) => h('tr', { 'data-session': s.id }, h('td', {}, s.id), h('td', {}, s.user_id), h('td', { class: 'platform-id' }, pidOf(s)), h('td', {}, condName(s.condition_id)), h('td', {}, fmtTime(s.started_at_ms)), h('td', {}, s.status), h('td', {}, s.score), h('td', {}, s.measures.successful_pickups), h('td', {}, `${s.measures.successful_placements}/${s.measures.failed_placements}`),
         h('td', {}, s.status === 'active' ? [h('a', { href: `#/live/${s.id}` }, 'watch'), ' · ', endSessionButton(s.id, reload), ' · '] : null, h('a', { href: `#/events/${s.id}` }, 'events'), ' · ', h('a', { href: `#/demos?session_id=${s.id}` }, 'demos')))), { id: 'sessions' })),
+    h('section', {}, h('h3', {}, 'Participant records (platform ids, consent)'),
+      table(['participant', 'platform', 'platform id', 'platform study', 'platform session', 'attempt', 'consent'], participants.participants.map((p) => h('tr', { 'data-user': p.user_id }, h('td', {}, p.user_id), h('td', {}, p.platform), h('td', {}, p.platform_pid ?? ''), h('td', {}, p.platform_study_id ?? ''), h('td', {}, p.platform_session_id ?? ''), h('td', {}, p.attempt), h('td', {}, p.consent))), { id: 'participants' })),
     h('section', {}, h('h3', {}, 'Measures per condition'), plots),
     h('section', {}, h('h3', {}, 'Exports'), exports),
   );
+}
+
+// The study's crowd platform settings, its open link and its consent text
+// (docs/web.md "Crowd platforms"). The platform adds its ids to the open
+// link: this shows the link with the platform's placeholders.
+const PLATFORM_QUERY = {
+  prolific: '?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}',
+  mturk: '', // MTurk's ExternalQuestion adds workerId, assignmentId and hitId itself
+  generic: '?pid=PARTICIPANT_ID',
+};
+function crowdSection(study, reload) {
+  const id = study.id;
+  const platform = h('select', { name: 'platform' }, ['none', 'prolific', 'mturk', 'generic'].map((p) => h('option', { value: p, selected: p === study.platform }, p)));
+  const redirect = h('input', { name: 'completion_redirect', type: 'url', maxlength: 2048, value: study.completion_redirect, placeholder: 'https://app.prolific.com/submissions/complete?cc={code}' });
+  const rule = h('select', { name: 'repeat_rule' }, [['resume', 'resume own session'], ['refuse', 'refuse'], ['allow', 'allow a new session']].map(([v, t]) => h('option', { value: v, selected: v === study.repeat_rule }, t)));
+  const consent = h('textarea', { name: 'consent_text', rows: 4, maxlength: 20000 }, study.consent_text);
+  const form = h('form', { id: 'crowd-form', class: 'stack' }, field('Platform', platform), field('Completion redirect ({code}, {pid}, {study_id}, {session_id})', redirect), field('A returning platform id', rule), field('Consent text (empty: no consent step)', consent), h('button', { type: 'submit' }, 'Save crowd settings'));
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      await patch(`/api/studies/${id}`, { platform: platform.value, completion_redirect: redirect.value, repeat_rule: rule.value, consent_text: consent.value });
+      flash('Crowd settings saved.');
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  const openUrl = study.open_path ? `${location.origin}${study.open_path}${PLATFORM_QUERY[study.platform] ?? ''}` : null;
+  const openButton = h('button', { type: 'button', id: 'create-open-link' }, study.open_path ? 'Replace the open link' : 'Create an open link');
+  openButton.addEventListener('click', async () => {
+    try {
+      await post(`/api/studies/${id}/open-link`, {});
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  const closeButton = h('button', { type: 'button', id: 'close-open-link', hidden: !study.open_path }, 'Close the open link');
+  closeButton.addEventListener('click', async () => {
+    try {
+      await del(`/api/studies/${id}/open-link`);
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  return h('section', { id: 'crowd' }, h('h3', {}, 'Crowd platform and screening'), form,
+    h('p', {}, 'Open link (one participant per platform id): ', openUrl ? h('code', { id: 'open-link', class: 'link-url' }, openUrl) : h('span', { class: 'muted' }, 'none')),
+    h('p', {}, openButton, ' ', closeButton));
 }
 
 // ---- environments -------------------------------------------------------------------------------

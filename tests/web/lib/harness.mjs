@@ -129,11 +129,12 @@ export class Api {
   }
 }
 
-export async function launchBrowser() {
+// extraArgs: more Chromium flags (e.g. --disable-webgl for the browser check's failure)
+export async function launchBrowser(extraArgs = []) {
   return chromium.launch({
     executablePath: chromiumPath,
     headless: true,
-    args: ['--no-sandbox', '--use-gl=angle', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--disable-dev-shm-usage'],
+    args: ['--no-sandbox', '--use-gl=angle', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--disable-dev-shm-usage', ...extraArgs],
     timeout: 60000,
   });
 }

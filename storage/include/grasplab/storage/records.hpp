@@ -39,6 +39,10 @@ inline constexpr std::size_t kMaxDescription = 20'000;
 inline constexpr std::size_t kMaxLayout = 4'096;  // interface layout (name or JSON)
 inline constexpr std::size_t kMaxLabel = 100;     // object labels
 inline constexpr std::size_t kMaxCompletionCode = 64;
+inline constexpr std::size_t kMaxPlatformId = 128;    // a crowd platform's id ([A-Za-z0-9._~:@-])
+inline constexpr std::size_t kMaxRedirectUrl = 2048;  // completion redirect URL template
+inline constexpr std::size_t kMinOpenToken = 16;      // study open link token ([A-Za-z0-9_-])
+inline constexpr std::size_t kMaxOpenToken = 64;
 inline constexpr std::size_t kMaxEventType = 64;
 inline constexpr std::size_t kMaxEventPayload = 64 * 1024;
 inline constexpr std::size_t kMaxJson = 1024 * 1024;            // metadata, params, metrics
@@ -69,6 +73,13 @@ enum class MergeLabel { unknown, yes, no };
 enum class LabelSource { researcher, simulation };
 enum class CloudKind { demonstration, model };
 enum class RunStatus { queued, running, succeeded, failed, cancelled };
+// The crowd platform participants of a study come from (which URL
+// parameters the participant links read; docs/api.md "Crowd platforms").
+enum class CrowdPlatform { none, prolific, mturk, generic };
+// What a returning platform participant id gets: its own session (or end
+// page) back, a refusal, or a new session of its own.
+enum class RepeatRule { resume, refuse, allow };
+enum class ConsentState { pending, accepted, declined };
 
 std::string_view to_string(Role v);
 std::string_view to_string(FeedbackLevel v);
@@ -80,6 +91,9 @@ std::string_view to_string(MergeLabel v);
 std::string_view to_string(LabelSource v);
 std::string_view to_string(CloudKind v);
 std::string_view to_string(RunStatus v);
+std::string_view to_string(CrowdPlatform v);
+std::string_view to_string(RepeatRule v);
+std::string_view to_string(ConsentState v);
 
 Result<Role> parse_role(std::string_view s, std::string_view field = "role");
 Result<FeedbackLevel> parse_feedback_level(std::string_view s,
@@ -92,6 +106,17 @@ Result<MergeLabel> parse_merge_label(std::string_view s, std::string_view field 
 Result<LabelSource> parse_label_source(std::string_view s, std::string_view field = "source");
 Result<CloudKind> parse_cloud_kind(std::string_view s, std::string_view field = "kind");
 Result<RunStatus> parse_run_status(std::string_view s, std::string_view field = "status");
+Result<CrowdPlatform> parse_crowd_platform(std::string_view s, std::string_view field = "platform");
+Result<RepeatRule> parse_repeat_rule(std::string_view s, std::string_view field = "repeat_rule");
+Result<ConsentState> parse_consent_state(std::string_view s, std::string_view field = "consent");
+
+// A crowd platform id (participant, study or session id of the platform):
+// 1..kMaxPlatformId characters of [A-Za-z0-9._~:@-]; invalid_argument
+// naming `field` otherwise.
+Status check_platform_id(std::string_view field, std::string_view s);
+// A completion redirect URL template: empty (none) or http(s)://..., at most
+// kMaxRedirectUrl, printable ASCII without spaces, quotes or angle brackets.
+Status check_redirect_url(std::string_view field, std::string_view s);
 
 // ---- accounts ------------------------------------------------------------------
 
@@ -143,6 +168,12 @@ struct NewStudy {
   bool repeatable = false;         // a participant may take part more than once
   bool anonymous_allowed = false;  // one-time links create anonymous participants
   StudyStatus status = StudyStatus::draft;
+  // crowd platform settings (docs/api.md "Crowd platforms")
+  CrowdPlatform platform = CrowdPlatform::none;
+  std::string completion_redirect{};  // 0..kMaxRedirectUrl; "" = none; {code} etc. filled in
+  RepeatRule repeat_rule = RepeatRule::resume;
+  std::string consent_text{};                // 0..kMaxDescription; "" = no consent step
+  std::optional<std::string> open_token{};   // study open link /s/<token>; unique; null = none
   std::optional<std::int64_t> created_by{};  // user id
   std::int64_t created_at_ms = 0;
 };
@@ -157,7 +188,30 @@ struct Study {
   bool repeatable = false;
   bool anonymous_allowed = false;
   StudyStatus status = StudyStatus::draft;
+  // crowd platform settings (docs/api.md "Crowd platforms")
+  CrowdPlatform platform = CrowdPlatform::none;
+  std::string completion_redirect{};  // 0..kMaxRedirectUrl; "" = none; {code} etc. filled in
+  RepeatRule repeat_rule = RepeatRule::resume;
+  std::string consent_text{};               // 0..kMaxDescription; "" = no consent step
+  std::optional<std::string> open_token{};  // study open link /s/<token>; unique; null = none
   std::optional<std::int64_t> created_by{};
+  std::int64_t created_at_ms = 0;
+};
+
+// A participant's record in one study: the crowd platform ids they came
+// with and their consent decision. One per (study, user); a platform
+// participant id has one record per attempt (attempt 1, and 2, 3... only
+// under RepeatRule::allow), unique per (study, platform_pid, attempt).
+struct StudyParticipant {
+  std::int64_t study_id = 0;
+  std::int64_t user_id = 0;
+  CrowdPlatform platform = CrowdPlatform::none;
+  std::optional<std::string> platform_pid{};         // PROLIFIC_PID / workerId / pid
+  std::optional<std::string> platform_study_id{};    // STUDY_ID / hitId
+  std::optional<std::string> platform_session_id{};  // SESSION_ID / assignmentId
+  std::int64_t attempt = 1;  // 1..; add_participant: 0 = next free attempt of platform_pid
+  ConsentState consent = ConsentState::pending;
+  std::optional<std::int64_t> consent_at_ms{};
   std::int64_t created_at_ms = 0;
 };
 

@@ -79,6 +79,8 @@ class StudyRepository {
   virtual Status update_study(const Study& s) = 0;  // all fields but id, created_*
   virtual Result<Study> get_study(std::int64_t id) = 0;
   virtual Result<std::vector<Study>> list_studies() = 0;
+  // The study whose open link token this is; not_found when none.
+  virtual Result<Study> find_study_by_open_token(const std::string& token) = 0;
 
   virtual Result<Condition> create_condition(const NewCondition& c) = 0;
   virtual Status update_condition(const Condition& c) = 0;
@@ -98,6 +100,22 @@ class StudyRepository {
   // Number of assigned participants per condition of the study (condition id order).
   virtual Result<std::vector<std::pair<std::int64_t, std::int64_t>>> assignment_counts(
       std::int64_t study_id) = 0;
+
+  // Participant records (crowd platform ids, consent). conflict when the
+  // user already has a record in the study, or the (platform_pid, attempt)
+  // is taken; attempt 0 takes the next attempt of platform_pid atomically.
+  // invalid_argument on a bad platform id (check_platform_id).
+  virtual Result<StudyParticipant> add_participant(const StudyParticipant& p) = 0;
+  virtual Result<StudyParticipant> get_participant(std::int64_t study_id, std::int64_t user_id) = 0;
+  // The latest attempt of this platform participant id; not_found when none.
+  virtual Result<StudyParticipant> find_platform_participant(std::int64_t study_id,
+                                                             const std::string& platform_pid) = 0;
+  // Records the decision (creating a platform-less record when the user has
+  // none); not_found when the study or user does not exist.
+  virtual Status set_consent(std::int64_t study_id, std::int64_t user_id, ConsentState consent,
+                             std::int64_t now_ms) = 0;
+  // By user id.
+  virtual Result<std::vector<StudyParticipant>> list_participants(std::int64_t study_id) = 0;
 };
 
 class EnvironmentRepository {
