@@ -225,7 +225,8 @@ HttpResponse App::Impl::dispatch(const HttpRequest& req) {
     return error_reply(500, "internal", "route has no access rule", "path");
 
   // the static catch-all and /healthz, /metrics need no database
-  const bool needs_db = info.pattern.rfind("/api/", 0) == 0 || info.pattern.rfind("/p/", 0) == 0;
+  const bool needs_db = info.pattern.rfind("/api/", 0) == 0 || info.pattern.rfind("/p/", 0) == 0 ||
+                        info.pattern.rfind("/s/", 0) == 0;
   std::optional<StorePool::Lease> lease;
   RequestContext ctx{req, m.params, std::nullopt, *this, nullptr};
   if (needs_db) {
@@ -295,7 +296,7 @@ HttpResponse App::handle(const HttpRequest& req) {
     res = error_reply(500, "internal", "internal error");
   }
   // never log participant link tokens
-  if (route_label == "/p/{token}") res.log_target = "/p/{token}";
+  if (route_label == "/p/{token}" || route_label == "/s/{token}") res.log_target = route_label;
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string method = req.method == "HEAD" ? "GET" : req.method;
   const std::string labels = "method=\"" + Metrics::escape_label(method) + "\",route=\"" +

@@ -142,7 +142,9 @@ TEST_F(ExportTest, EventLogCsvQuotesPerRfc4180) {
   auto rows = parse_csv(csv.str());
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_EQ(rows[0][0], "event_id");
-  ASSERT_EQ(rows[1].size(), 7u);
+  ASSERT_EQ(rows[1].size(), 8u);  // ..., payload_json, platform_pid
+  EXPECT_EQ(rows[0][7], "platform_pid");
+  EXPECT_EQ(rows[1][7], "");  // a participant without platform ids
   EXPECT_EQ(rows[1][5], "pickup_succeeded");
   EXPECT_EQ(rows[1][6], R"({"object":"bowl"})");
   EXPECT_EQ(rows[2][2], std::to_string(user2_));
@@ -160,7 +162,9 @@ TEST_F(ExportTest, ParticipantMetricsCsvHasPaperMeasures) {
   ASSERT_TRUE(export_participant_metrics_csv(*store_, f_.study_id, csv).ok());
   auto rows = parse_csv(csv.str());
   ASSERT_EQ(rows.size(), 3u);
-  ASSERT_EQ(rows[0].size(), 12u);
+  ASSERT_EQ(rows[0].size(), 17u);  // the paper's measures, then the platform columns
+  EXPECT_EQ(rows[0][13], "platform_pid");
+  EXPECT_EQ(rows[1][13], "");
   EXPECT_EQ(rows[0][10], "correct_placement_rate");
   const auto& one = rows[1];
   EXPECT_EQ(one[1], "participant_one");
@@ -185,7 +189,8 @@ TEST_F(ExportTest, StudyArchiveListsAndUnpacksWithTar) {
   const std::string listing = run("tar -tzf '" + archive.string() + "'");
   const std::string root = "study_" + std::to_string(f_.study_id) + "/";
   for (const std::string name :
-       {"study.json", "conditions.csv", "sessions.csv", "events.csv", "metrics.csv"})
+       {"study.json", "conditions.csv", "sessions.csv", "events.csv", "metrics.csv",
+        "participants.csv"})
     EXPECT_NE(listing.find(root + name), std::string::npos) << name << " missing in\n" << listing;
   const std::string d1 = root + "demonstrations/demonstration_" + std::to_string(demo_);
   EXPECT_NE(listing.find(d1 + ".pcd"), std::string::npos);
