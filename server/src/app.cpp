@@ -98,7 +98,25 @@ json study_json(const storage::Study& s) {
           {"anonymous_allowed", s.anonymous_allowed},
           {"status", std::string(storage::to_string(s.status))},
           {"created_by", opt(s.created_by)},
-          {"created_at_ms", s.created_at_ms}};
+          {"created_at_ms", s.created_at_ms},
+          {"platform", std::string(storage::to_string(s.platform))},
+          {"completion_redirect", s.completion_redirect},
+          {"repeat_rule", std::string(storage::to_string(s.repeat_rule))},
+          {"consent_text", s.consent_text},
+          {"open_path", s.open_token ? json("/s/" + *s.open_token) : json(nullptr)}};
+}
+
+json participant_json(const storage::StudyParticipant& p) {
+  return {{"study_id", p.study_id},
+          {"user_id", p.user_id},
+          {"platform", std::string(storage::to_string(p.platform))},
+          {"platform_pid", opt(p.platform_pid)},
+          {"platform_study_id", opt(p.platform_study_id)},
+          {"platform_session_id", opt(p.platform_session_id)},
+          {"attempt", p.attempt},
+          {"consent", std::string(storage::to_string(p.consent))},
+          {"consent_at_ms", opt(p.consent_at_ms)},
+          {"created_at_ms", p.created_at_ms}};
 }
 
 json condition_json(const storage::Condition& c) {
@@ -207,7 +225,8 @@ HttpResponse App::Impl::dispatch(const HttpRequest& req) {
     return error_reply(500, "internal", "route has no access rule", "path");
 
   // the static catch-all and /healthz, /metrics need no database
-  const bool needs_db = info.pattern.rfind("/api/", 0) == 0 || info.pattern.rfind("/p/", 0) == 0;
+  const bool needs_db = info.pattern.rfind("/api/", 0) == 0 || info.pattern.rfind("/p/", 0) == 0 ||
+                        info.pattern.rfind("/s/", 0) == 0;
   std::optional<StorePool::Lease> lease;
   RequestContext ctx{req, m.params, std::nullopt, *this, nullptr};
   if (needs_db) {
@@ -277,7 +296,7 @@ HttpResponse App::handle(const HttpRequest& req) {
     res = error_reply(500, "internal", "internal error");
   }
   // never log participant link tokens
-  if (route_label == "/p/{token}") res.log_target = "/p/{token}";
+  if (route_label == "/p/{token}" || route_label == "/s/{token}") res.log_target = route_label;
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string method = req.method == "HEAD" ? "GET" : req.method;
   const std::string labels = "method=\"" + Metrics::escape_label(method) + "\",route=\"" +
