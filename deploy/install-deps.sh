@@ -11,6 +11,8 @@ packages=(
   libboost1.74-dev libsqlite3-dev libpcl-dev libeigen3-dev libbullet-dev
   libosmesa6-dev libturbojpeg0-dev libassimp-dev libpng-dev libsodium-dev nlohmann-json3-dev
   libssl-dev libgtest-dev libgmock-dev zlib1g-dev libpq-dev
+  # libarchive: reading uploaded object archives (.zip, .tar.gz) with limits
+  libarchive-dev
   # PostgreSQL 15: the second storage backend; its tests start a throwaway
   # cluster with initdb/pg_ctl from /usr/lib/postgresql/15/bin
   postgresql

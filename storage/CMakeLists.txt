@@ -2,6 +2,8 @@
 # Public headers (include/grasplab/storage) show no SQLite or libpq types;
 # the SQLite backend lives in src/sqlite_*.cpp, PostgreSQL in src/pg_*.cpp.
 pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)
+# libarchive reads uploaded object archives (.zip, .tar.gz): object_archive.cpp only.
+pkg_check_modules(LIBARCHIVE REQUIRED IMPORTED_TARGET GLOBAL libarchive)
 add_library(grasplab_storage STATIC
   src/records.cpp
   src/validate.cpp
@@ -25,8 +27,10 @@ add_library(grasplab_storage STATIC
   src/db_writer.cpp
   src/export.cpp
   src/tar_gz.cpp
+  src/object_library.cpp
+  src/object_archive.cpp
 )
 target_include_directories(grasplab_storage PUBLIC include)
 target_link_libraries(grasplab_storage
   PUBLIC grasplab_core Threads::Threads
-  PRIVATE PkgConfig::SQLITE3 PkgConfig::LIBPQ PkgConfig::ZLIB nlohmann_json::nlohmann_json)
+  PRIVATE PkgConfig::SQLITE3 PkgConfig::LIBPQ PkgConfig::ZLIB PkgConfig::LIBARCHIVE nlohmann_json::nlohmann_json)

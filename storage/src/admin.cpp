@@ -24,7 +24,8 @@ std::string sqlite_path(const std::string& location) {
 // Tables with an identity id (the rest are keyed by a token or a parent).
 bool has_id(const std::string& t) {
   return t != "auth_sessions" && t != "password_resets" && t != "condition_assignments" &&
-         t != "demonstration_ground_truth";
+         t != "demonstration_ground_truth" && t != "library_object_files" &&
+         t != "library_object_previews" && t != "object_set_members";
 }
 
 Result<std::vector<TableCount>> sqlite_counts(detail::Db& db) {
@@ -136,6 +137,11 @@ const std::vector<std::string>& lab_tables() {
       "object_models",
       "model_grasps",
       "merge_pairs",
+      "library_objects",
+      "library_object_files",
+      "library_object_previews",
+      "object_sets",
+      "object_set_members",
   };
   return kTables;
 }

@@ -254,6 +254,51 @@ ALTER TABLE merge_pairs ADD COLUMN b_to_a_qy REAL;
 ALTER TABLE merge_pairs ADD COLUMN b_to_a_qz REAL;
 )SQL";
 
+// v6: the object library (researchers' own objects, immutable versions with
+// their files and preview images) and named object sets.
+constexpr const char* kV6 = R"SQL(
+CREATE TABLE library_objects(
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL,
+  version INTEGER NOT NULL CHECK (version >= 1),
+  description_file TEXT NOT NULL,
+  description_json TEXT NOT NULL,
+  extent_x REAL NOT NULL, extent_y REAL NOT NULL, extent_z REAL NOT NULL,
+  mass_kg REAL NOT NULL,
+  hull_count INTEGER NOT NULL,
+  total_bytes INTEGER NOT NULL,
+  created_by INTEGER REFERENCES users(id) ON DELETE SET NULL,
+  created_at_ms INTEGER NOT NULL,
+  UNIQUE (name, version));
+
+CREATE TABLE library_object_files(
+  object_id INTEGER NOT NULL REFERENCES library_objects(id) ON DELETE CASCADE,
+  path TEXT NOT NULL,
+  bytes BLOB NOT NULL,
+  PRIMARY KEY (object_id, path));
+
+CREATE TABLE library_object_previews(
+  object_id INTEGER NOT NULL REFERENCES library_objects(id) ON DELETE CASCADE,
+  n INTEGER NOT NULL CHECK (n >= 0),
+  png BLOB NOT NULL,
+  PRIMARY KEY (object_id, n));
+
+CREATE TABLE object_sets(
+  id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  created_by INTEGER REFERENCES users(id) ON DELETE SET NULL,
+  created_at_ms INTEGER NOT NULL);
+
+CREATE TABLE object_set_members(
+  set_id INTEGER NOT NULL REFERENCES object_sets(id) ON DELETE CASCADE,
+  position INTEGER NOT NULL CHECK (position >= 0),
+  builtin TEXT,
+  object_id INTEGER REFERENCES library_objects(id),
+  PRIMARY KEY (set_id, position),
+  CHECK ((builtin IS NULL) <> (object_id IS NULL)));
+CREATE INDEX object_set_members_object ON object_set_members(object_id);
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -266,8 +311,9 @@ constexpr Migration kMigrations[] = {
     {3, "object models, grasps, merge pairs, learning runs", kV3},
     {4, "index sessions by study and id", kV4},
     {5, "merge pairs keep the registration's transform", kV5},
+    {6, "object library and object sets", kV6},
 };
-static_assert(std::size(kMigrations) == 5, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 6, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;

@@ -151,6 +151,7 @@ class PgStore final : public Store {
     demonstrations_ = detail::pg::make_demonstration_repository(db_);
     models_ = detail::pg::make_model_repository(db_);
     runs_ = detail::pg::make_learning_run_repository(db_);
+    objects_ = detail::pg::make_object_library(db_);
     return ok_status();
   }
 
@@ -164,6 +165,7 @@ class PgStore final : public Store {
   DemonstrationRepository& demonstrations() override { return *demonstrations_; }
   ModelRepository& models() override { return *models_; }
   LearningRunRepository& runs() override { return *runs_; }
+  ObjectLibraryRepository& objects() override { return *objects_; }
 
   Status transaction(const std::function<Status()>& body) override {
     GL_LOCK(db_);
@@ -222,6 +224,7 @@ class PgStore final : public Store {
   std::unique_ptr<DemonstrationRepository> demonstrations_;
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<LearningRunRepository> runs_;
+  std::unique_ptr<ObjectLibraryRepository> objects_;
 };
 
 Status check_url(const std::string& url) {

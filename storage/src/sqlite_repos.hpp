@@ -19,6 +19,7 @@ std::unique_ptr<EventLog> make_event_log(Db& db);
 std::unique_ptr<DemonstrationRepository> make_demonstration_repository(Db& db);
 std::unique_ptr<ModelRepository> make_model_repository(Db& db);
 std::unique_ptr<LearningRunRepository> make_learning_run_repository(Db& db);
+std::unique_ptr<ObjectLibraryRepository> make_object_library(Db& db);  // object_library.cpp
 
 // Helpers shared by the repository sources.
 #define GL_TRY(expr)                                      \

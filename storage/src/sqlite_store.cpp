@@ -62,6 +62,7 @@ class SqliteStore final : public Store {
     demonstrations_ = detail::make_demonstration_repository(db_);
     models_ = detail::make_model_repository(db_);
     runs_ = detail::make_learning_run_repository(db_);
+    objects_ = detail::make_object_library(db_);
     return ok_status();
   }
 
@@ -75,6 +76,7 @@ class SqliteStore final : public Store {
   DemonstrationRepository& demonstrations() override { return *demonstrations_; }
   ModelRepository& models() override { return *models_; }
   LearningRunRepository& runs() override { return *runs_; }
+  ObjectLibraryRepository& objects() override { return *objects_; }
 
   Status transaction(const std::function<Status()>& body) override {
     GL_LOCK(db_);
@@ -132,6 +134,7 @@ class SqliteStore final : public Store {
   std::unique_ptr<DemonstrationRepository> demonstrations_;
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<LearningRunRepository> runs_;
+  std::unique_ptr<ObjectLibraryRepository> objects_;
 };
 
 }  // namespace

@@ -7,8 +7,8 @@ target_link_libraries(storage_durability_child PRIVATE grasplab_storage GTest::g
 grasplab_add_test(storage_tests
   SOURCES repositories_test.cpp migrations_test.cpp bad_input_test.cpp concurrency_test.cpp
           db_writer_test.cpp durability_test.cpp export_test.cpp pg_test_cluster.cpp
-          cross_process_test.cpp admin_test.cpp
-  LIBS grasplab_storage PkgConfig::SQLITE3 PkgConfig::LIBPQ nlohmann_json::nlohmann_json)
+          cross_process_test.cpp admin_test.cpp object_library_test.cpp object_archive_test.cpp
+  LIBS grasplab_storage PkgConfig::SQLITE3 PkgConfig::LIBPQ PkgConfig::LIBARCHIVE nlohmann_json::nlohmann_json)
 target_compile_definitions(storage_tests PRIVATE
   GRASPLAB_DURABILITY_CHILD="$<TARGET_FILE:storage_durability_child>")
 add_dependencies(storage_tests storage_durability_child)

@@ -54,7 +54,7 @@ TEST_F(AdminTest, StatusReportsVersionAndCountsWithoutMigrating) {
 }
 
 TEST_F(AdminTest, CopyMovesAWholeLabWithIdsAndBlobs) {
-  std::int64_t demo_id = 0, model_id = 0, run_id = 0;
+  std::int64_t demo_id = 0, model_id = 0, run_id = 0, object_id = 0;
   testing::SessionFixture f;
   NewDemonstration demo;
   {
@@ -100,6 +100,20 @@ TEST_F(AdminTest, CopyMovesAWholeLabWithIdsAndBlobs) {
     p.a = {CloudKind::demonstration, demo_id};
     p.b = {CloudKind::model, model_id};
     ASSERT_TRUE(s->models().add_merge_pair(p).ok());
+    // The object library: an object with its files and a preview, in a set.
+    NewLibraryObject o;
+    o.name = "mug";
+    o.description_file = "mug.json";
+    o.description_json = "{}";
+    o.files = {{"mug.json", {'{', '}'}}, {"mesh/tex.png", {0, 255, 7}}};
+    o.extent_m = {0.1, 0.1, 0.1};
+    o.mass_kg = 0.2;
+    o.hull_count = 1;
+    o.previews = {{0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 1}};
+    auto obj = s->objects().add_object(o);
+    ASSERT_TRUE(obj.ok()) << obj.error().to_string();
+    object_id = obj->id;
+    ASSERT_TRUE(s->objects().create_set({"mine", {{std::nullopt, object_id, {}, 0}}}).ok());
   }
   std::vector<std::string> seen;
   auto copied = copy_store(sqlite_.location(), pg_.location(),
@@ -127,6 +141,26 @@ TEST_F(AdminTest, CopyMovesAWholeLabWithIdsAndBlobs) {
   EXPECT_EQ(s->runs().get(run_id)->report_blob, (std::vector<std::uint8_t>{0, 1, 2, 255, 0}));
   EXPECT_EQ(s->models().list_grasps(model_id)->at(0).successes, 1);
   EXPECT_EQ(s->events().list_session(f.session_id, 0, 100)->size(), 5u);
+  EXPECT_EQ(s->objects().object_files(object_id)->at(0).bytes,
+            (std::vector<std::uint8_t>{0, 255, 7}));
+  EXPECT_EQ(s->objects().object_preview(object_id, 0)->size(), 9u);
+  EXPECT_EQ(s->objects().find_set("mine")->members.at(0).object_name, "mug");
+  // The next version and set continue after the copied ids.
+  NewLibraryObject again_obj;
+  {
+    auto files = s->objects().object_files(object_id);
+    again_obj.name = "mug";
+    again_obj.description_file = "mug.json";
+    again_obj.description_json = "{}";
+    again_obj.files = *files;
+    again_obj.extent_m = {0.1, 0.1, 0.1};
+    again_obj.mass_kg = 0.2;
+    again_obj.hull_count = 1;
+  }
+  auto v2 = s->objects().add_object(again_obj);
+  ASSERT_TRUE(v2.ok()) << v2.error().to_string();
+  EXPECT_EQ(v2->version, 2);
+  EXPECT_GT(v2->id, object_id);
   // A one-time link stays one-time after the move.
   EXPECT_TRUE(s->schedule().claim_link("link-hash", std::nullopt, 2).ok());
   // New rows continue after the copied ids.

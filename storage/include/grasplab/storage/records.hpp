@@ -486,4 +486,78 @@ struct LearningRun {
   std::vector<std::uint8_t> report_blob{};  // <= kMaxReportBlob (e.g. a tarball of figures)
 };
 
+// ---- object library (researchers' own objects, docs/object-description.md) ----
+// An object is immutable once stored: uploading the same name again makes
+// the next version (1, 2, ...). Its files (the description JSON and the mesh
+// and texture files it names) are kept byte for byte, so every node of a lab
+// loads the same object from the database.
+inline constexpr std::size_t kMaxObjectName = 64;             // [a-z0-9_.-]
+inline constexpr std::size_t kMaxObjectFilePath = 255;        // relative, '/'-separated
+inline constexpr std::size_t kMaxObjectFiles = 64;            // per object
+inline constexpr std::size_t kMaxObjectBytes = 128ull << 20;  // all files of an object
+inline constexpr std::size_t kMaxObjectPreviews = 8;
+inline constexpr std::size_t kMaxPreviewBytes = 4ull << 20;  // one PNG
+inline constexpr std::size_t kMaxSetMembers = 64;
+
+struct ObjectFile {
+  std::string path{};  // relative to the description, no "..", no leading '/'
+  std::vector<std::uint8_t> bytes{};
+};
+
+struct NewLibraryObject {
+  std::string name{};               // 1..kMaxObjectName, [a-z0-9_.-]
+  std::string description_file{};   // the path (among files) of the description JSON
+  std::string description_json{};   // its text (also among files), <= kMaxJson
+  std::vector<ObjectFile> files{};  // 1..kMaxObjectFiles, distinct paths, <= kMaxObjectBytes total
+  // Computed by the importer (object frame: origin at the bottom centre, z up).
+  Vec3 extent_m{};              // bounding box size of the visual mesh, metres, each > 0
+  double mass_kg = 0;           // > 0
+  std::int64_t hull_count = 0;  // convex collision pieces, >= 1
+  std::vector<std::vector<std::uint8_t>>
+      previews{};  // PNGs (turntable views), <= kMaxObjectPreviews
+  std::optional<std::int64_t> created_by{};
+  std::int64_t created_at_ms = 0;
+};
+
+// An object without its file and preview bytes.
+struct LibraryObject {
+  std::int64_t id = 0;
+  std::string name{};
+  std::int64_t version = 0;  // 1 for the first upload of a name, then +1
+  std::string description_file{};
+  std::string description_json{};
+  Vec3 extent_m{};
+  double mass_kg = 0;
+  std::int64_t hull_count = 0;
+  std::int64_t file_count = 0;
+  std::int64_t total_bytes = 0;  // of all files
+  std::int64_t preview_count = 0;
+  std::optional<std::int64_t> created_by{};
+  std::int64_t created_at_ms = 0;
+};
+
+// A member of an object set: a built-in catalog name, or a library object
+// (by id; name and version filled on read). Exactly one of the two.
+struct ObjectSetMember {
+  std::optional<std::string> builtin{};  // catalog name, 1..kMaxObjectName
+  std::optional<std::int64_t> object_id{};
+  std::string object_name{};        // read only
+  std::int64_t object_version = 0;  // read only
+};
+
+struct NewObjectSet {
+  std::string name{};                      // 1..kMaxName, unique (case-sensitive), no '@'
+  std::vector<ObjectSetMember> members{};  // 1..kMaxSetMembers, in placement order
+  std::optional<std::int64_t> created_by{};
+  std::int64_t created_at_ms = 0;
+};
+
+struct ObjectSet {
+  std::int64_t id = 0;
+  std::string name{};
+  std::vector<ObjectSetMember> members{};
+  std::optional<std::int64_t> created_by{};
+  std::int64_t created_at_ms = 0;
+};
+
 }  // namespace grasplab::storage

@@ -262,6 +262,37 @@ class LearningRunRepository {
                         const std::vector<std::uint8_t>& report_blob) = 0;
 };
 
+// The object library: immutable, versioned objects and named object sets.
+class ObjectLibraryRepository {
+ public:
+  virtual ~ObjectLibraryRepository() = default;
+  // Stores the object as the next version of its name (1 when new).
+  virtual Result<LibraryObject> add_object(const NewLibraryObject& o) = 0;
+  virtual Result<LibraryObject> get_object(std::int64_t id) = 0;
+  // version null = the newest version of the name.
+  virtual Result<LibraryObject> find_object(const std::string& name,
+                                            std::optional<std::int64_t> version) = 0;
+  // By name, then version.
+  virtual Result<std::vector<LibraryObject>> list_objects() = 0;
+  // In path order.
+  virtual Result<std::vector<ObjectFile>> object_files(std::int64_t id) = 0;
+  // n = 0..preview_count-1; not_found otherwise.
+  virtual Result<std::vector<std::uint8_t>> object_preview(std::int64_t id, std::int64_t n) = 0;
+  // conflict while any object set lists it (the message names the set and,
+  // when there is one, an environment using that set).
+  virtual Status delete_object(std::int64_t id) = 0;
+
+  // invalid_argument (field "members[i]") when a member is not exactly one
+  // of builtin / object_id; not_found when an object_id does not exist;
+  // conflict when the name is taken.
+  virtual Result<ObjectSet> create_set(const NewObjectSet& s) = 0;
+  virtual Result<ObjectSet> get_set(std::int64_t id) = 0;
+  virtual Result<ObjectSet> find_set(const std::string& name) = 0;
+  virtual Result<std::vector<ObjectSet>> list_sets() = 0;  // by name
+  // conflict while an environment's object_set names it.
+  virtual Status delete_set(std::int64_t id) = 0;
+};
+
 // The facade. Repositories live as long as the Store.
 class Store {
  public:
@@ -277,6 +308,7 @@ class Store {
   virtual DemonstrationRepository& demonstrations() = 0;
   virtual ModelRepository& models() = 0;
   virtual LearningRunRepository& runs() = 0;
+  virtual ObjectLibraryRepository& objects() = 0;
 
   // Runs body as one transaction: COMMIT when it returns ok, ROLLBACK (and
   // its error returned) otherwise. Nested calls become savepoints. Repository
