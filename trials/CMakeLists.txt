@@ -10,8 +10,11 @@ add_library(grasplab_trials STATIC
   src/merge_pairs.cpp
   src/learning_runs.cpp
   src/fresh_scenes.cpp
+  src/object_intake.cpp
 )
+# libpng: the object library's preview images (object_intake.cpp).
+pkg_check_modules(TRIALS_PNG REQUIRED IMPORTED_TARGET libpng)
 target_include_directories(grasplab_trials PUBLIC include)
 target_link_libraries(grasplab_trials
   PUBLIC grasplab_core grasplab_sim grasplab_learning grasplab_storage Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads PkgConfig::TRIALS_PNG)

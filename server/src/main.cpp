@@ -16,6 +16,7 @@
 #endif
 #ifdef GRASPLAB_WITH_TRIALS
 #include "cli_learn.hpp"
+#include "cli_objects.hpp"
 #endif
 #ifdef GRASPLAB_WITH_LAB
 #include "grasplab/lab/live_lab.hpp"
@@ -33,6 +34,7 @@ void print_usage(std::FILE* out) {
                "  sim       look at the simulated lab (snapshot, grasp) without a server\n"
                "  learn     learning core on a database: models, merge tree, recognition,\n"
                "            grasp training, evaluation reports\n"
+               "  objects   the object library of a database: add, list, show, remove\n"
                "  bot       scripted participants against a running server\n"
                "  crowd     a whole simulated user study through a server\n"
                "  loadtest  concurrent bots, slow and hostile clients; prints a load table\n"
@@ -87,8 +89,9 @@ int main(int argc, char** argv) {
   if (command == "sim") return grasplab::cli::run_sim_command(argc - 1, argv + 1);
 #ifdef GRASPLAB_WITH_TRIALS
   if (command == "learn") return grasplab::cli::run_learn_command(argc - 1, argv + 1);
+  if (command == "objects") return grasplab::cli::run_objects_command(argc - 1, argv + 1);
 #else
-  if (command == "learn") return not_built(command, "trials");
+  if (command == "learn" || command == "objects") return not_built(command, "trials");
 #endif
 #ifdef GRASPLAB_WITH_BOTS
   if (command == "bot") return grasplab::cli::run_bot_command(argc - 1, argv + 1);

@@ -5,7 +5,7 @@
 
 #include "object_library_impl.hpp"
 #include "pg_repos.hpp"
-#include "sqlite_repos.hpp"  // first: GL_TRY, GL_LOCK
+#include "sqlite_repos.hpp"
 
 namespace grasplab::storage::detail {
 namespace {

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <algorithm>
+#include <mutex>
 #include <set>
 #include <string>
 #include <vector>
@@ -23,6 +24,9 @@ namespace grasplab::storage::detail {
   do {                                                    \
     if (auto _st = (expr); !_st.ok()) return _st.error(); \
   } while (0)
+#endif
+#ifndef GL_LOCK
+#define GL_LOCK(db) std::lock_guard<std::recursive_mutex> _lock((db).mutex())
 #endif
 #define GL_OBJ_PREPARE(var, db, sql)                       \
   auto var##_prepared = (db).prepare(sql);                 \

@@ -17,3 +17,12 @@ target_include_directories(trials_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src
 if(TARGET grasplab)
   add_dependencies(trials_tests grasplab)
 endif()
+
+# the object library's intake and `grasplab objects` (compiled in from
+# server/src/cli_objects.cpp); its own suite, so it does not wait for the
+# grasplab binary. libpng: the test writes a texture and reads the previews.
+pkg_check_modules(TESTS_PNG REQUIRED IMPORTED_TARGET libpng)
+grasplab_add_test(object_library_tests
+  SOURCES object_intake_test.cpp ${PROJECT_SOURCE_DIR}/server/src/cli_objects.cpp
+  LIBS grasplab_trials nlohmann_json::nlohmann_json PkgConfig::LIBARCHIVE PkgConfig::TESTS_PNG)
+target_include_directories(object_library_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)

@@ -1,0 +1,317 @@
+// The object library's intake on a textured mesh the test writes (OBJ + MTL
+// + PNG + description): properties, turntable previews rendered by the
+// simulator, importer errors naming the uploaded file and field, and the
+// `grasplab objects` command line on a real SQLite database.
+#include "grasplab/trials/object_intake.hpp"
+
+#include <archive.h>
+#include <archive_entry.h>
+#include <gtest/gtest.h>
+#include <png.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_objects.hpp"
+#include "grasplab/storage/object_archive.hpp"
+#include "test_db.hpp"
+
+namespace grasplab::trials {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<std::uint8_t> bytes_of(const std::string& s) {
+  return {s.begin(), s.end()};
+}
+
+// A 16 x 16 PNG: left half red, right half blue.
+std::vector<std::uint8_t> texture_png() {
+  std::vector<std::uint8_t> rgb(16 * 16 * 3);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) {
+      std::uint8_t* p = &rgb[static_cast<std::size_t>((y * 16 + x) * 3)];
+      p[0] = x < 8 ? 220 : 20;
+      p[1] = 30;
+      p[2] = x < 8 ? 20 : 220;
+    }
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  img.width = 16;
+  img.height = 16;
+  img.format = PNG_FORMAT_RGB;
+  png_alloc_size_t size = 0;
+  EXPECT_TRUE(png_image_write_to_memory(&img, nullptr, &size, 0, rgb.data(), 0, nullptr));
+  std::vector<std::uint8_t> out(size);
+  EXPECT_TRUE(png_image_write_to_memory(&img, out.data(), &size, 0, rgb.data(), 0, nullptr));
+  out.resize(size);
+  return out;
+}
+
+// A textured box of sx x sy x sz metres (OBJ in centimetres, scale 0.01).
+std::string box_obj(double sx, double sy, double sz) {
+  std::string s = "mtllib box.mtl\nusemtl tex\n";
+  const double x = sx * 50, y = sy * 50, z = sz * 100;  // cm, centred in x/y
+  for (int i = 0; i < 8; ++i)
+    s += "v " + std::to_string(i & 1 ? x : -x) + " " + std::to_string(i & 2 ? y : -y) + " " +
+         std::to_string(i & 4 ? z : 0.0) + "\n";
+  s += "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
+  const int faces[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5},
+                           {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+  for (const auto& f : faces)
+    s += "f " + std::to_string(f[0]) + "/1 " + std::to_string(f[1]) + "/2 " + std::to_string(f[2]) +
+         "/3 " + std::to_string(f[3]) + "/4\n";
+  return s;
+}
+
+std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx, double sy,
+                                              double sz, const std::string& extra = "") {
+  const std::string desc = R"({"name": ")" + name + R"(", "label": ")" + name +
+                           R"(", "visual": "mesh/box.obj", "scale": 0.01, "mass": 0.25)" + extra +
+                           "}";
+  return {{name + ".json", bytes_of(desc)},
+          {"mesh/box.obj", bytes_of(box_obj(sx, sy, sz))},
+          {"mesh/box.mtl", bytes_of("newmtl tex\nKd 1 1 1\nmap_Kd tex.png\n")},
+          {"mesh/tex.png", texture_png()}};
+}
+
+std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files) {
+  archive* a = archive_write_new();
+  archive_write_set_format_zip(a);
+  std::vector<std::uint8_t> out(8 << 20);
+  size_t used = 0;
+  archive_write_open_memory(a, out.data(), out.size(), &used);
+  for (const auto& f : files) {
+    archive_entry* e = archive_entry_new();
+    archive_entry_set_pathname(e, ("upload/" + f.path).c_str());
+    archive_entry_set_filetype(e, AE_IFREG);
+    archive_entry_set_perm(e, 0644);
+    archive_entry_set_size(e, static_cast<la_int64_t>(f.bytes.size()));
+    archive_write_header(a, e);
+    archive_write_data(a, f.bytes.data(), f.bytes.size());
+    archive_entry_free(e);
+  }
+  archive_write_close(a);
+  archive_write_free(a);
+  out.resize(used);
+  return out;
+}
+
+// Decodes a PNG; counts pixels far from the renderer's grey background and
+// the red / blue texture pixels among them.
+struct PngStats {
+  int width = 0, height = 0, object = 0, red = 0, blue = 0;
+};
+PngStats png_stats(const std::vector<std::uint8_t>& png) {
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  PngStats s;
+  if (!png_image_begin_read_from_memory(&img, png.data(), png.size())) return s;
+  img.format = PNG_FORMAT_RGB;
+  std::vector<std::uint8_t> rgb(PNG_IMAGE_SIZE(img));
+  if (!png_image_finish_read(&img, nullptr, rgb.data(), 0, nullptr)) return s;
+  s.width = static_cast<int>(img.width);
+  s.height = static_cast<int>(img.height);
+  for (std::size_t i = 0; i + 2 < rgb.size(); i += 3) {
+    const int r = rgb[i], g = rgb[i + 1], b = rgb[i + 2];
+    if (std::abs(r - 200) + std::abs(g - 200) + std::abs(b - 200) > 60) ++s.object;
+    if (r > 2 * b && r > 2 * g) ++s.red;
+    if (b > 2 * r && b > 2 * g) ++s.blue;
+  }
+  return s;
+}
+
+TEST(ObjectIntake, ATexturedMeshGetsItsPropertiesAndATurntableOfPreviews) {
+  auto files = storage::read_object_archive(zip_of(textured_box("crate", 0.06, 0.04, 0.1)));
+  ASSERT_TRUE(files.ok()) << files.error().to_string();
+  auto in = intake_object(*files);
+  ASSERT_TRUE(in.ok()) << in.error().to_string();
+  const storage::NewLibraryObject& o = in->object;
+  EXPECT_EQ(o.name, "crate");
+  EXPECT_EQ(o.description_file, "crate.json");
+  EXPECT_NEAR(o.extent_m.x, 0.06, 1e-4);
+  EXPECT_NEAR(o.extent_m.y, 0.04, 1e-4);
+  EXPECT_NEAR(o.extent_m.z, 0.10, 1e-4);
+  EXPECT_DOUBLE_EQ(o.mass_kg, 0.25);
+  EXPECT_GE(o.hull_count, 1);
+  EXPECT_EQ(o.files.size(), 4u);
+  EXPECT_TRUE(in->problems.empty()) << in->problems.front();
+  ASSERT_EQ(o.previews.size(), 4u);
+  int red = 0, blue = 0;
+  for (const auto& p : o.previews) {
+    const PngStats s = png_stats(p);
+    EXPECT_EQ(s.width, 256);
+    EXPECT_EQ(s.height, 256);
+    // The object fills a good part of each view (not an empty frame).
+    EXPECT_GT(s.object, 256 * 256 / 20);
+    red += s.red;
+    blue += s.blue;
+  }
+  // The texture is on it: both of its colours are seen.
+  EXPECT_GT(red, 500);
+  EXPECT_GT(blue, 500);
+
+  // And it loads back from the stored files as the simulator's object.
+  auto spec = load_library_object(o.files, o.description_file);
+  ASSERT_TRUE(spec.ok()) << spec.error().to_string();
+  EXPECT_EQ(spec->name, "crate");
+  ASSERT_FALSE(spec->parts.empty());
+  EXPECT_NE(spec->parts[0].visual.texture, nullptr);
+}
+
+TEST(ObjectIntake, ImporterErrorsNameTheUploadedFileAndFieldNotATemporaryPath) {
+  auto files = textured_box("crate", 0.06, 0.04, 0.1, R"(, "friction": 9)");
+  auto r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, "invalid_argument");
+  EXPECT_EQ(r.error().field, "friction");
+  EXPECT_NE(r.error().message.find("crate.json"), std::string::npos) << r.error().message;
+  EXPECT_EQ(r.error().message.find("grasplab_object_"), std::string::npos) << r.error().message;
+
+  files = textured_box("crate", 0.06, 0.04, 0.1);
+  files.erase(files.begin() + 1);  // the OBJ is missing
+  r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().field, "visual") << r.error().to_string();
+  EXPECT_NE(r.error().message.find("mesh/box.obj"), std::string::npos) << r.error().message;
+  EXPECT_EQ(r.error().message.find("grasplab_object_"), std::string::npos) << r.error().message;
+
+  files = textured_box("crate", 0.06, 0.04, 0.1);
+  files.erase(files.begin());  // no description
+  r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().field, "archive");
+  EXPECT_NE(r.error().message.find("no object description"), std::string::npos);
+
+  files = textured_box("crate", 0.06, 0.04, 0.1);
+  files.push_back({"other.json", bytes_of("{}")});
+  r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("several .json"), std::string::npos);
+
+  // Multipart-style file lists get the same path rules as archives.
+  files = textured_box("crate", 0.06, 0.04, 0.1);
+  files.push_back({"../../escape.png", {1, 2}});
+  r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, "invalid_argument");
+  EXPECT_FALSE(fs::exists(fs::temp_directory_path() / "escape.png"));
+
+  files = textured_box("Crate Box", 0.06, 0.04, 0.1);
+  r = intake_object(files);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().field, "name");
+}
+
+TEST(ObjectIntake, ObjectsTooBigForTheTableOrTheGripperAreReportedWithTheReason) {
+  auto in = intake_object(textured_box("plank", 0.5, 0.45, 0.03));
+  ASSERT_TRUE(in.ok()) << in.error().to_string();
+  ASSERT_FALSE(in->problems.empty());
+  EXPECT_NE(in->problems.front().find("too big for the table"), std::string::npos)
+      << in->problems.front();
+  auto book = intake_object(textured_box("book", 0.24, 0.12, 0.04));
+  ASSERT_TRUE(book.ok()) << book.error().to_string();
+  ASSERT_EQ(book->problems.size(), 1u);
+  EXPECT_NE(book->problems[0].find("gripper cannot hold"), std::string::npos) << book->problems[0];
+}
+
+struct CliRun {
+  int code = 0;
+  std::string out, err;
+};
+
+CliRun objects(std::vector<std::string> args) {
+  args.insert(args.begin(), "objects");
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  CliRun r;
+  ::testing::internal::CaptureStdout();
+  ::testing::internal::CaptureStderr();
+  r.code = cli::run_objects_command(static_cast<int>(args.size()), argv.data());
+  r.err = ::testing::internal::GetCapturedStderr();
+  r.out = ::testing::internal::GetCapturedStdout();
+  return r;
+}
+
+TEST(CliObjects, AddListShowRemoveOnARealDatabase) {
+  testing::TempDb db;
+  db.store.reset();  // the command opens its own
+  const fs::path zip = db.dir / "crate.zip";
+  {
+    const auto bytes = zip_of(textured_box("crate", 0.06, 0.04, 0.1));
+    std::ofstream(zip, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()),
+               static_cast<std::streamsize>(bytes.size()));
+  }
+  CliRun r = objects({"add", "--db", db.path, zip.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("added crate@1"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("6.0 x 4.0 x 10.0 cm"), std::string::npos) << r.out;
+
+  // A folder of the same object is version 2.
+  const fs::path folder = db.dir / "crate";
+  for (const auto& f : textured_box("crate", 0.06, 0.04, 0.12)) {
+    fs::create_directories((folder / f.path).parent_path());
+    std::ofstream(folder / f.path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(f.bytes.data()),
+               static_cast<std::streamsize>(f.bytes.size()));
+  }
+  r = objects({"add", "--db", db.path, folder.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("added crate@2"), std::string::npos) << r.out;
+
+  r = objects({"list", "--db", db.path, "--json"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto list = nlohmann::json::parse(r.out);
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_NEAR(list[1]["extent_m"][2].get<double>(), 0.12, 1e-4);
+
+  const fs::path out = db.dir / "previews";
+  r = objects({"show", "--db", db.path, "crate@1", "--previews", out.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("mesh/tex.png"), std::string::npos) << r.out;
+  ASSERT_TRUE(fs::exists(out / "crate_1_3.png"));
+  std::ifstream f(out / "crate_1_0.png", std::ios::binary);
+  std::vector<std::uint8_t> png((std::istreambuf_iterator<char>(f)), {});
+  EXPECT_GT(png_stats(png).object, 1000);
+
+  r = objects({"remove", "--db", db.path, "crate"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("crate@N"), std::string::npos) << r.err;
+  r = objects({"remove", "--db", db.path, "crate@1"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = objects({"show", "--db", db.path, "crate@1"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("not_found"), std::string::npos) << r.err;
+  r = objects({"show", "--db", db.path, "crate"});  // the newest left
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("crate@2"), std::string::npos);
+
+  // A hostile archive is a clear error and nothing is stored.
+  const fs::path evil = db.dir / "evil.zip";
+  {
+    auto files = textured_box("crate", 0.06, 0.04, 0.1);
+    files.push_back({"../../evil.png", {1}});
+    // zip_of puts everything under upload/: upload/../../evil.png escapes.
+    const auto bytes = zip_of(files);
+    std::ofstream(evil, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()),
+               static_cast<std::streamsize>(bytes.size()));
+  }
+  r = objects({"add", "--db", db.path, evil.string()});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("could escape"), std::string::npos) << r.err;
+  r = objects({"list", "--db", db.path, "--json"});
+  EXPECT_EQ(nlohmann::json::parse(r.out).size(), 1u);
+
+  EXPECT_EQ(objects({"add", "--db", db.path}).code, 2);
+  EXPECT_EQ(objects({"frob", "--db", db.path}).code, 2);
+  EXPECT_EQ(objects({"list"}).code, 2);
+}
+
+}  // namespace
+}  // namespace grasplab::trials

@@ -1,0 +1,312 @@
+// Object intake for the library: files -> importer -> properties and
+// previews (object_intake.hpp).
+#include "grasplab/trials/object_intake.hpp"
+
+#include <fcntl.h>
+#include <png.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
+
+#include "grasplab/core/eigen.hpp"
+#include "grasplab/sim/camera.hpp"
+#include "grasplab/sim/mesh_import.hpp"
+#include "grasplab/sim/renderer.hpp"
+#include "grasplab/sim/table.hpp"
+#include "grasplab/storage/object_archive.hpp"
+#include "grasplab/trials/object_sets.hpp"
+
+namespace grasplab::trials {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A private directory (mode 0700) under the system temporary directory,
+// removed with everything in it when the object goes away.
+class TempDir {
+ public:
+  TempDir() {
+    std::string tmpl = (fs::temp_directory_path() / "grasplab_object_XXXXXX").string();
+    if (char* p = mkdtemp(tmpl.data())) path_ = p;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    if (!path_.empty()) fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+// Writes the files under dir. Paths were checked (relative, no "..") and
+// each file is created new (O_EXCL) without following links, so nothing
+// lands outside dir.
+Status materialise(const fs::path& dir, const std::vector<storage::ObjectFile>& files) {
+  if (dir.empty()) return make_error("io_error", "cannot create a temporary directory");
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const std::string field = "files[" + std::to_string(i) + "]";
+    if (Status st = storage::check_object_file_path(field, files[i].path); !st.ok()) return st;
+    const fs::path target = (dir / files[i].path).lexically_normal();
+    const auto rel = target.lexically_relative(dir);
+    if (rel.empty() || *rel.begin() == "..")
+      return make_error("invalid_argument", "file " + files[i].path + " escapes its folder", field);
+    std::error_code ec;
+    fs::create_directories(target.parent_path(), ec);
+    if (ec) return make_error("io_error", "cannot create the folder of " + files[i].path, field);
+    const int fd =
+        ::open(target.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0600);
+    if (fd < 0)
+      return make_error("invalid_argument", "cannot write " + files[i].path + " (a duplicate?)",
+                        field);
+    std::size_t done = 0;
+    while (done < files[i].bytes.size()) {
+      const ssize_t n = ::write(fd, files[i].bytes.data() + done, files[i].bytes.size() - done);
+      if (n <= 0) {
+        ::close(fd);
+        return make_error("io_error", "cannot write " + files[i].path + " (disk full?)", field);
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    ::close(fd);
+  }
+  return ok_status();
+}
+
+// Replaces every occurrence of the temporary directory (with its '/') in s.
+std::string strip_dir(std::string s, const fs::path& dir) {
+  const std::string prefix = dir.string() + "/";
+  for (std::size_t at = s.find(prefix); at != std::string::npos; at = s.find(prefix))
+    s.erase(at, prefix.size());
+  const std::string bare = dir.string();
+  for (std::size_t at = s.find(bare); at != std::string::npos; at = s.find(bare))
+    s.replace(at, bare.size(), ".");
+  return s;
+}
+
+Result<sim::ObjectSpec> import_in(const TempDir& dir, const std::vector<storage::ObjectFile>& files,
+                                  const std::string& description_file) {
+  if (Status st = materialise(dir.path(), files); !st.ok()) return st.error();
+  Result<sim::ObjectSpec> spec = sim::load_object_description(dir.path() / description_file);
+  if (!spec.ok()) {
+    Error e = spec.error();
+    e.message = strip_dir(e.message, dir.path());
+    e.field = strip_dir(e.field, dir.path());
+    return e;
+  }
+  return spec;
+}
+
+std::string find_description(const std::vector<storage::ObjectFile>& files) {
+  std::string found;
+  int count = 0;
+  for (const storage::ObjectFile& f : files) {
+    const bool top = f.path.find('/') == std::string::npos;
+    if (top && f.path.size() > 5 && f.path.ends_with(".json")) {
+      found = f.path;
+      ++count;
+    }
+  }
+  return count == 1 ? found : (count == 0 ? "" : "*");
+}
+
+void write_png_cb(png_structp png, png_bytep data, png_size_t n) {
+  auto* out = static_cast<std::vector<std::uint8_t>*>(png_get_io_ptr(png));
+  out->insert(out->end(), data, data + n);
+}
+
+Result<std::vector<std::uint8_t>> encode_png_rgb(const std::vector<std::uint8_t>& rgb, int w,
+                                                 int h) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  if (!png) return make_error("io_error", "cannot start the PNG encoder");
+  png_infop info = png_create_info_struct(png);
+  std::vector<std::uint8_t> out;
+  if (!info || setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, info ? &info : nullptr);
+    return make_error("io_error", "PNG encoding failed");
+  }
+  png_set_write_fn(png, &out, write_png_cb, nullptr);
+  png_set_IHDR(png, info, static_cast<png_uint_32>(w), static_cast<png_uint_32>(h), 8,
+               PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  for (int y = 0; y < h; ++y)
+    png_write_row(png, const_cast<png_bytep>(rgb.data() + static_cast<std::size_t>(y) * w * 3));
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return out;
+}
+
+// A turntable: `views` cameras around the object at 30 degrees elevation,
+// looking at the centre of its bounding box, far enough to see all of it.
+Result<std::vector<std::vector<std::uint8_t>>> render_previews(const sim::ObjectSpec& spec,
+                                                               int views, int size) {
+  std::vector<std::vector<std::uint8_t>> out;
+  if (views <= 0) return out;
+  Result<std::unique_ptr<sim::Renderer>> r = sim::Renderer::create(size, size);
+  if (!r.ok()) return r.error();
+  std::vector<sim::DrawItem> items;
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max());
+  Eigen::Vector3d hi = -lo;
+  for (const sim::PartSpec& part : spec.parts) {
+    const int id = (*r)->add_mesh(part.visual);
+    if (id < 0) continue;
+    sim::DrawItem item;
+    item.mesh_id = id;
+    item.world_from_mesh = to_isometry(part.pose_in_object);
+    item.label = 1;
+    items.push_back(item);
+    for (std::size_t v = 0; v < part.visual.vertex_count(); ++v) {
+      const Eigen::Vector3d p =
+          item.world_from_mesh * Eigen::Vector3d(part.visual.positions[3 * v],
+                                                 part.visual.positions[3 * v + 1],
+                                                 part.visual.positions[3 * v + 2]);
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+  }
+  if (items.empty())
+    return make_error("invalid_argument", "the object has no visual mesh", "visual");
+  const Eigen::Vector3d centre = 0.5 * (lo + hi);
+  const double radius = std::max(0.5 * (hi - lo).norm(), 1e-3);
+  const double fov = 0.7;  // radians, both axes
+  const double dist = radius / std::sin(fov / 2) * 1.1;
+  sim::RenderRequest req;
+  req.intrinsics =
+      sim::CameraIntrinsics::from_fov(size, size, fov, fov, dist * 0.05, dist * 3 + radius);
+  req.want_depth = false;
+  sim::RenderedView view;
+  for (int i = 0; i < views; ++i) {
+    const double yaw = 2 * M_PI * i / views + M_PI / 4;
+    const double elev = M_PI / 6;
+    const Eigen::Vector3d eye =
+        centre + dist * Eigen::Vector3d(std::cos(elev) * std::cos(yaw),
+                                        std::cos(elev) * std::sin(yaw), std::sin(elev));
+    req.world_from_camera = sim::look_at(eye, centre);
+    if (Status st = (*r)->render(req, items, view); !st.ok()) return st.error();
+    Result<std::vector<std::uint8_t>> png = encode_png_rgb(view.rgb, view.width, view.height);
+    if (!png.ok()) return png.error();
+    out.push_back(std::move(*png));
+  }
+  return out;
+}
+
+}  // namespace
+
+Vec3 visual_extent(const sim::ObjectSpec& spec) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::max());
+  Eigen::Vector3d hi = -lo;
+  bool any = false;
+  for (const sim::PartSpec& part : spec.parts) {
+    const Eigen::Isometry3d t = to_isometry(part.pose_in_object);
+    for (std::size_t v = 0; v < part.visual.vertex_count(); ++v) {
+      const Eigen::Vector3d p =
+          t * Eigen::Vector3d(part.visual.positions[3 * v], part.visual.positions[3 * v + 1],
+                              part.visual.positions[3 * v + 2]);
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+      any = true;
+    }
+  }
+  if (!any) return {0, 0, 0};
+  return {hi.x() - lo.x(), hi.y() - lo.y(), hi.z() - lo.z()};
+}
+
+std::vector<std::string> scene_problems(const sim::ObjectSpec& spec) {
+  std::vector<std::string> out;
+  const Vec3 e = visual_extent(spec);
+  const sim::TableGeometry table;
+  Eigen::Vector2d smin, smax;
+  table.section_bounds(0, smin, smax);
+  const double sx = smax.x() - smin.x(), sy = smax.y() - smin.y();
+  auto cm = [](double m) { return std::to_string(static_cast<int>(std::lround(m * 100))); };
+  if (std::max(e.x, e.y) > std::max(sx, sy) || std::min(e.x, e.y) > std::min(sx, sy))
+    out.push_back("too big for the table: its footprint is " + cm(e.x) + " x " + cm(e.y) +
+                  " cm, a table section is " + cm(sx) + " x " + cm(sy) + " cm");
+  if (e.z > 0.5) out.push_back("too tall for the table scene: " + cm(e.z) + " cm (at most 50 cm)");
+  if (std::optional<std::string> why = why_gripper_cannot_hold(spec))
+    out.push_back("the gripper cannot hold it: " + *why);
+  return out;
+}
+
+Result<sim::ObjectSpec> load_library_object(const std::vector<storage::ObjectFile>& files,
+                                            const std::string& description_file) {
+  TempDir dir;
+  return import_in(dir, files, description_file);
+}
+
+Result<IntakeResult> intake_object(const std::vector<storage::ObjectFile>& files,
+                                   const IntakeOptions& options) {
+  if (files.empty()) return make_error("invalid_argument", "the upload holds no files", "archive");
+  if (files.size() > storage::kMaxObjectFiles)
+    return make_error(
+        "invalid_argument",
+        "an object has at most " + std::to_string(storage::kMaxObjectFiles) + " files", "archive");
+  if (options.preview_views < 0 ||
+      options.preview_views > static_cast<int>(storage::kMaxObjectPreviews))
+    return make_error("invalid_argument", "preview_views must be 0..8", "preview_views");
+  if (options.preview_size < 32 || options.preview_size > 1024)
+    return make_error("invalid_argument", "preview_size must be 32..1024", "preview_size");
+  std::string desc = options.description_file;
+  if (desc.empty()) {
+    desc = find_description(files);
+    if (desc.empty())
+      return make_error("invalid_argument",
+                        "the upload has no object description: put one .json file (see "
+                        "docs/object-description.md) at the top level",
+                        "archive");
+    if (desc == "*")
+      return make_error("invalid_argument",
+                        "the upload has several .json files at the top level; name the "
+                        "description",
+                        "archive");
+  }
+  const auto it = std::find_if(files.begin(), files.end(),
+                               [&](const storage::ObjectFile& f) { return f.path == desc; });
+  if (it == files.end())
+    return make_error("invalid_argument", "the description " + desc + " is not in the upload",
+                      "description_file");
+
+  TempDir dir;
+  Result<sim::ObjectSpec> spec = import_in(dir, files, desc);
+  if (!spec.ok()) return spec.error();
+
+  IntakeResult out;
+  storage::NewLibraryObject& o = out.object;
+  o.name = spec->name;
+  for (char c : o.name) {
+    const bool ok =
+        (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '.' || c == '-';
+    if (!ok || o.name.size() > storage::kMaxObjectName)
+      return make_error(
+          "invalid_argument",
+          desc + ": name '" + o.name + "' must be 1..64 characters of [a-z0-9_.-] for the library",
+          "name");
+  }
+  if (o.name.empty()) return make_error("invalid_argument", desc + ": name is empty", "name");
+  o.description_file = desc;
+  o.description_json.assign(it->bytes.begin(), it->bytes.end());
+  o.files = files;
+  o.extent_m = visual_extent(*spec);
+  o.mass_kg = 0;
+  o.hull_count = 0;
+  for (const sim::PartSpec& p : spec->parts) {
+    o.mass_kg += p.mass;
+    o.hull_count += static_cast<std::int64_t>(p.shapes.size());
+  }
+  Result<std::vector<std::vector<std::uint8_t>>> previews =
+      render_previews(*spec, options.preview_views, options.preview_size);
+  if (!previews.ok()) return previews.error();
+  o.previews = std::move(*previews);
+  out.problems = scene_problems(*spec);
+  out.spec = std::move(*spec);
+  return out;
+}
+
+}  // namespace grasplab::trials
