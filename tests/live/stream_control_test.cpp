@@ -53,6 +53,9 @@ class LinkSim {
       if (slot_ && slot_->seq != last_sent_ && c_.may_send(t_)) {
         const std::uint32_t gap = last_sent_ > 0 ? slot_->seq - last_sent_ - 1 : 0;
         c_.on_sent(slot_->seq, slot_->bytes, gap, t_);
+        // the kernel takes the write at once (the server reports every
+        // completed write, acks or not)
+        if (acks_) c_.on_written(slot_->bytes, t_);
         queue_.push_back(*slot_);
         last_sent_ = slot_->seq;
       }

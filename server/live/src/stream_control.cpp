@@ -91,7 +91,8 @@ void StreamController::on_written(std::size_t bytes, double t_ms) {
   if (acks_ || written_sent_ms_.empty()) return;
   const double sent = written_sent_ms_.front();
   written_sent_ms_.pop_front();
-  in_flight_.clear();  // no acks: the window does not apply
+  // in_flight_ stays: the client's first ack (written comes before it)
+  // must still find its frame
   delivered(bytes, std::max(0.0, t_ms - sent));
 }
 
