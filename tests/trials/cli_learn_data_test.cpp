@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "cli_learn.hpp"
+#include "cli_run.hpp"
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/core/pcd.hpp"
 #include "grasplab/learning/model_builder.hpp"
@@ -29,23 +30,10 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-struct CliRun {
-  int code = 0;
-  std::string out, err;
-};
+using grasplab::testing::CliRun;
 
 CliRun learn(std::vector<std::string> args) {
-  args.insert(args.begin(), "learn");
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  CliRun r;
-  ::testing::internal::CaptureStdout();
-  ::testing::internal::CaptureStderr();
-  r.code = run_learn_command(static_cast<int>(args.size()), argv.data());
-  r.err = ::testing::internal::GetCapturedStderr();
-  r.out = ::testing::internal::GetCapturedStdout();
-  return r;
+  return grasplab::testing::run_cli("learn", std::move(args), run_learn_command);
 }
 
 // Runs a shell command; returns its exit code and output (stdout + stderr).

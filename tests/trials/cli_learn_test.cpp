@@ -1,6 +1,7 @@
 // `grasplab learn` on bad input: clear errors naming the flag, exit code 2;
 // and a small real run (generate -> runs -> evaluate without grasps).
 #include "cli_learn.hpp"
+#include "cli_run.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,23 +15,10 @@
 namespace grasplab::cli {
 namespace {
 
-struct CliRun {
-  int code = 0;
-  std::string out, err;
-};
+using grasplab::testing::CliRun;
 
 CliRun learn(std::vector<std::string> args) {
-  args.insert(args.begin(), "learn");
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  CliRun r;
-  ::testing::internal::CaptureStdout();
-  ::testing::internal::CaptureStderr();
-  r.code = run_learn_command(static_cast<int>(args.size()), argv.data());
-  r.err = ::testing::internal::GetCapturedStderr();
-  r.out = ::testing::internal::GetCapturedStdout();
-  return r;
+  return grasplab::testing::run_cli("learn", std::move(args), run_learn_command);
 }
 
 TEST(CliLearn, BadInputGivesExitCodeTwoAndNamesTheProblem) {

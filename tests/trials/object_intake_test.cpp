@@ -3,6 +3,7 @@
 // simulator, importer errors naming the uploaded file and field, and the
 // `grasplab objects` command line on a real SQLite database.
 #include "grasplab/trials/object_intake.hpp"
+#include "cli_run.hpp"
 
 #include <archive.h>
 #include <archive_entry.h>
@@ -218,23 +219,10 @@ TEST(ObjectIntake, ObjectsTooBigForTheTableOrTheGripperAreReportedWithTheReason)
   EXPECT_NE(book->problems[0].find("gripper cannot hold"), std::string::npos) << book->problems[0];
 }
 
-struct CliRun {
-  int code = 0;
-  std::string out, err;
-};
+using grasplab::testing::CliRun;
 
 CliRun objects(std::vector<std::string> args) {
-  args.insert(args.begin(), "objects");
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  CliRun r;
-  ::testing::internal::CaptureStdout();
-  ::testing::internal::CaptureStderr();
-  r.code = cli::run_objects_command(static_cast<int>(args.size()), argv.data());
-  r.err = ::testing::internal::GetCapturedStderr();
-  r.out = ::testing::internal::GetCapturedStdout();
-  return r;
+  return grasplab::testing::run_cli("objects", std::move(args), cli::run_objects_command);
 }
 
 TEST(CliObjects, AddListShowRemoveOnARealDatabase) {
