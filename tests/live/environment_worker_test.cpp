@@ -334,11 +334,8 @@ void grasp_label_place(FeedbackLevel level) {
 
   // the world moves only when the script advances it, and idle timers do
   // not run: the outcome does not depend on how the machine schedules us
-  // TODO(issue 17): under Stepping::kManual this script places the ball
-  // deterministically in section 1 (target 0): the script needs retuning
-  // before it can run stepped; until then it runs free (flaky ~1 in 6).
-  SystemClock clock;
-  LiveFixture f(level, seed_for_first_target(level, target), &clock);
+  ManualClock clock;
+  LiveFixture f(level, seed_for_first_target(level, target), &clock, 0, Stepping::kManual);
   json r =
       f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
   ASSERT_EQ(r["type"], "ack");
@@ -443,12 +440,16 @@ void grasp_label_place(FeedbackLevel level) {
   ASSERT_TRUE(tgt.has_value());
   ASSERT_EQ((*tgt)["section"], target);
 
-  // carry it over the target section and let go
+  // carry it over the target section at the lift height, lower it until it
+  // nearly touches the table and let go (a slanted path down drags the ball
+  // along the table and out of the fingers)
   Eigen::Vector2d lo, hi;
   table.section_bounds(target, lo, hi);
-  Eigen::Isometry3d over = plan->grasp;
-  over.translation() =
-      Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), table.top_z + 0.05);
+  Eigen::Isometry3d above = up;
+  above.translation().head<2>() = 0.5 * (lo + hi);
+  f.move(arm, above);
+  Eigen::Isometry3d over = above;
+  over.translation().z() = table.top_z + 0.05;
   f.move(arm, over);
   f.wait_sim(2.0);
   r = f.send({{"type", "gripper"}, {"arm", std::string(sim::arm_name(arm))}, {"action", "open"}});
