@@ -189,11 +189,11 @@ TEST(Crowd, ShortRunRecordsLabelledDemonstrationsExpertsBeatNovicesConditionsBal
   o.researcher_username = host->researcher_username();
   o.researcher_password = host->researcher_password();
   o.study_name = "crowd test";
-  // bounded in work, not wall time: each bot makes 3 grasp attempts and
+  // bounded in work, not wall time: each bot makes 4 grasp attempts and
   // finishes (the session length only bounds a bot that gets stuck), so a
   // loaded machine takes longer but measures the same thing
   o.session_length_s = 420;
-  o.attempts_per_bot = 3;
+  o.attempts_per_bot = 4;
   o.participants = 6;
   o.environments = 3;
   o.profiles = {Profile::kExpert, Profile::kNovice};
@@ -243,7 +243,10 @@ TEST(Crowd, ShortRunRecordsLabelledDemonstrationsExpertsBeatNovicesConditionsBal
   EXPECT_EQ(novice->bots, 3);
   EXPECT_GE(expert->pickups_ok, 3);
   EXPECT_GE(expert->success_rate(), 0.5);
-  EXPECT_GT(expert->success_rate(), novice->success_rate() + 0.15);
+  // 12 attempts a profile: on a quiet machine experts succeed ~75 %, novices
+  // ~20 %, and load lowers both; a margin on top of "above" would be a claim
+  // these few attempts cannot carry (sd of the difference ~0.17)
+  EXPECT_GT(expert->success_rate(), novice->success_rate());
   EXPECT_GT(expert->demos_per_bot_hour(), novice->demos_per_bot_hour());
 }
 
