@@ -8,4 +8,4 @@ add_library(grasplab_lab STATIC
 target_include_directories(grasplab_lab PUBLIC include)
 target_link_libraries(grasplab_lab
   PUBLIC grasplab_server grasplab_core
-  PRIVATE grasplab_live grasplab_sim grasplab_storage nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE grasplab_live grasplab_sim grasplab_trials grasplab_storage nlohmann_json::nlohmann_json Threads::Threads)

@@ -341,6 +341,10 @@ void App::set_live_session_ender(LiveSessionEnder ender) {
   impl_->live_session_ender = std::move(ender);
 }
 
+void App::set_object_services(ObjectServices services) {
+  impl_->object_services = std::move(services);
+}
+
 Status App::finish_participant_session(std::int64_t session_id, const std::string& completion_code,
                                        bool aborted) {
   auto lease = impl_->stores.acquire();

@@ -94,6 +94,7 @@ struct App::Impl {
   void queue_touch(std::int64_t user_id, std::int64_t entry_id);
   void queue_forget(std::int64_t user_id);
   App::LiveSessionEnder live_session_ender;  // set once before serving
+  ObjectServices object_services;            // set once before serving (live lab)
 
   void log(const std::string& line) const;
   std::string session_cookie(const std::string& token, std::int64_t max_age_s, bool tls) const;

@@ -136,6 +136,7 @@ int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
   ServeConfig cfg;
   cfg.http.port = 8080;
   cfg.http.handler_threads = 4;
+  cfg.http.upload_paths = App::upload_paths();
   std::string config_file;
   // the config file first, so that flags override it
   for (int i = 1; i < argc; ++i) {

@@ -27,7 +27,7 @@ struct ServeConfig {
 Status parse_listen(const std::string& s, HttpServerOptions& out);
 
 // Applies the keys of a JSON config document onto `cfg`. Keys:
-//   listen, web_root, db, io_threads, handler_threads, max_body_bytes,
+//   listen, web_root, db, io_threads, handler_threads, max_body_bytes, max_upload_bytes,
 //   max_header_bytes, request_timeout_ms, max_connections, tls_cert, tls_key,
 //   allowed_origins (array), kdf, session_ttl_s, reset_token_ttl_s,
 //   registration_open, secure_cookies, db_connections, db_sync

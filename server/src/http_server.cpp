@@ -106,6 +106,43 @@ class Session {
     parser_->body_limit(shared_->opt.max_body_bytes);
     beast::get_lowest_layer(derived().stream())
         .expires_after(std::chrono::milliseconds(shared_->opt.request_timeout_ms));
+    http::async_read_header(
+        derived().stream(), buffer_, *parser_,
+        beast::bind_front_handler(&Session::on_header, derived().shared_from_this()));
+  }
+
+  // The header is in: an upload route gets its larger body limit and time;
+  // a client that waits for "100 Continue" (curl does above 1 MiB) gets it.
+  void on_header(beast::error_code ec, std::size_t n) {
+    if (ec) return on_read(ec, n);
+    const auto& h = parser_->get();
+    body_limit_ = shared_->opt.max_body_bytes;
+    if (h.method() == http::verb::post) {
+      std::string_view path(h.target().data(), h.target().size());
+      path = path.substr(0, path.find('?'));
+      for (const std::string& p : shared_->opt.upload_paths)
+        if (path == p) {
+          body_limit_ = shared_->opt.max_upload_bytes;
+          beast::get_lowest_layer(derived().stream())
+              .expires_after(std::chrono::milliseconds(shared_->opt.upload_timeout_ms));
+        }
+    }
+    parser_->body_limit(body_limit_);
+    if (beast::iequals(h[http::field::expect], "100-continue") && !parser_->is_done()) {
+      auto cont =
+          std::make_shared<http::response<http::empty_body>>(http::status::continue_, h.version());
+      http::async_write(
+          derived().stream(), *cont,
+          [self = derived().shared_from_this(), cont](beast::error_code wec, std::size_t) {
+            if (wec) return fail(*self->shared_, wec, "write");
+            self->read_body();
+          });
+      return;
+    }
+    read_body();
+  }
+
+  void read_body() {
     http::async_read(derived().stream(), buffer_, *parser_,
                      beast::bind_front_handler(&Session::on_read, derived().shared_from_this()));
   }
@@ -118,8 +155,7 @@ class Session {
       method_ = "?";
       target_ = "?";
       return reply_and_close(error_response(
-          413, "body_too_large",
-          "request body exceeds " + std::to_string(shared_->opt.max_body_bytes) + " bytes"));
+          413, "body_too_large", "request body exceeds " + std::to_string(body_limit_) + " bytes"));
     }
     if (ec == http::error::header_limit) {
       shared_->count_error("header_too_large");
@@ -270,6 +306,7 @@ class Session {
   std::string remote_;
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
+  std::size_t body_limit_ = 0;  // of the request being read
   http::response<http::string_body> res_;
   unsigned version_ = 11;
   bool keep_alive_ = true;
@@ -447,6 +484,12 @@ Result<std::uint16_t> HttpServer::start() {
   if (opt.max_header_bytes < 512 || opt.max_header_bytes > (1u << 20))
     return make_error("invalid_argument", "max_header_bytes must be in [512, 1048576]",
                       "max_header_bytes");
+  if (opt.max_upload_bytes < opt.max_body_bytes || opt.max_upload_bytes > (1ull << 30))
+    return make_error("invalid_argument", "max_upload_bytes must be in [max_body_bytes, 1 GiB]",
+                      "max_upload_bytes");
+  if (opt.upload_timeout_ms < 10)
+    return make_error("invalid_argument", "upload_timeout_ms must be >= 10 ms",
+                      "upload_timeout_ms");
   if (opt.request_timeout_ms < 10 || opt.write_timeout_ms < 10)
     return make_error("invalid_argument", "timeouts must be >= 10 ms", "request_timeout_ms");
   if (opt.ws_max_message_bytes < 1024 || opt.ws_max_message_bytes > (16u << 20))

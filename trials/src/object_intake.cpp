@@ -15,9 +15,11 @@
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/sim/camera.hpp"
 #include "grasplab/sim/mesh_import.hpp"
+#include "grasplab/sim/object_catalog.hpp"
 #include "grasplab/sim/renderer.hpp"
 #include "grasplab/sim/table.hpp"
 #include "grasplab/storage/object_archive.hpp"
+#include "grasplab/storage/store.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::trials {
@@ -306,6 +308,122 @@ Result<IntakeResult> intake_object(const std::vector<storage::ObjectFile>& files
   o.previews = std::move(*previews);
   out.problems = scene_problems(*spec);
   out.spec = std::move(*spec);
+  return out;
+}
+
+namespace {
+
+Result<sim::ObjectSpec> builtin_object(const std::string& name) {
+  if (Result<sim::ObjectSpec> g = sim::generated_object(name); g.ok()) return g;
+  return object_by_name(name);
+}
+
+// Catalog names separated by commas (no empty name).
+std::optional<std::vector<std::string>> split_names(const std::string& set) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (start <= set.size()) {
+    const std::size_t comma = std::min(set.find(',', start), set.size());
+    out.push_back(set.substr(start, comma - start));
+    if (out.back().empty()) return std::nullopt;
+    start = comma + 1;
+  }
+  return out;
+}
+
+std::optional<std::vector<sim::ObjectSpec>> builtin_set(const std::string& set) {
+  if (set.empty() || set == "default" || set == "paper10") return sim::default_objects();
+  if (set == "property") return sim::property_objects();
+  if (set == "all") return sim::all_generated_objects();
+  return std::nullopt;
+}
+
+}  // namespace
+
+bool is_builtin_object_set(const std::string& object_set) {
+  if (builtin_set(object_set)) return true;
+  std::optional<std::vector<std::string>> names = split_names(object_set);
+  if (!names || names->size() < 2) {
+    // one name: a catalog object, or else (maybe) a library set
+    return names && builtin_object((*names)[0]).ok();
+  }
+  return true;  // a comma list is never a library set name (resolve checks its names)
+}
+
+std::vector<std::string> builtin_object_names() {
+  std::vector<std::string> out;
+  for (const sim::ObjectSpec& s : sim::all_generated_objects()) out.push_back(s.name);
+  for (const sim::ObjectSpec& s : twenty_nine_objects())
+    if (std::find(out.begin(), out.end(), s.name) == out.end()) out.push_back(s.name);
+  return out;
+}
+
+Result<ResolvedObjectSet> resolve_object_set(storage::Store& db, const std::string& object_set) {
+  ResolvedObjectSet out;
+  auto add = [&](sim::ObjectSpec spec, const std::string& what) -> Status {
+    for (const sim::ObjectSpec& o : out.objects)
+      if (o.name == spec.name)
+        return make_error(
+            "invalid_argument",
+            "object set '" + object_set + "': two objects named '" + spec.name + "' (" + what + ")",
+            "object_set");
+    for (const std::string& p : scene_problems(spec)) out.problems.push_back(spec.name + ": " + p);
+    out.objects.push_back(std::move(spec));
+    return ok_status();
+  };
+  if (std::optional<std::vector<sim::ObjectSpec>> b = builtin_set(object_set)) {
+    for (sim::ObjectSpec& s : *b)
+      if (Status st = add(std::move(s), "built in"); !st.ok()) return st.error();
+    return out;
+  }
+  if (object_set.find(',') == std::string::npos || !is_builtin_object_set(object_set)) {
+    Result<storage::ObjectSet> set = db.objects().find_set(object_set);
+    if (set.ok()) {
+      for (const storage::ObjectSetMember& m : set->members) {
+        if (m.builtin) {
+          Result<sim::ObjectSpec> spec = builtin_object(*m.builtin);
+          if (!spec.ok())
+            return make_error(
+                "invalid_argument",
+                "object set '" + object_set + "': unknown built-in object '" + *m.builtin + "'",
+                "object_set");
+          if (Status st = add(std::move(*spec), "built in"); !st.ok()) return st.error();
+          continue;
+        }
+        const std::int64_t id = m.object_id.value_or(0);
+        Result<storage::LibraryObject> rec = db.objects().get_object(id);
+        if (!rec.ok()) return rec.error();
+        Result<std::vector<storage::ObjectFile>> files = db.objects().object_files(id);
+        if (!files.ok()) return files.error();
+        Result<sim::ObjectSpec> spec = load_library_object(*files, rec->description_file);
+        if (!spec.ok()) {
+          Error e = spec.error();
+          e.message = "object set '" + object_set + "', library object '" + rec->name + "' v" +
+                      std::to_string(rec->version) + ": " + e.message;
+          return e;
+        }
+        spec->name = rec->name;
+        if (Status st = add(std::move(*spec), "library v" + std::to_string(rec->version)); !st.ok())
+          return st.error();
+      }
+      return out;
+    }
+    if (set.error().code != "not_found") return set.error();
+  }
+  std::optional<std::vector<std::string>> names = split_names(object_set);
+  if (!names)
+    return make_error("invalid_argument",
+                      "object set '" + object_set + "': an empty name in the list", "object_set");
+  for (const std::string& n : *names) {
+    Result<sim::ObjectSpec> spec = builtin_object(n);
+    if (!spec.ok())
+      return make_error("invalid_argument",
+                        "object set '" + object_set + "': unknown object or set '" + n +
+                            "' (use default, property, all, catalog names or a library "
+                            "object set)",
+                        "object_set");
+    if (Status st = add(std::move(*spec), "built in"); !st.ok()) return st.error();
+  }
   return out;
 }
 

@@ -38,6 +38,7 @@ Result<std::unique_ptr<LabServer>> LabServer::start(LabServerOptions options) {
   ho.address = options.address;
   ho.port = options.port;
   ho.io_threads = options.io_threads;
+  ho.upload_paths = server::App::upload_paths();
   // handlers waiting for password hashing never take the whole pool
   ho.handler_threads = std::max(options.handler_threads, server::hashing_handler_threads(ac) + 2);
   ho.log = options.log ? options.log : quiet;

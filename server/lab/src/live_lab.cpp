@@ -27,6 +27,7 @@
 #include "grasplab/storage/db_writer.hpp"
 #include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
+#include "grasplab/trials/object_intake.hpp"
 
 namespace grasplab::lab {
 
@@ -44,29 +45,29 @@ std::string new_completion_code() {
   return code;
 }
 
-// The objects of an environment's object set: "default" (the paper's ten),
-// "property" (the objects whose grasps depend on non-visual properties:
-// slippery, off-centre mass, detachable part, fragile), "all", or a comma
-// separated list of catalog names.
-Result<std::vector<sim::ObjectSpec>> objects_of_set(const std::string& set) {
-  if (set.empty() || set == "default" || set == "paper10") return sim::default_objects();
-  if (set == "property") return sim::property_objects();
-  if (set == "all") return sim::all_generated_objects();
-  std::vector<sim::ObjectSpec> out;
-  std::size_t start = 0;
-  while (start <= set.size()) {
-    const std::size_t comma = std::min(set.find(',', start), set.size());
-    const std::string name = set.substr(start, comma - start);
-    auto spec = sim::generated_object(name);
-    if (!spec)
-      return make_error("invalid_argument",
-                        "object set '" + set + "': unknown object '" + name +
-                            "' (use default, property, all or catalog names)",
-                        "object_set");
-    out.push_back(std::move(*spec));
-    start = comma + 1;
-  }
-  return out;
+// The simulator side of the object library routes (server::ObjectServices).
+server::ObjectServices object_services() {
+  server::ObjectServices o;
+  o.intake = [](const std::vector<storage::ObjectFile>& files,
+                const std::string& description_file) -> Result<server::ObjectIntakeReply> {
+    trials::IntakeOptions io;
+    io.description_file = description_file;
+    Result<trials::IntakeResult> r = trials::intake_object(files, io);
+    if (!r) return r.error();
+    return server::ObjectIntakeReply{std::move(r->object), std::move(r->problems)};
+  };
+  o.check_set = [](storage::Store& db,
+                   const std::string& object_set) -> Result<server::ObjectSetCheck> {
+    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(db, object_set);
+    if (!r) return r.error();
+    server::ObjectSetCheck c;
+    for (const sim::ObjectSpec& s : r->objects) c.objects.push_back(s.name);
+    c.problems = std::move(r->problems);
+    return c;
+  };
+  o.builtin_objects = trials::builtin_object_names();
+  o.builtin_sets = {"default", "property", "all"};
+  return o;
 }
 
 std::optional<std::int64_t> query_id(const server::HttpRequest& req, const char* name,
@@ -175,17 +176,22 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     if (stopped) return make_error("unavailable", "the server is stopping", "");
     if (auto it = envs.find(environment_id); it != envs.end()) return it->second.get();
     storage::Environment record;
+    Result<trials::ResolvedObjectSet> objects = Error{};
     {
+      // a library set loads its objects' meshes through the importer here
+      // (once per environment start)
       std::lock_guard lock(reader_mu);
       auto e = reader->environments().get(environment_id);
       if (!e) return e.error();
       record = std::move(*e);
+      objects = trials::resolve_object_set(*reader, record.object_set);
     }
-    auto objects = objects_of_set(record.object_set);
     if (!objects) return objects.error();
+    for (const std::string& p : objects->problems)
+      log("live lab: environment " + std::to_string(environment_id) + ": " + p);
     live::WorkerOptions wo;
     wo.environment.seed = static_cast<std::uint64_t>(std::max<std::int64_t>(1, record.seed));
-    wo.environment.objects = std::move(*objects);
+    wo.environment.objects = std::move(objects->objects);
     wo.environment_id = record.id;
     wo.speed = opt.sim_speed;
     wo.manual_stepping = opt.manual_stepping;
@@ -707,6 +713,7 @@ Result<std::unique_ptr<LiveLab>> LiveLab::start(server::App& app, LiveLabOptions
         if (auto self = weak.lock()) return self->end_live_session(session_id, aborted);
         return std::nullopt;
       });
+  app.set_object_services(object_services());
   std::unique_ptr<LiveLab> lab(new LiveLab(impl));
   if (impl->opt.start_all) {
     std::vector<std::int64_t> ids;

@@ -26,6 +26,11 @@
 #include "grasplab/server/rate_limiter.hpp"
 #include "grasplab/server/route_info.hpp"
 #include "grasplab/server/security.hpp"
+#include "grasplab/storage/records.hpp"
+
+namespace grasplab::storage {
+class Store;
+}
 
 namespace grasplab::server {
 
@@ -74,6 +79,36 @@ inline int hashing_handler_threads(const AppConfig& c) {
   return c.hash_threads + c.hash_queue;
 }
 
+// What the object library routes (/api/objects, /api/object-sets) need from
+// the simulator side: the mesh importer and the scene checks. The HTTP
+// library does not link the simulator; the live lab (server/lab) installs
+// these with App::set_object_services. Without them those routes answer
+// 503 `unavailable`.
+struct ObjectIntakeReply {
+  storage::NewLibraryObject object;   // name, files, properties, previews; created_* unset
+  std::vector<std::string> problems;  // why it cannot be used as it rests (may be empty)
+};
+struct ObjectSetCheck {
+  std::vector<std::string> objects;   // scene object names, in placement order
+  std::vector<std::string> problems;  // per object, "name: reason" (may be empty)
+};
+struct ObjectServices {
+  // Validates the files of an upload with the importer (every error names
+  // the file as uploaded and the field) and renders the preview turntable.
+  // description_file empty = the only top-level .json.
+  std::function<Result<ObjectIntakeReply>(const std::vector<storage::ObjectFile>& files,
+                                          const std::string& description_file)>
+      intake;
+  // Resolves an environment's object_set value -- "default", "property",
+  // "all", a comma-separated list of catalog names, or the name of a library
+  // object set -- loading every library member. invalid_argument (field
+  // "object_set") when it does not resolve or two objects share a name.
+  std::function<Result<ObjectSetCheck>(storage::Store& db, const std::string& object_set)>
+      check_set;
+  std::vector<std::string> builtin_objects;  // catalog names a set may list
+  std::vector<std::string> builtin_sets;     // "default", "property", "all"
+};
+
 class App {
  public:
   // Opens the database, loads environments into the pool, builds the route
@@ -106,6 +141,9 @@ class App {
   using LiveSessionEnder =
       std::function<std::optional<std::string>(std::int64_t session_id, bool aborted)>;
   void set_live_session_ender(LiveSessionEnder ender);
+  // The object library's importer and scene checks (see ObjectServices).
+  // Set before serving.
+  void set_object_services(ObjectServices services);
   // Ends an active participant session whose live part already ended (the
   // slot ran out on the environment worker): stores the completion code,
   // puts it on the session's one-time link, frees the environment for the
@@ -115,6 +153,9 @@ class App {
   // When a participant session must end: its slot's end, else its start +
   // the study's session length (Clock ms).
   Result<std::int64_t> participant_session_deadline(std::int64_t session_id);
+
+  // The POST paths whose bodies are uploads (HttpServerOptions::upload_paths).
+  static std::vector<std::string> upload_paths() { return {"/api/objects"}; }
 
   // The route table: every route with its declared access rule.
   std::vector<RouteInfo> routes() const;

@@ -29,6 +29,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "grasplab/core/result.hpp"
 #include "grasplab/server/http_types.hpp"
@@ -44,6 +45,12 @@ struct HttpServerOptions {
   int handler_threads = 2;                   // [1, 256]
   std::size_t max_header_bytes = 16 * 1024;  // request line + headers
   std::size_t max_body_bytes = 1024 * 1024;  // request body
+  // Upload routes: a POST to one of these exact paths may carry up to
+  // max_upload_bytes [max_body_bytes, 1 GiB] and has upload_timeout_ms to
+  // arrive (App::upload_paths(): the object library's archive upload).
+  std::vector<std::string> upload_paths;
+  std::size_t max_upload_bytes = 80ull << 20;
+  int upload_timeout_ms = 300'000;
   int request_timeout_ms = 15'000;           // to receive one whole request (also keep-alive idle)
   int write_timeout_ms = 30'000;             // to send one response
   std::size_t max_connections = 512;

@@ -22,6 +22,10 @@
 #include "grasplab/sim/object_spec.hpp"
 #include "grasplab/storage/records.hpp"
 
+namespace grasplab::storage {
+class Store;
+}
+
 namespace grasplab::trials {
 
 struct IntakeOptions {
@@ -50,6 +54,29 @@ Result<IntakeResult> intake_object(const std::vector<storage::ObjectFile>& files
 // scene.
 Result<sim::ObjectSpec> load_library_object(const std::vector<storage::ObjectFile>& files,
                                             const std::string& description_file);
+
+// The objects of an environment's `object_set` value, in placement order:
+//   "default" (or "paper10")  the paper's ten objects
+//   "property"                the objects with non-visual properties
+//   "all"                     every generated catalog object
+//   "a,b,c"                   catalog names (builtin_object_names())
+//   any other name            a library object set (storage), whose members
+//                             are catalog names or library objects, each
+//                             loaded through the importer from its stored files
+// A library object keeps its library name in the scene. problems: per object
+// "name: reason" from scene_problems (not an error: the scene still builds).
+// Errors: invalid_argument, field "object_set", naming the unknown name or
+// the two members that share a scene name; storage errors as they come.
+struct ResolvedObjectSet {
+  std::vector<sim::ObjectSpec> objects;
+  std::vector<std::string> problems;
+};
+Result<ResolvedObjectSet> resolve_object_set(storage::Store& db, const std::string& object_set);
+// Whether `object_set` is one of the built-in forms above (no database needed).
+bool is_builtin_object_set(const std::string& object_set);
+// Catalog objects a set may list by name: the generated catalog, then the
+// other objects of the 29-object evaluation set.
+std::vector<std::string> builtin_object_names();
 
 // Why `spec` cannot be placed and picked up in the lab as it rests: its
 // footprint does not fit a table section, it is taller than 0.5 m, or
