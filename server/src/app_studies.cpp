@@ -299,10 +299,28 @@ HttpResponse create_environment(RequestContext& ctx) {
   if (set) ne.object_set = *set;
   ne.seed = seed.value_or(0);
   ne.created_at_ms = ctx.now_ms();
+  // the set must resolve (built-in names or a library set, every library
+  // object loading); why an object cannot be used is reported, not refused
+  json checked = json::object();
+  if (ctx.app.object_services.check_set) {
+    Result<ObjectSetCheck> c = ctx.app.object_services.check_set(ctx.db(), ne.object_set);
+    if (!c) {
+      Error e = c.error();
+      if (e.code == "not_found" || e.code == "corrupt") e.code = "invalid_argument";
+      if (e.field.empty()) e.field = "object_set";
+      return error_reply(e);
+    }
+    checked = {{"objects", c->objects}, {"problems", c->problems}};
+  }
   TRY_ASSIGN(e, ctx.db().environments().create(ne));
   ctx.app.environments.add(e.id);
   ctx.app.dispatch_queue(ctx.db());
-  return json_reply(201, {{"environment", environment_json(e)}});
+  json reply = {{"environment", environment_json(e)}};
+  if (!checked.empty()) {
+    reply["objects"] = checked["objects"];
+    reply["problems"] = checked["problems"];
+  }
+  return json_reply(201, reply);
 }
 
 HttpResponse get_environment(RequestContext& ctx) {

@@ -35,6 +35,7 @@
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
 #include "grasplab/trials/learning_runs.hpp"
+#include "grasplab/trials/object_intake.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
 namespace grasplab::cli {
@@ -55,9 +56,12 @@ const std::vector<Sub>& subcommands() {
        "  --study NAME          study name (default \"simulated <profile> (<set> objects)\")\n"
        "  --object-file F.json  an imported mesh object (docs/object-description.md);\n"
        "                        repeatable; without --objects only these objects are used\n"
+       "  --object-set NAME     the objects of an object set of the database's library\n"
+       "                        ('grasplab objects', POST /api/object-sets) or any\n"
+       "                        environment object_set value; instead of --objects\n"
        "  --no-images           do not store head camera images\n",
        {"--db", "--objects", "--views", "--profile", "--seed", "--mislabel-rate", "--attempts",
-        "--study", "--object-file"},
+        "--study", "--object-file", "--object-set"},
        {"--no-images"},
        {"--object-file"}},
       {"pairs",
@@ -152,8 +156,11 @@ const std::vector<Sub>& subcommands() {
        "                        of exploring trials is at most 40, so 3 x K should stay below)\n"
        "  --seed S              (default 1)\n"
        "  --object-file F.json  an imported mesh object the models may be of (the one given\n"
-       "                        to 'learn generate --object-file'); repeatable\n",
-       {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed", "--object-file"},
+       "                        to 'learn generate --object-file'); repeatable\n"
+       "  --object-set NAME     the library objects of this object set (the one given to\n"
+       "                        'learn generate --object-set')\n",
+       {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed", "--object-file",
+        "--object-set"},
        {},
        {"--object-file"}},
       {"evaluate",
@@ -376,9 +383,17 @@ bool load_filter(const Args& a, learning::LoadFilter& f) {
 int cmd_generate(const Args& a) {
   trials::GenerateParams p;
   const bool files = a.all.count("--object-file") > 0;
+  const bool library = a.values.count("--object-set") > 0;
+  if (library && a.values.count("--objects")) {
+    std::fprintf(stderr, "grasplab learn generate: give --objects or --object-set, not both\n");
+    return 2;
+  }
   // imported objects alone unless a built-in set is asked for too
   const std::string set =
-      a.values.count("--objects") ? a.values.at("--objects") : (files ? "" : "10");
+      a.values.count("--objects") ? a.values.at("--objects") : (files || library ? "" : "10");
+  int code = 0;
+  auto store = open_db(a, true, code);
+  if (!store) return code;
   if (set.empty())
     p.objects.clear();
   else if (set == "10")
@@ -392,6 +407,19 @@ int cmd_generate(const Args& a) {
     return 2;
   }
   std::string imported;  // names of the --object-file objects, for the study name
+  if (library) {
+    const std::string& name = a.values.at("--object-set");
+    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, name);
+    if (!r) {
+      std::fprintf(stderr, "grasplab learn generate: --object-set %s: %s\n", name.c_str(),
+                   r.error().to_string().c_str());
+      return 2;
+    }
+    for (const std::string& why : r->problems)
+      std::fprintf(stderr, "grasplab learn generate: warning: %s\n", why.c_str());
+    p.objects = std::move(r->objects);
+    imported = "set " + name;
+  }
   if (files) {
     if (a.all.at("--object-file").size() > 32) {
       std::fprintf(stderr, "grasplab learn generate: at most 32 --object-file\n");
@@ -439,9 +467,6 @@ int cmd_generate(const Args& a) {
                                           : set + " objects") +
                    (imported.empty() ? "" : (set.empty() ? "" : " + ") + imported) + ")";
   if (p.study_name.size() > 200) p.study_name.resize(200);
-  int code = 0;
-  auto store = open_db(a, true, code);
-  if (!store) return code;
   p.now_ms = now_ms();
   ProgressPrinter pr("generate");
   auto rep = trials::generate_demonstrations(
@@ -564,6 +589,15 @@ int cmd_train_grasps(const Args& a) {
   int code = 0;
   auto store = open_db(a, false, code);
   if (!store) return code;
+  if (auto it = a.values.find("--object-set"); it != a.values.end()) {
+    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, it->second);
+    if (!r) {
+      std::fprintf(stderr, "grasplab learn train-grasps: --object-set %s: %s\n",
+                   it->second.c_str(), r.error().to_string().c_str());
+      return 2;
+    }
+    for (sim::ObjectSpec& o : r->objects) p.extra_objects.push_back(std::move(o));
+  }
   p.now_ms = now_ms();
   ProgressPrinter pr("train-grasps");
   auto r = trials::run_train_grasps(*store, p, pr.callback());

@@ -3,9 +3,13 @@
 //   grasplab objects list --db lab.db [--json]
 //   grasplab objects show --db lab.db ID|NAME[@VERSION] [--json] [--previews DIR]
 //   grasplab objects remove --db lab.db ID|NAME@VERSION
+//   grasplab objects set-add --db lab.db SET MEMBER...   (catalog name, NAME[@VERSION], #ID)
+//   grasplab objects sets --db lab.db [--json]
+//   grasplab objects set-remove --db lab.db SET
 // Exit codes: 0 ok, 1 failure (the message names what), 2 usage.
 #include "cli_objects.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -32,7 +36,12 @@ constexpr const char* kUsage =
     "  show OBJECT [--json] [--previews DIR]   one object (ID, NAME or NAME@VERSION);\n"
     "                       --previews writes its turntable PNGs into DIR\n"
     "  remove OBJECT        delete one version (ID or NAME@VERSION); refused while an\n"
-    "                       object set lists it\n";
+    "                       object set lists it\n"
+    "  set-add SET MEMBER...  a named object set (an environment's object_set, 'learn\n"
+    "                       generate --object-set'): members are catalog names, library\n"
+    "                       objects as NAME (newest), NAME@VERSION or #ID, in placement order\n"
+    "  sets [--json]        the object sets with their scene objects and problems\n"
+    "  set-remove SET       delete a set; refused while an environment names it\n";
 
 int fail(const std::string& cmd, const Error& e) {
   std::fprintf(stderr, "grasplab objects %s: %s\n", cmd.c_str(), e.to_string().c_str());
@@ -125,6 +134,114 @@ Result<storage::LibraryObject> resolve(storage::Store& s, const std::string& ref
   return s.objects().find_object(ref.substr(0, at), std::stoll(v));
 }
 
+using Clock = std::chrono::system_clock;
+
+nlohmann::json set_json(storage::Store& s, const storage::ObjectSet& set) {
+  nlohmann::json members = nlohmann::json::array();
+  for (const storage::ObjectSetMember& m : set.members) {
+    if (m.builtin)
+      members.push_back({{"builtin", *m.builtin}});
+    else
+      members.push_back({{"object_id", m.object_id.value_or(0)},
+                         {"object_name", m.object_name},
+                         {"object_version", m.object_version}});
+  }
+  nlohmann::json j = {{"id", set.id}, {"name", set.name}, {"members", members}};
+  Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(s, set.name);
+  if (r.ok()) {
+    nlohmann::json names = nlohmann::json::array();
+    for (const sim::ObjectSpec& o : r->objects) names.push_back(o.name);
+    j["objects"] = names;
+    j["problems"] = r->problems;
+  } else {
+    j["error"] = r.error().to_string();
+  }
+  return j;
+}
+
+// set-add / sets / set-remove
+int set_command(storage::Store& s, const std::string& cmd, const std::string& name,
+                const std::vector<std::string>& members, bool json) {
+  if (cmd == "sets") {
+    auto all = s.objects().list_sets();
+    if (!all.ok()) return fail(cmd, all.error());
+    nlohmann::json arr = nlohmann::json::array();
+    for (const storage::ObjectSet& set : *all) arr.push_back(set_json(s, set));
+    if (json) {
+      std::printf("%s\n", arr.dump(2).c_str());
+      return 0;
+    }
+    if (arr.empty()) std::printf("no object sets\n");
+    for (const nlohmann::json& j : arr) {
+      std::printf("%s (id %lld):", j["name"].get<std::string>().c_str(),
+                  static_cast<long long>(j["id"].get<std::int64_t>()));
+      if (j.contains("objects"))
+        for (const auto& n : j["objects"]) std::printf(" %s", n.get<std::string>().c_str());
+      else
+        std::printf(" cannot be loaded: %s", j["error"].get<std::string>().c_str());
+      std::printf("\n");
+      if (j.contains("problems"))
+        for (const auto& p : j["problems"])
+          std::printf("  warning: %s\n", p.get<std::string>().c_str());
+    }
+    return 0;
+  }
+  if (cmd == "set-remove") {
+    auto set = s.objects().find_set(name);
+    if (!set.ok()) return fail(cmd, set.error());
+    if (Status st = s.objects().delete_set(set->id); !st.ok()) return fail(cmd, st.error());
+    std::printf("removed object set %s (id %lld)\n", set->name.c_str(),
+                static_cast<long long>(set->id));
+    return 0;
+  }
+  // set-add
+  if (Status st = trials::check_object_set_name(name); !st.ok()) return fail(cmd, st.error());
+  storage::NewObjectSet ns;
+  ns.name = name;
+  ns.created_at_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now().time_since_epoch())
+          .count();
+  const std::vector<std::string> catalog = trials::builtin_object_names();
+  for (const std::string& m : members) {
+    storage::ObjectSetMember member;
+    if (m.starts_with("#")) {
+      auto o = resolve(s, m.substr(1), false);
+      if (!o.ok()) return fail(cmd, o.error());
+      member.object_id = o->id;
+    } else if (std::find(catalog.begin(), catalog.end(), m) != catalog.end()) {
+      member.builtin = m;
+    } else {
+      auto o = resolve(s, m, false);
+      if (!o.ok()) {
+        Error e = o.error();
+        e.message =
+            "'" + m + "' is neither a catalog object nor a library object (" + e.message + ")";
+        return fail(cmd, e);
+      }
+      member.object_id = o->id;
+    }
+    ns.members.push_back(std::move(member));
+  }
+  auto created = s.objects().create_set(ns);
+  if (!created.ok()) return fail(cmd, created.error());
+  nlohmann::json j = set_json(s, *created);
+  if (j.contains("error")) {
+    // the members do not make a scene together (e.g. two objects of one name)
+    (void)s.objects().delete_set(created->id);
+    return fail(cmd, make_error("invalid_argument", j["error"].get<std::string>(), "members"));
+  }
+  if (json) {
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf("object set %s (id %lld):", name.c_str(), static_cast<long long>(created->id));
+    for (const auto& n : j["objects"]) std::printf(" %s", n.get<std::string>().c_str());
+    std::printf("\n");
+    for (const auto& p : j["problems"])
+      std::printf("  warning: %s\n", p.get<std::string>().c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int run_objects_command(int argc, char** argv) {
@@ -134,6 +251,7 @@ int run_objects_command(int argc, char** argv) {
   }
   const std::string cmd = argv[1];
   std::string db, previews, target;
+  std::vector<std::string> members;  // set-add: positionals after the set name
   bool json = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
@@ -143,6 +261,9 @@ int run_objects_command(int argc, char** argv) {
       json = true;
     } else if (!a.starts_with("--") && target.empty()) {
       target = a;
+    } else if (!a.starts_with("--") && cmd == "set-add" &&
+               members.size() < storage::kMaxSetMembers) {
+      members.push_back(a);
     } else {
       std::fprintf(stderr, "grasplab objects: unknown or incomplete option '%s'\n%s", a.c_str(),
                    kUsage);
@@ -157,7 +278,13 @@ int run_objects_command(int argc, char** argv) {
     std::fprintf(stderr, "grasplab objects %s: name the object\n%s", cmd.c_str(), kUsage);
     return 2;
   }
-  if (cmd != "add" && cmd != "list" && cmd != "show" && cmd != "remove") {
+  if ((cmd == "set-add" && members.empty()) || (cmd == "set-remove" && target.empty())) {
+    std::fprintf(stderr, "grasplab objects %s: name the set%s\n%s", cmd.c_str(),
+                 cmd == "set-add" ? " and its members" : "", kUsage);
+    return 2;
+  }
+  if (cmd != "add" && cmd != "list" && cmd != "show" && cmd != "remove" && cmd != "set-add" &&
+      cmd != "sets" && cmd != "set-remove") {
     std::fprintf(stderr, "grasplab objects: unknown command '%s'\n%s", cmd.c_str(), kUsage);
     return 2;
   }
@@ -212,6 +339,8 @@ int run_objects_command(int argc, char** argv) {
     }
     return 0;
   }
+  if (cmd == "set-add" || cmd == "sets" || cmd == "set-remove")
+    return set_command(s, cmd, target, members, json);
   auto o = resolve(s, target, cmd == "remove");
   if (!o.ok()) return fail(cmd, o.error());
   if (cmd == "remove") {

@@ -223,12 +223,11 @@ json gripper(WsTestClient& ws, sim::Arm arm, const char* action) {
 void participant_task(const std::string& feedback, const std::string& db = "") {
   // the world moves only when the script steps it: where each command lands
   // in simulated time does not depend on how the machine schedules threads
-  // TODO(issue 17): manual stepping (Lab(0, true) and step = the worker)
-  // places the ball outside the target in live.EnvironmentWorker's twin of
-  // this script; runs free until the script is retuned.
-  Lab lab(0, false, db);
+  Lab lab(0, true, db);
   const std::int64_t env_id = lab.add_environment("bench 1");
-  live::EnvironmentWorker* const step = nullptr;
+  Result<live::EnvironmentWorker*> stepper = lab.server->live().worker(env_id);
+  ASSERT_TRUE(stepper.ok()) << stepper.error().to_string();
+  live::EnvironmentWorker* const step = *stepper;
   const std::int64_t study = lab.add_study(feedback);
   Participant p = lab.enter(study);
   ASSERT_EQ(p.environment_id, env_id);
@@ -323,14 +322,17 @@ void participant_task(const std::string& feedback, const std::string& db = "") {
   ASSERT_GE(section, 0);
   ASSERT_LE(section, 5);
 
-  // carry it above the section's centre and let go
+  // carry it at the lift height above the section's centre, lower it until
+  // it nearly touches the table and let go
   Eigen::Vector2d lo, hi;
   table.section_bounds(section, lo, hi);
-  Eigen::Isometry3d over = plan->grasp;
-  over.translation() =
-      Eigen::Vector3d(0.5 * (lo.x() + hi.x()), 0.5 * (lo.y() + hi.y()), table.top_z + 0.12);
-  json carry = move(*ws, arm, over, 3.0, step);
+  Eigen::Isometry3d above = up;
+  above.translation().head<2>() = 0.5 * (lo + hi);
+  json carry = move(*ws, arm, above, 3.0, step);
   EXPECT_TRUE(carry.value("reachable", false)) << "section " << section << ": " << carry.dump();
+  Eigen::Isometry3d over = above;
+  over.translation().z() = table.top_z + 0.05;
+  move(*ws, arm, over, 2.0, step);
   wait_sim(*ws, 1.0, step);
   const std::uint64_t clouds_before = ws->binary_count(2);
   EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");

@@ -350,6 +350,17 @@ bool is_builtin_object_set(const std::string& object_set) {
   return true;  // a comma list is never a library set name (resolve checks its names)
 }
 
+Status check_object_set_name(const std::string& name) {
+  if (name.find(',') != std::string::npos)
+    return make_error("invalid_argument", "object set name '" + name + "' has a ','", "name");
+  if (builtin_set(name) || builtin_object(name).ok())
+    return make_error("invalid_argument",
+                      "object set name '" + name +
+                          "' is taken by a built-in set or catalog object; choose another",
+                      "name");
+  return ok_status();
+}
+
 std::vector<std::string> builtin_object_names() {
   std::vector<std::string> out;
   for (const sim::ObjectSpec& s : sim::all_generated_objects()) out.push_back(s.name);

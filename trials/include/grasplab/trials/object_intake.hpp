@@ -74,6 +74,11 @@ struct ResolvedObjectSet {
 Result<ResolvedObjectSet> resolve_object_set(storage::Store& db, const std::string& object_set);
 // Whether `object_set` is one of the built-in forms above (no database needed).
 bool is_builtin_object_set(const std::string& object_set);
+// A library object set's name may not be read as a built-in form: not
+// default / paper10 / property / all, not a catalog name, no ','.
+// invalid_argument, field "name".
+Status check_object_set_name(const std::string& name);
+
 // Catalog objects a set may list by name: the generated catalog, then the
 // other objects of the 29-object evaluation set.
 std::vector<std::string> builtin_object_names();
