@@ -21,6 +21,9 @@ function(grasplab_add_test name)
   endif()
 endfunction()
 
+# libpng for tests that write textures and read previews (trials, lab)
+pkg_check_modules(TESTS_PNG REQUIRED IMPORTED_TARGET GLOBAL libpng)
+
 add_subdirectory(core)
 add_subdirectory(sim)
 if(GRASPLAB_WITH_STORAGE)

@@ -596,7 +596,9 @@ int cmd_train_grasps(const Args& a) {
                    it->second.c_str(), r.error().to_string().c_str());
       return 2;
     }
-    for (sim::ObjectSpec& o : r->objects) p.extra_objects.push_back(std::move(o));
+    // the set's built-in members are known already; its library objects are not
+    for (sim::ObjectSpec& o : r->objects)
+      if (!trials::is_builtin_object_set(o.name)) p.extra_objects.push_back(std::move(o));
   }
   p.now_ms = now_ms();
   ProgressPrinter pr("train-grasps");

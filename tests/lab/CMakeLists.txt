@@ -3,8 +3,10 @@
 # cluster), real simulator; WebSocket clients in the test.
 grasplab_add_test(lab_tests SERIAL
   SOURCES lab_test.cpp ws_test_client.cpp ../server/test_server.cpp ../storage/pg_test_cluster.cpp
-  LIBS grasplab_lab grasplab_live grasplab_server grasplab_sim grasplab_storage
-       nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto PkgConfig::LIBPQ)
+          ../support/object_files.cpp
+  LIBS grasplab_lab grasplab_live grasplab_server grasplab_sim grasplab_trials grasplab_storage
+       nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto PkgConfig::LIBPQ
+       PkgConfig::LIBARCHIVE PkgConfig::TESTS_PNG)
 target_compile_definitions(lab_tests PRIVATE
   BOOST_ASIO_SEPARATE_COMPILATION BOOST_BEAST_SEPARATE_COMPILATION BOOST_ASIO_NO_DEPRECATED)
 # Crash recovery: the real `grasplab serve` in a child process, SIGKILLed

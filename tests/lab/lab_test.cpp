@@ -15,6 +15,7 @@
 
 #include "../server/test_server.hpp"
 #include "../storage/pg_test_cluster.hpp"
+#include "../support/object_files.hpp"
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/lab/lab_server.hpp"
 #include "grasplab/live/binary_frames.hpp"
@@ -26,6 +27,7 @@
 #include "grasplab/sim/jpeg.hpp"
 #include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
+#include "grasplab/trials/object_intake.hpp"
 #include "ws_test_client.hpp"
 
 namespace grasplab::lab {
@@ -659,6 +661,105 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
 }
 
 // Resident set size of this process in kB (the server runs in-process).
+// A researcher's own object in a library set: the environment resolves the
+// set (built-in and library members), a participant session runs on it and
+// its pickup is stored as a demonstration of that object.
+TEST(LiveLab, ALibraryObjectSetRunsALiveSessionAndItsPickupIsStored) {
+  Lab lab(0, true);
+  // a textured 5 x 5 x 9 cm box, through the importer as an upload would go
+  Result<trials::IntakeResult> in =
+      trials::intake_object(grasplab::testing::textured_box("crate", 0.05, 0.05, 0.09));
+  ASSERT_TRUE(in.ok()) << in.error().to_string();
+  EXPECT_TRUE(in->problems.empty());
+  {
+    auto db = lab.db();
+    auto added = db->objects().add_object(in->object);
+    ASSERT_TRUE(added.ok()) << added.error().to_string();
+    storage::NewObjectSet ns;
+    ns.name = "my objects";
+    ns.members.push_back({.builtin = "ball"});
+    ns.members.push_back({.object_id = added->id});
+    ns.members.push_back({.builtin = "bowl"});
+    ASSERT_TRUE(db->objects().create_set(ns).ok());
+  }
+  // a set that does not resolve is refused, naming the field
+  Reply bad =
+      lab.researcher->post("/api/environments", json{{"name", "x"}, {"object_set", "no such set"}});
+  EXPECT_EQ(bad.status, 422) << bad.body;  // invalid_argument (docs/api.md)
+  EXPECT_EQ(bad.error_field(), "object_set") << bad.body;
+  Reply r = lab.researcher->post(
+      "/api/environments", json{{"name", "bench"}, {"object_set", "my objects"}, {"seed", kSeed}});
+  ASSERT_EQ(r.status, 201) << r.body;
+  EXPECT_EQ(r.j()["objects"], json({"ball", "crate", "bowl"})) << r.body;
+  const std::int64_t env_id = r.j()["environment"]["id"];
+  {
+    // the set cannot go while the environment names it
+    auto db = lab.db();
+    auto set = db->objects().find_set("my objects");
+    ASSERT_TRUE(set.ok());
+    Status del = db->objects().delete_set(set->id);
+    ASSERT_FALSE(del.ok());
+    EXPECT_EQ(del.error().code, "conflict");
+  }
+  Result<live::EnvironmentWorker*> stepper = lab.server->live().worker(env_id);
+  ASSERT_TRUE(stepper.ok()) << stepper.error().to_string();
+  live::EnvironmentWorker* const step = *stepper;
+
+  const std::int64_t study = lab.add_study("score");
+  Participant p = lab.enter(study);
+  ASSERT_EQ(p.environment_id, env_id);
+  auto ws = lab.connect(p.cookie);
+  ASSERT_TRUE(ws);
+  ASSERT_TRUE(ws->wait_type("session_start").has_value());
+  ASSERT_TRUE(ws->wait_binary(2, 1));
+  auto clouds = live::decode_cloud_frame(ws->latest_binary(2));
+  ASSERT_TRUE(clouds.ok());
+  EXPECT_EQ(clouds->size(), 3u);  // ball, crate, bowl
+
+  // the test's plan from ground truth in a twin scene of the same objects
+  sim::EnvironmentConfig cfg;
+  cfg.seed = kSeed;
+  {
+    auto db = lab.db();
+    auto objects = trials::resolve_object_set(*db, "my objects");
+    ASSERT_TRUE(objects.ok()) << objects.error().to_string();
+    cfg.objects = std::move(objects->objects);
+  }
+  auto twin = sim::Environment::create(cfg);
+  ASSERT_TRUE(twin.ok());
+  auto plan = sim::top_down_grasp_for(**twin, "crate");
+  ASSERT_TRUE(plan.ok()) << plan.error().to_string();
+  const sim::Arm arm = plan->arm;
+  const sim::TableGeometry table = (*twin)->config().table;
+  twin->reset();
+
+  EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
+  Eigen::Isometry3d pre = plan->grasp;
+  pre.translation() -= plan->grasp.linear().col(0) * plan->approach_distance;
+  Eigen::Isometry3d high = pre;
+  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
+  move(*ws, arm, high, 2.5, step);
+  move(*ws, arm, pre, 1.5, step);
+  move(*ws, arm, plan->grasp, 1.5, step);
+  EXPECT_EQ(gripper(*ws, arm, "close")["type"], "ack");
+  wait_sim(*ws, 1.0, step);
+  Eigen::Isometry3d up = plan->grasp;
+  up.translation().z() += plan->lift_height;
+  move(*ws, arm, up, 1.5, step);
+  auto pickup = ws->wait_type("pickup_succeeded");
+  ASSERT_TRUE(pickup.has_value());
+  EXPECT_EQ((*pickup)["object"], "crate");
+  const std::int64_t demo_id = (*pickup)["demonstration_id"];
+  auto db = lab.db();
+  auto gt = db->demonstrations().ground_truth(demo_id);
+  ASSERT_TRUE(gt.ok());
+  EXPECT_EQ(gt->object_name, "crate");
+  auto d = db->demonstrations().get(demo_id);
+  ASSERT_TRUE(d.ok());
+  EXPECT_GT(d->cloud.points.size(), 50u);
+  EXPECT_EQ(d->summary.environment_id, env_id);
+}
+
 long rss_kb() {
   std::ifstream in("/proc/self/status");
   std::string line;

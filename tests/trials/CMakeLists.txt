@@ -11,7 +11,8 @@ grasplab_add_test(trials_tests
     cli_learn_data_test.cpp
     ${PROJECT_SOURCE_DIR}/server/src/cli_learn.cpp
     ${PROJECT_SOURCE_DIR}/server/src/cli_learn_data.cpp
-  LIBS grasplab_trials nlohmann_json::nlohmann_json)
+    ../support/object_files.cpp
+  LIBS grasplab_trials nlohmann_json::nlohmann_json PkgConfig::LIBARCHIVE PkgConfig::TESTS_PNG)
 target_include_directories(trials_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 # the snapshot case runs the real binary (sim snapshot --clouds); the
 # sanitizer build runs it from the normal build (GRASPLAB_BIN, deploy/test.sh)
@@ -21,9 +22,9 @@ endif()
 
 # the object library's intake and `grasplab objects` (compiled in from
 # server/src/cli_objects.cpp); its own suite, so it does not wait for the
-# grasplab binary. libpng: the test writes a texture and reads the previews.
-pkg_check_modules(TESTS_PNG REQUIRED IMPORTED_TARGET libpng)
+# grasplab binary. libpng (TESTS_PNG, tests/CMakeLists.txt): the test writes a
+# texture and reads the previews.
 grasplab_add_test(object_library_tests
-  SOURCES object_intake_test.cpp ${PROJECT_SOURCE_DIR}/server/src/cli_objects.cpp
+  SOURCES object_intake_test.cpp ../support/object_files.cpp ${PROJECT_SOURCE_DIR}/server/src/cli_objects.cpp
   LIBS grasplab_trials nlohmann_json::nlohmann_json PkgConfig::LIBARCHIVE PkgConfig::TESTS_PNG)
 target_include_directories(object_library_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)

@@ -15,12 +15,14 @@
 #include <string>
 #include <vector>
 
+#include "../support/object_files.hpp"
 #include "cli_learn.hpp"
 #include "cli_run.hpp"
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/core/pcd.hpp"
 #include "grasplab/learning/model_builder.hpp"
 #include "grasplab/learning/registration.hpp"
+#include "grasplab/trials/object_intake.hpp"
 #include "grasplab/trials/object_sets.hpp"
 #include "test_db.hpp"
 
@@ -587,6 +589,56 @@ TEST_F(LearnData, GenerateOnAnImportedMeshObjectRecordsItsName) {
   r = learn({"generate", "--db", db.path, "--object-file", (dir_ / "bad.json").string()});
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("bad.json"), std::string::npos) << r.err;
+}
+
+// ------------------------------------------------- a library object set
+
+TEST(CliLearnData, GenerateAndTrainOnALibraryObjectSet) {
+  trials::testing::TempDb db;
+  {
+    auto in = trials::intake_object(grasplab::testing::textured_box("crate", 0.05, 0.05, 0.09));
+    ASSERT_TRUE(in.ok()) << in.error().to_string();
+    auto added = db.store->objects().add_object(in->object);
+    ASSERT_TRUE(added.ok());
+    storage::NewObjectSet ns;
+    ns.name = "crates and balls";
+    ns.members.push_back({.object_id = added->id});
+    ns.members.push_back({.builtin = "ball"});
+    ASSERT_TRUE(db.store->objects().create_set(ns).ok());
+  }
+  db.store.reset();
+  CliRun r = learn({"generate", "--db", db.path, "--object-set", "crates and balls", "--views", "3",
+                    "--attempts", "4", "--no-images", "--profile", "expert"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("set crates and balls"), std::string::npos) << r.out;
+  std::map<std::string, int> per_object;
+  {
+    auto s = storage::open_store("sqlite:" + db.path);
+    ASSERT_TRUE(s.ok());
+    auto list = (*s)->demonstrations().list({});
+    ASSERT_TRUE(list.ok());
+    for (const auto& d : *list) {
+      auto t = (*s)->demonstrations().ground_truth(d.id);
+      ASSERT_TRUE(t.ok());
+      ++per_object[t->object_name];
+    }
+  }
+  EXPECT_GE(per_object["crate"], 2) << r.out;
+  EXPECT_GE(per_object["ball"], 2) << r.out;
+  EXPECT_EQ(per_object.size(), 2u);
+  ASSERT_EQ(learn({"build-models", "--db", db.path}).code, 0);
+  // grasp trials of the crate's model run in the simulator on the library object
+  r = learn({"train-grasps", "--db", db.path, "--object-set", "crates and balls", "--label",
+             "crate", "--trials", "12", "--max-grasps", "4"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("object crate"), std::string::npos) << r.out;
+  // errors: an unknown set, and --objects beside --object-set
+  r = learn({"generate", "--db", db.path, "--object-set", "nothing like it"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("'nothing like it'"), std::string::npos) << r.err;
+  r = learn({"generate", "--db", db.path, "--object-set", "crates and balls", "--objects", "10"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("not both"), std::string::npos) << r.err;
 }
 
 // ------------------------------------------------- the scanned assets (optional)

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "../support/object_files.hpp"
 #include "cli_objects.hpp"
 #include "grasplab/storage/object_archive.hpp"
 #include "test_db.hpp"
@@ -23,83 +24,12 @@
 namespace grasplab::trials {
 namespace {
 
+using grasplab::testing::bytes_of;
+using grasplab::testing::texture_png;
+using grasplab::testing::textured_box;
+using grasplab::testing::zip_of;
+
 namespace fs = std::filesystem;
-
-std::vector<std::uint8_t> bytes_of(const std::string& s) {
-  return {s.begin(), s.end()};
-}
-
-// A 16 x 16 PNG: left half red, right half blue.
-std::vector<std::uint8_t> texture_png() {
-  std::vector<std::uint8_t> rgb(16 * 16 * 3);
-  for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x) {
-      std::uint8_t* p = &rgb[static_cast<std::size_t>((y * 16 + x) * 3)];
-      p[0] = x < 8 ? 220 : 20;
-      p[1] = 30;
-      p[2] = x < 8 ? 20 : 220;
-    }
-  png_image img{};
-  img.version = PNG_IMAGE_VERSION;
-  img.width = 16;
-  img.height = 16;
-  img.format = PNG_FORMAT_RGB;
-  png_alloc_size_t size = 0;
-  EXPECT_TRUE(png_image_write_to_memory(&img, nullptr, &size, 0, rgb.data(), 0, nullptr));
-  std::vector<std::uint8_t> out(size);
-  EXPECT_TRUE(png_image_write_to_memory(&img, out.data(), &size, 0, rgb.data(), 0, nullptr));
-  out.resize(size);
-  return out;
-}
-
-// A textured box of sx x sy x sz metres (OBJ in centimetres, scale 0.01).
-std::string box_obj(double sx, double sy, double sz) {
-  std::string s = "mtllib box.mtl\nusemtl tex\n";
-  const double x = sx * 50, y = sy * 50, z = sz * 100;  // cm, centred in x/y
-  for (int i = 0; i < 8; ++i)
-    s += "v " + std::to_string(i & 1 ? x : -x) + " " + std::to_string(i & 2 ? y : -y) + " " +
-         std::to_string(i & 4 ? z : 0.0) + "\n";
-  s += "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n";
-  const int faces[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5},
-                           {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-  for (const auto& f : faces)
-    s += "f " + std::to_string(f[0]) + "/1 " + std::to_string(f[1]) + "/2 " + std::to_string(f[2]) +
-         "/3 " + std::to_string(f[3]) + "/4\n";
-  return s;
-}
-
-std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx, double sy,
-                                              double sz, const std::string& extra = "") {
-  const std::string desc = R"({"name": ")" + name + R"(", "label": ")" + name +
-                           R"(", "visual": "mesh/box.obj", "scale": 0.01, "mass": 0.25)" + extra +
-                           "}";
-  return {{name + ".json", bytes_of(desc)},
-          {"mesh/box.obj", bytes_of(box_obj(sx, sy, sz))},
-          {"mesh/box.mtl", bytes_of("newmtl tex\nKd 1 1 1\nmap_Kd tex.png\n")},
-          {"mesh/tex.png", texture_png()}};
-}
-
-std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files) {
-  archive* a = archive_write_new();
-  archive_write_set_format_zip(a);
-  std::vector<std::uint8_t> out(8 << 20);
-  size_t used = 0;
-  archive_write_open_memory(a, out.data(), out.size(), &used);
-  for (const auto& f : files) {
-    archive_entry* e = archive_entry_new();
-    archive_entry_set_pathname(e, ("upload/" + f.path).c_str());
-    archive_entry_set_filetype(e, AE_IFREG);
-    archive_entry_set_perm(e, 0644);
-    archive_entry_set_size(e, static_cast<la_int64_t>(f.bytes.size()));
-    archive_write_header(a, e);
-    archive_write_data(a, f.bytes.data(), f.bytes.size());
-    archive_entry_free(e);
-  }
-  archive_write_close(a);
-  archive_write_free(a);
-  out.resize(used);
-  return out;
-}
 
 // Decodes a PNG; counts pixels far from the renderer's grey background and
 // the red / blue texture pixels among them.
@@ -299,6 +229,71 @@ TEST(CliObjects, AddListShowRemoveOnARealDatabase) {
   EXPECT_EQ(objects({"add", "--db", db.path}).code, 2);
   EXPECT_EQ(objects({"frob", "--db", db.path}).code, 2);
   EXPECT_EQ(objects({"list"}).code, 2);
+}
+
+TEST(CliObjects, SetsOfCatalogAndLibraryObjectsThatEnvironmentsCanName) {
+  testing::TempDb db;
+  db.store.reset();
+  const fs::path folder = db.dir / "crate";
+  for (const auto& f : textured_box("crate", 0.05, 0.05, 0.09)) {
+    fs::create_directories((folder / f.path).parent_path());
+    std::ofstream(folder / f.path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(f.bytes.data()),
+               static_cast<std::streamsize>(f.bytes.size()));
+  }
+  ASSERT_EQ(objects({"add", "--db", db.path, folder.string()}).code, 0);
+  CliRun r = objects({"set-add", "--db", db.path, "kitchen", "ball", "crate", "bowl"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("kitchen (id 1): ball crate bowl"), std::string::npos) << r.out;
+  r = objects({"sets", "--db", db.path, "--json"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto sets = nlohmann::json::parse(r.out);
+  ASSERT_EQ(sets.size(), 1u);
+  EXPECT_EQ(sets[0]["members"][1]["object_name"], "crate");
+  EXPECT_EQ(sets[0]["members"][1]["object_version"], 1);
+  EXPECT_EQ(sets[0]["objects"], nlohmann::json({"ball", "crate", "bowl"}));
+  // the library set resolves for a scene: the crate loads from its stored files
+  {
+    auto s = storage::open_store("sqlite:" + db.path);
+    ASSERT_TRUE(s.ok());
+    auto resolved = resolve_object_set(**s, "kitchen");
+    ASSERT_TRUE(resolved.ok()) << resolved.error().to_string();
+    ASSERT_EQ(resolved->objects.size(), 3u);
+    EXPECT_EQ(resolved->objects[1].name, "crate");
+    EXPECT_NEAR(visual_extent(resolved->objects[1]).z, 0.09, 1e-4);
+    EXPECT_TRUE(resolved->problems.empty());
+    // built-in forms keep working, and unknown names are named
+    EXPECT_EQ(resolve_object_set(**s, "default")->objects.size(), 10u);
+    EXPECT_EQ(resolve_object_set(**s, "ball,cup")->objects.size(), 2u);
+    auto unknown = resolve_object_set(**s, "ball,teapot");
+    ASSERT_FALSE(unknown.ok());
+    EXPECT_EQ(unknown.error().field, "object_set");
+    EXPECT_NE(unknown.error().message.find("'teapot'"), std::string::npos);
+  }
+  // refused: names a built-in form could be read as, unknown members, two
+  // objects of one scene name, a duplicate set name
+  r = objects({"set-add", "--db", db.path, "default", "ball"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("built-in"), std::string::npos) << r.err;
+  r = objects({"set-add", "--db", db.path, "a,b", "ball"});
+  EXPECT_EQ(r.code, 1);
+  r = objects({"set-add", "--db", db.path, "other", "ball", "teapot"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("'teapot' is neither"), std::string::npos) << r.err;
+  r = objects({"set-add", "--db", db.path, "twice", "ball", "ball"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("two objects named 'ball'"), std::string::npos) << r.err;
+  r = objects({"set-add", "--db", db.path, "kitchen", "cup"});
+  EXPECT_EQ(r.code, 1);
+  r = objects({"sets", "--db", db.path, "--json"});
+  EXPECT_EQ(nlohmann::json::parse(r.out).size(), 1u);  // nothing half-made stayed
+  // the object cannot go while the set lists it; the set can go
+  r = objects({"remove", "--db", db.path, "crate@1"});
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("kitchen"), std::string::npos) << r.err;
+  ASSERT_EQ(objects({"set-remove", "--db", db.path, "kitchen"}).code, 0);
+  EXPECT_EQ(objects({"remove", "--db", db.path, "crate@1"}).code, 0);
+  EXPECT_EQ(objects({"set-add", "--db", db.path, "kitchen"}).code, 2);  // no members
 }
 
 }  // namespace

@@ -1,0 +1,28 @@
+// Object files a test writes for the object library: a textured box mesh
+// (OBJ + MTL + PNG + description JSON) and archives of it, made in memory
+// with libarchive (tests of intake, routes and the live lab).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "grasplab/storage/records.hpp"
+
+namespace grasplab::testing {
+
+std::vector<std::uint8_t> bytes_of(const std::string& s);
+// A 16 x 16 PNG: left half red, right half blue.
+std::vector<std::uint8_t> texture_png();
+// A textured box of sx x sy x sz metres (OBJ in centimetres, scale 0.01),
+// centred in x / y, its base at z = 0.
+std::string box_obj(double sx, double sy, double sz);
+// The files of a box object named `name`: NAME.json (extra: more JSON
+// fields, starting with ", "), mesh/box.obj, mesh/box.mtl, mesh/tex.png.
+std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx, double sy,
+                                              double sz, const std::string& extra = "");
+// The files in one top-level folder "upload/" of a zip / gzip-compressed tar.
+std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files);
+std::vector<std::uint8_t> tar_gz_of(const std::vector<storage::ObjectFile>& files);
+
+}  // namespace grasplab::testing
