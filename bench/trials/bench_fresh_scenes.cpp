@@ -9,7 +9,9 @@
 // table at once, seeds the models never saw). Printed: the per-object table,
 // label and pose accuracy, and the wall time per query (median and p95).
 //
-// usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29]
+// usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29|files]
+//                           [--object-file F.json]...  (real meshes: with --set files
+//                           or alone only those, else added to the set)
 //                           [--seeds tuning|held-out] [--no-physical-checks]
 //                           [--no-fine] [--no-half-turns] [--icp-tolerance X]
 //                           [--icp-iterations N] [--icp-max-points N]
@@ -22,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_objects.hpp"
 #include "grasplab/learning/decision_tree.hpp"
 #include "grasplab/learning/model_builder.hpp"
 #include "grasplab/trials/evaluation_seeds.hpp"
@@ -49,6 +52,8 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 int main(int argc, char** argv) {
   int views = 6, scenes = 6;
   std::string set = "ten";
+  bool set_given = false;
+  std::vector<std::string> files;  // --object-file
   trials::SeedSet seeds = trials::SeedSet::kTuning;
   learning::RecognitionParams rp = trials::lab_recognition_params();
   for (int i = 1; i < argc; ++i) {
@@ -73,6 +78,10 @@ int main(int argc, char** argv) {
       scenes = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--set") && has) {
       set = argv[++i];
+      set_given = true;
+    } else if (!std::strcmp(argv[i], "--object-file") && has) {
+      files.push_back(argv[++i]);
+      if (set == "ten" && !set_given) set = "files";
     } else if (!std::strcmp(argv[i], "--seeds") && has) {
       auto s = trials::seed_set_from_string(argv[++i]);
       if (!s) {
@@ -82,18 +91,20 @@ int main(int argc, char** argv) {
       seeds = *s;
     } else {
       std::fprintf(stderr,
-                   "usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29] "
+                   "usage: bench_fresh_scenes [--views N] [--scenes N] [--set ten|29|files] "
+                   "[--object-file F.json]... "
                    "[--seeds tuning|held-out] [--no-physical-checks] [--no-fine] "
                    "[--no-half-turns] [--icp-tolerance X] [--icp-iterations N] "
                    "[--icp-max-points N] [--fine-max-points N]\n");
       return 2;
     }
   }
-  if (views < 2 || views > 40 || scenes < 1 || scenes > 100 || (set != "ten" && set != "29")) {
-    std::fprintf(stderr, "--views 2 .. 40, --scenes 1 .. 100, --set ten or 29\n");
+  if (views < 2 || views > 40 || scenes < 1 || scenes > 100) {
+    std::fprintf(stderr, "--views 2 .. 40, --scenes 1 .. 100\n");
     return 2;
   }
-  const auto objects = set == "ten" ? trials::ten_objects() : trials::twenty_nine_objects();
+  std::vector<sim::ObjectSpec> objects;
+  if (!bench::bench_objects(set, files, objects)) return 2;
   const std::uint64_t base = trials::seed_base(seeds);
   std::printf(
       "== fresh-scene recognition: %zu objects, %d training views each, %d scenes, %s "
@@ -177,7 +188,7 @@ int main(int argc, char** argv) {
   trials::FreshSceneParams fp;
   fp.objects = objects;
   fp.scenes = scenes;
-  fp.per_scene = set == "ten" ? 10 : 9;
+  fp.per_scene = std::min<std::size_t>(set == "29" ? 9 : 10, objects.size());
   fp.seed = base + 900'000;
   auto r = trials::evaluate_fresh_scenes(rec, trials::model_truth(split.kept, truth), fp);
   if (!r) {
@@ -186,7 +197,7 @@ int main(int argc, char** argv) {
   }
   std::printf("\n%s\n", trials::fresh_scene_table(*r).c_str());
   std::printf("label accuracy: %d / %d = %.1f %% (target: %s)\n", r->right_label, r->clusters,
-              100 * r->label_accuracy(), set == "ten" ? ">= 95 %" : ">= 90 %");
+              100 * r->label_accuracy(), set == "29" ? ">= 90 %" : ">= 95 %");
   std::printf("pose accuracy (right label and pose): %d / %d = %.1f %%\n", r->right_pose,
               r->clusters, 100 * r->pose_accuracy());
   std::printf("candidates refused as physically impossible: %d\n", r->implausible);

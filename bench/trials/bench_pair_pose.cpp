@@ -17,7 +17,8 @@
 // right: two views of a mug from opposite sides share only the rim, and
 // shape then prefers the unturned answer to the true one.
 //
-// usage: bench_pair_pose [--views N] [--set ten|29] [--seeds tuning|held-out] [--previous]
+// usage: bench_pair_pose [--views N] [--set ten|29|files] [--object-file F.json]...
+//                        [--seeds tuning|held-out] [--previous]
 // [--all-icp-points]
 //   --previous: without the half-turn test and the fine ICP (session 7's
 //   additions; the yaw sweep's pivot on the axis of revolution stays), for a
@@ -33,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_objects.hpp"
 #include "grasplab/learning/metrics.hpp"
 #include "grasplab/learning/model_builder.hpp"
 #include "grasplab/learning/registration.hpp"
@@ -86,6 +88,8 @@ void print_row(const std::string& name, const std::string& symmetry, const Tally
 int main(int argc, char** argv) {
   int views = 8;
   std::string set = "ten";
+  bool set_given = false;
+  std::vector<std::string> files;  // --object-file
   trials::SeedSet seeds = trials::SeedSet::kTuning;
   learning::BuildParams bp;
   for (int i = 1; i < argc; ++i) {
@@ -108,6 +112,10 @@ int main(int argc, char** argv) {
       views = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--set") && has) {
       set = argv[++i];
+      set_given = true;
+    } else if (!std::strcmp(argv[i], "--object-file") && has) {
+      files.push_back(argv[++i]);
+      if (set == "ten" && !set_given) set = "files";
     } else if (!std::strcmp(argv[i], "--seeds") && has) {
       auto s = trials::seed_set_from_string(argv[++i]);
       if (!s) {
@@ -116,17 +124,19 @@ int main(int argc, char** argv) {
       }
       seeds = *s;
     } else {
-      std::fprintf(stderr,
-                   "usage: bench_pair_pose [--views N] [--set ten|29] "
-                   "[--seeds tuning|held-out] [--previous] [--all-icp-points]\n");
+      std::fprintf(
+          stderr,
+          "usage: bench_pair_pose [--views N] [--set ten|29|files] [--object-file F.json]... "
+          "[--seeds tuning|held-out] [--previous] [--all-icp-points]\n");
       return 2;
     }
   }
-  if (views < 2 || views > 40 || (set != "ten" && set != "29")) {
-    std::fprintf(stderr, "--views must be 2 .. 40 and --set ten or 29\n");
+  if (views < 2 || views > 40) {
+    std::fprintf(stderr, "--views must be 2 .. 40\n");
     return 2;
   }
-  auto objects = set == "ten" ? trials::ten_objects() : trials::twenty_nine_objects();
+  std::vector<sim::ObjectSpec> objects;
+  if (!bench::bench_objects(set, files, objects)) return 2;
   trials::TrialScenes scenes(objects);
   const std::uint64_t base = trials::seed_base(seeds);
   std::printf("== pair poses: %zu objects x %d views, %s seeds (base %llu), strict truth test\n",
