@@ -11,6 +11,8 @@ add_library(grasplab_trials STATIC
   src/learning_runs.cpp
   src/fresh_scenes.cpp
   src/object_intake.cpp
+  src/private_files.cpp
+  src/demonstration_import.cpp
 )
 # libpng: the object library's preview images (object_intake.cpp).
 pkg_check_modules(TRIALS_PNG REQUIRED IMPORTED_TARGET libpng)

@@ -2,6 +2,7 @@
 // rule -> Origin/CSRF -> content type -> handler), metrics and JSON views.
 #include "grasplab/server/app.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 
@@ -269,7 +270,11 @@ HttpResponse App::Impl::dispatch(const HttpRequest& req) {
       if (!constant_time_equals(sent, csrf_token_for(ctx.who->session_token)))
         return error_reply(403, "csrf", "X-CSRF-Token does not match the session", "x-csrf-token");
     }
-    if (auto st = require_json_content(req); !st) return error_reply(st.error());
+    // uploads carry archives (their handlers check the type); the rest JSON
+    const std::vector<std::string> uploads = App::upload_paths();
+    const bool upload = std::find(uploads.begin(), uploads.end(), req.path) != uploads.end();
+    if (!upload)
+      if (auto st = require_json_content(req); !st) return error_reply(st.error());
   }
   return route.handler(ctx);
 }

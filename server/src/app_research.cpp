@@ -4,11 +4,13 @@
 // models, learning runs, and merge-pair labelling. Every route is
 // `researcher` (researchers and admins); lists are bounded (limit) and paged
 // by id (after_id).
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
 #include "app_impl.hpp"
+#include "grasplab/storage/object_archive.hpp"
 
 namespace grasplab::server {
 
@@ -362,6 +364,88 @@ HttpResponse label_merge_pair(RequestContext& ctx) {
   return json_reply(200, {{"merge_pair", merge_pair_json(p)}});
 }
 
+// POST /api/demonstrations/import?study=ID|NAME[&skip_bad=1][&dry_run=1]:
+// the body is a .zip or .tar.gz of a folder of recorded demonstrations (a
+// PCD + JSON per demonstration, docs/import.md).
+constexpr std::size_t kMaxImportArchiveFiles = 4000;        // PCD + JSON + images
+constexpr std::size_t kMaxImportArchiveBytes = 256u << 20;  // decompressed
+
+Result<bool> query_flag(const HttpRequest& req, const char* name) {
+  auto v = req.query_param(name);
+  if (!v || v->empty() || *v == "0" || *v == "false") return false;
+  if (*v == "1" || *v == "true") return true;
+  return make_error("invalid_argument", std::string(name) + " must be 1 or 0", name);
+}
+
+HttpResponse import_demonstrations(RequestContext& ctx) {
+  const auto& service = ctx.app.object_services.import_demonstrations;
+  if (!service)
+    return error_reply(503, "unavailable",
+                       "importing demonstrations needs the live lab (grasplab serve)", "");
+  auto study = ctx.req.query_param("study");
+  if (!study || study->empty())
+    return error_reply(422, "invalid_argument",
+                       "name the study to import into: ?study=ID or ?study=NAME", "study");
+  TRY_ASSIGN(skip_bad, query_flag(ctx.req, "skip_bad"));
+  TRY_ASSIGN(dry_run, query_flag(ctx.req, "dry_run"));
+  std::string type = ctx.req.header("content-type");
+  type = type.substr(0, type.find(';'));
+  static const char* kArchiveTypes[] = {"application/zip",
+                                        "application/gzip",
+                                        "application/x-gzip",
+                                        "application/x-tar",
+                                        "application/x-compressed-tar",
+                                        "application/octet-stream"};
+  if (std::none_of(std::begin(kArchiveTypes), std::end(kArchiveTypes),
+                   [&](const char* t) { return iequals(type, t); }))
+    return error_reply(415, "unsupported_media_type",
+                       "the body is an archive: application/zip, application/gzip or "
+                       "application/octet-stream",
+                       "content-type");
+  if (ctx.req.body.empty())
+    return error_reply(422, "invalid_argument",
+                       "the body is the archive (.zip or .tar.gz) of the recordings folder",
+                       "archive");
+  storage::ArchiveLimits lim;
+  lim.max_files = kMaxImportArchiveFiles;
+  lim.max_entries = 2 * kMaxImportArchiveFiles;
+  lim.max_total_bytes = kMaxImportArchiveBytes;
+  lim.max_archive_bytes = kMaxImportArchiveBytes;
+  const auto* data = reinterpret_cast<const std::uint8_t*>(ctx.req.body.data());
+  Result<std::vector<storage::ObjectFile>> files =
+      storage::read_object_archive({data, ctx.req.body.size()}, lim);
+  if (!files) {
+    Error e = files.error();
+    if (e.code == "corrupt") e.code = "invalid_argument";
+    return error_reply(e);
+  }
+  TRY_ASSIGN(r, service(ctx.db(), *files, *study, skip_bad, dry_run, ctx.now_ms()));
+  json rejected = json::array();
+  for (const auto& [file, why] : r.rejected) rejected.push_back({{"file", file}, {"reason", why}});
+  json labels = json::object();
+  for (const auto& [label, n] : r.per_label) labels[label] = n;
+  json report = {{"files", r.files},
+                 {"imported", r.imported},
+                 {"would_import", r.would_import},
+                 {"rejected", rejected},
+                 {"study_id", r.study_id ? json(r.study_id) : json(nullptr)},
+                 {"study_name", r.study_name},
+                 {"per_label", labels},
+                 {"dry_run", dry_run}};
+  if (dry_run) return json_reply(200, {{"import", report}});
+  if (!r.stored) {
+    const std::string why = r.would_import == 0
+                                ? "no demonstration of the upload could be imported"
+                                : std::to_string(r.rejected.size()) +
+                                      " files rejected, nothing imported (skip_bad=1 "
+                                      "imports the others)";
+    return json_reply(
+        422, {{"error", {{"code", "invalid_argument"}, {"message", why}, {"field", "archive"}}},
+              {"import", report}});
+  }
+  return json_reply(201, {{"import", report}});
+}
+
 }  // namespace
 
 void register_research_routes(App::Impl& app) {
@@ -376,6 +460,9 @@ void register_research_routes(App::Impl& app) {
   r.add("GET", "/api/demonstrations", A::researcher,
         "demonstrations filtered by study/session/condition/participant/label",
         find_demonstrations);
+  r.add("POST", "/api/demonstrations/import", A::researcher,
+        "import recorded demonstrations (an archive of PCD + JSON files, docs/import.md)",
+        import_demonstrations);
   r.add("GET", "/api/demonstrations/{id}/cloud", A::researcher,
         "a demonstration's cloud (compact binary, GLBF kind 2)", demonstration_cloud);
   r.add("GET", "/api/demonstrations/{id}/image", A::researcher,

@@ -35,6 +35,7 @@
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
 #include "grasplab/trials/learning_runs.hpp"
+#include "grasplab/trials/demonstration_import.hpp"
 #include "grasplab/trials/object_intake.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
@@ -319,20 +320,7 @@ int fail(const Args& a, const Error& e) {
 }
 
 Result<std::string> read_file(const std::string& path, std::size_t max_bytes) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    return make_error("not_found", "no such file '" + path + "'", path);
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) return make_error("io_error", "cannot read '" + path + "': " + ec.message(), path);
-  if (size > max_bytes)
-    return make_error("out_of_range",
-                      "'" + path + "' is larger than " + std::to_string(max_bytes >> 20) + " MiB",
-                      path);
-  std::ifstream f(path, std::ios::binary);
-  std::string data(static_cast<std::size_t>(size), '\0');
-  if (!f || !f.read(data.data(), static_cast<std::streamsize>(size)))
-    return make_error("io_error", "cannot read '" + path + "'", path);
-  return data;
+  return trials::read_file_bounded(path, max_bytes);
 }
 
 namespace {

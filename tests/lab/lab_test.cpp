@@ -17,6 +17,7 @@
 #include "../storage/pg_test_cluster.hpp"
 #include "../support/object_files.hpp"
 #include "grasplab/core/eigen.hpp"
+#include "grasplab/core/pcd.hpp"
 #include "grasplab/lab/lab_server.hpp"
 #include "grasplab/live/binary_frames.hpp"
 #include "grasplab/live/environment_worker.hpp"
@@ -758,6 +759,109 @@ TEST(LiveLab, ALibraryObjectSetRunsALiveSessionAndItsPickupIsStored) {
   ASSERT_TRUE(d.ok());
   EXPECT_GT(d->cloud.points.size(), 50u);
   EXPECT_EQ(d->summary.environment_id, env_id);
+}
+
+// A recorded demonstration as a researcher brings it (docs/import.md): a
+// segmented cloud as PCD (a 6 x 4 x 10 cm box's visible faces, red front,
+// 3 mm spacing, base_link) and its JSON.
+std::vector<storage::ObjectFile> recording(const std::string& name, const std::string& label,
+                                           double yaw) {
+  PointCloud c;
+  const Eigen::Isometry3d t =
+      Eigen::Translation3d(0.6, 0.0, 0.72) * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ());
+  auto add = [&](double x, double y, double z, std::uint8_t r, std::uint8_t g) {
+    const Eigen::Vector3d p = t * Eigen::Vector3d(x, y, z);
+    c.points.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(p.z()), r, g, 40});
+  };
+  for (double a = -0.03; a <= 0.03; a += 0.003)
+    for (double b = 0; b <= 0.1; b += 0.003) add(-0.02, a, b, 220, 30);  // front, red
+  for (double a = -0.03; a <= 0.03; a += 0.003)
+    for (double b = -0.02; b <= 0.02; b += 0.003) add(b, a, 0.1, 40, 200);  // top, green
+  for (double a = -0.02; a <= 0.02; a += 0.003)
+    for (double b = 0; b <= 0.1; b += 0.003) add(a, -0.03, b, 40, 40);  // side, dark
+  const std::string pcd = encode_pcd_binary(c);
+  const std::string side =
+      json{{"label", label},
+           {"gripper_pose",
+            {{"position", {{"x", 0.6}, {"y", 0.0}, {"z", 0.78}}},
+             {"orientation", {{"w", 0.7071}, {"x", 0}, {"y", 0.7071}, {"z", 0}}}}}}
+          .dump();
+  return {{name + ".pcd", {pcd.begin(), pcd.end()}}, {name + ".json", {side.begin(), side.end()}}};
+}
+
+// Recorded demonstrations brought in through the API: checked whole before
+// anything is stored, then one study holds them.
+TEST(LiveLab, RecordedDemonstrationsImportThroughTheApi) {
+  Lab lab;
+  std::vector<storage::ObjectFile> files;
+  for (int i = 0; i < 3; ++i)
+    for (auto& f : recording("box" + std::to_string(i), "tea box", 0.4 * i))
+      files.push_back(std::move(f));
+  std::vector<storage::ObjectFile> with_bad = files;
+  const std::string no_label = R"({"gripper_pose": {"position": {"x": 0, "y": 0, "z": 1},
+      "orientation": {"w": 1, "x": 0, "y": 0, "z": 0}}})";
+  for (auto& f : recording("bad", "x", 0)) with_bad.push_back(std::move(f));
+  with_bad.back().bytes.assign(no_label.begin(), no_label.end());
+  auto upload = [&](const std::string& query, const std::vector<std::uint8_t>& archive,
+                    const std::string& type = "application/zip") {
+    return lab.researcher->send("POST", "/api/demonstrations/import" + query,
+                                std::string(archive.begin(), archive.end()),
+                                {{"Content-Type", type}});
+  };
+  auto count = [&] {
+    auto db = lab.db();
+    auto n = db->demonstrations().count({});
+    return n.ok() ? *n : -1;
+  };
+  // one bad recording: nothing is stored, each rejection names its file and field
+  Reply r = upload("?study=recorded%20mugs", grasplab::testing::zip_of(with_bad));
+  EXPECT_EQ(r.status, 422) << r.body;
+  ASSERT_EQ(r.j()["import"]["rejected"].size(), 1u) << r.body;
+  EXPECT_EQ(r.j()["import"]["rejected"][0]["file"], "bad.pcd");
+  EXPECT_NE(r.j()["import"]["rejected"][0]["reason"].get<std::string>().find("label"),
+            std::string::npos)
+      << r.body;
+  EXPECT_EQ(r.body.find("grasplab_import_"), std::string::npos) << "no temporary path: " << r.body;
+  EXPECT_EQ(count(), 0);
+  // a dry run checks only
+  r = upload("?study=recorded%20mugs&dry_run=1", grasplab::testing::tar_gz_of(files),
+             "application/gzip");
+  EXPECT_EQ(r.status, 200) << r.body;
+  EXPECT_EQ(r.j()["import"]["would_import"], 3);
+  EXPECT_EQ(count(), 0);
+  // skip_bad stores the good ones into a new study of that name
+  r = upload("?study=recorded%20mugs&skip_bad=1", grasplab::testing::zip_of(with_bad));
+  ASSERT_EQ(r.status, 201) << r.body;
+  EXPECT_EQ(r.j()["import"]["imported"], 3);
+  EXPECT_EQ(r.j()["import"]["study_name"], "recorded mugs");
+  EXPECT_EQ(r.j()["import"]["per_label"]["tea box"], 3);
+  const std::int64_t study = r.j()["import"]["study_id"];
+  Reply list = lab.researcher->get("/api/demonstrations?study_id=" + std::to_string(study));
+  ASSERT_EQ(list.status, 200) << list.body;
+  ASSERT_EQ(list.j()["demonstrations"].size(), 3u) << list.body;
+  EXPECT_EQ(list.j()["demonstrations"][0]["label"], "tea box");
+  EXPECT_GT(list.j()["demonstrations"][0]["point_count"].get<int>(), 500);
+  // bad requests: no study, a hostile archive, JSON instead of an archive,
+  // an unknown study id; a participant may not import
+  EXPECT_EQ(upload("", grasplab::testing::zip_of(files)).error_field(), "study");
+  std::vector<storage::ObjectFile> evil = files;
+  evil.push_back({"../escape.pcd", {1, 2, 3}});
+  r = upload("?study=x", grasplab::testing::zip_of(evil));
+  EXPECT_EQ(r.status, 422) << r.body;
+  EXPECT_EQ(r.error_field(), "archive") << r.body;
+  r = lab.researcher->post("/api/demonstrations/import?study=x", json{{"a", 1}});
+  EXPECT_EQ(r.status, 415) << r.body;
+  r = upload("?study=999", grasplab::testing::zip_of(files));
+  EXPECT_EQ(r.status, 404) << r.body;
+  EXPECT_EQ(count(), 3);
+  lab.add_environment("bench");
+  const std::int64_t s2 = lab.add_study("none");
+  Participant p = lab.enter(s2);
+  r = p.http->send("POST", "/api/demonstrations/import?study=x",
+                   std::string(reinterpret_cast<const char*>(files[0].bytes.data()), 10),
+                   {{"Content-Type", "application/zip"}});
+  EXPECT_EQ(r.status, 403) << r.body;
 }
 
 long rss_kb() {

@@ -27,6 +27,7 @@
 #include "grasplab/storage/db_writer.hpp"
 #include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
+#include "grasplab/trials/demonstration_import.hpp"
 #include "grasplab/trials/object_intake.hpp"
 
 namespace grasplab::lab {
@@ -64,6 +65,28 @@ server::ObjectServices object_services() {
     for (const sim::ObjectSpec& s : r->objects) c.objects.push_back(s.name);
     c.problems = std::move(r->problems);
     return c;
+  };
+  o.import_demonstrations = [](storage::Store& db, const std::vector<storage::ObjectFile>& files,
+                               const std::string& study, bool skip_bad, bool dry_run,
+                               std::int64_t now_ms) -> Result<server::DemonstrationImportReply> {
+    trials::ImportOptions io;
+    io.study = study;
+    io.skip_bad = skip_bad;
+    io.dry_run = dry_run;
+    io.source = "an upload";
+    io.now_ms = now_ms;
+    Result<trials::ImportReport> r = trials::import_demonstration_files(&db, files, io);
+    if (!r) return r.error();
+    server::DemonstrationImportReply out;
+    out.files = r->files;
+    out.imported = r->imported;
+    out.would_import = r->would_import;
+    out.rejected = std::move(r->rejected);
+    out.study_id = r->study_id;
+    out.study_name = r->study_name;
+    out.per_label.assign(r->per_label.begin(), r->per_label.end());
+    out.stored = r->stored;
+    return out;
   };
   o.builtin_objects = trials::builtin_object_names();
   o.builtin_sets = {"default", "property", "all"};

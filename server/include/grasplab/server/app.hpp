@@ -79,11 +79,10 @@ inline int hashing_handler_threads(const AppConfig& c) {
   return c.hash_threads + c.hash_queue;
 }
 
-// What the object library routes (/api/objects, /api/object-sets) need from
-// the simulator side: the mesh importer and the scene checks. The HTTP
-// library does not link the simulator; the live lab (server/lab) installs
-// these with App::set_object_services. Without them those routes answer
-// 503 `unavailable`.
+// What the object library routes (/api/objects, /api/object-sets) and the
+// import of recorded demonstrations need from the simulator and learning side: the mesh importer
+// and the scene checks. The HTTP library does not link the simulator; the live lab (server/lab)
+// installs these with App::set_object_services. Without them those routes answer 503 `unavailable`.
 struct ObjectIntakeReply {
   storage::NewLibraryObject object;   // name, files, properties, previews; created_* unset
   std::vector<std::string> problems;  // why it cannot be used as it rests (may be empty)
@@ -91,6 +90,15 @@ struct ObjectIntakeReply {
 struct ObjectSetCheck {
   std::vector<std::string> objects;   // scene object names, in placement order
   std::vector<std::string> problems;  // per object, "name: reason" (may be empty)
+};
+// What POST /api/demonstrations/import reports (trials::ImportReport).
+struct DemonstrationImportReply {
+  std::size_t files = 0, imported = 0, would_import = 0;
+  std::vector<std::pair<std::string, std::string>> rejected;  // file, reason
+  std::int64_t study_id = 0;
+  std::string study_name;
+  std::vector<std::pair<std::string, int>> per_label;
+  bool stored = false;
 };
 struct ObjectServices {
   // Validates the files of an upload with the importer (every error names
@@ -105,6 +113,13 @@ struct ObjectServices {
   // "object_set") when it does not resolve or two objects share a name.
   std::function<Result<ObjectSetCheck>(storage::Store& db, const std::string& object_set)>
       check_set;
+  // Imports recorded demonstrations (PCD + JSON per demonstration,
+  // docs/import.md) from the files of an upload into the study `study` (an
+  // id, or a name created when missing).
+  std::function<Result<DemonstrationImportReply>(
+      storage::Store& db, const std::vector<storage::ObjectFile>& files, const std::string& study,
+      bool skip_bad, bool dry_run, std::int64_t now_ms)>
+      import_demonstrations;
   std::vector<std::string> builtin_objects;  // catalog names a set may list
   std::vector<std::string> builtin_sets;     // "default", "property", "all"
 };
@@ -155,7 +170,9 @@ class App {
   Result<std::int64_t> participant_session_deadline(std::int64_t session_id);
 
   // The POST paths whose bodies are uploads (HttpServerOptions::upload_paths).
-  static std::vector<std::string> upload_paths() { return {"/api/objects"}; }
+  static std::vector<std::string> upload_paths() {
+    return {"/api/objects", "/api/demonstrations/import"};
+  }
 
   // The route table: every route with its declared access rule.
   std::vector<RouteInfo> routes() const;
