@@ -221,6 +221,33 @@ json gripper(WsTestClient& ws, sim::Arm arm, const char* action) {
   return r.value_or(json::object());
 }
 
+// A top-down grasp by `plan` through the WebSocket: open, above the
+// pre-grasp pose, down to the grasp, close, lift. Returns the lifted pose.
+Eigen::Isometry3d grasp_and_lift(WsTestClient& ws, const sim::GraspPlan& plan,
+                                 const sim::TableGeometry& table, live::EnvironmentWorker* step) {
+  const sim::Arm arm = plan.arm;
+  EXPECT_EQ(gripper(ws, arm, "open")["type"], "ack");
+  Eigen::Isometry3d pre = plan.grasp;
+  pre.translation() -= plan.grasp.linear().col(0) * plan.approach_distance;
+  Eigen::Isometry3d high = pre;
+  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
+  const std::uint64_t frames_before = ws.binary_count(1);
+  json reach = move(ws, arm, high, 2.5, step);
+  EXPECT_TRUE(reach.value("reachable", false)) << reach.dump();
+  // the gripper moved: new frames arrived since (when a camera is selected)
+  if (frames_before > 0) {
+    EXPECT_TRUE(ws.wait_binary(1, frames_before + 2));
+  }
+  move(ws, arm, pre, 1.5, step);
+  move(ws, arm, plan.grasp, 1.5, step);
+  EXPECT_EQ(gripper(ws, arm, "close")["type"], "ack");
+  wait_sim(ws, 1.0, step);
+  Eigen::Isometry3d up = plan.grasp;
+  up.translation().z() += plan.lift_height;
+  move(ws, arm, up, 1.5, step);
+  return up;
+}
+
 // The whole task through the WebSocket in one condition: frames, a grasp,
 // the label, the placement, the score and the stored demonstration.
 void participant_task(const std::string& feedback, const std::string& db = "") {
@@ -273,23 +300,7 @@ void participant_task(const std::string& feedback, const std::string& db = "") {
   const sim::TableGeometry table = (*twin)->config().table;
   twin->reset();
 
-  EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
-  Eigen::Isometry3d pre = plan->grasp;
-  pre.translation() -= plan->grasp.linear().col(0) * plan->approach_distance;
-  Eigen::Isometry3d high = pre;
-  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
-  const std::uint64_t frames_before = ws->binary_count(1);
-  json reach = move(*ws, arm, high, 2.5, step);
-  EXPECT_TRUE(reach.value("reachable", false)) << reach.dump();
-  // the gripper moved: new frames arrived since
-  EXPECT_TRUE(ws->wait_binary(1, frames_before + 2));
-  move(*ws, arm, pre, 1.5, step);
-  move(*ws, arm, plan->grasp, 1.5, step);
-  EXPECT_EQ(gripper(*ws, arm, "close")["type"], "ack");
-  wait_sim(*ws, 1.0, step);
-  Eigen::Isometry3d up = plan->grasp;
-  up.translation().z() += plan->lift_height;
-  move(*ws, arm, up, 1.5, step);
+  const Eigen::Isometry3d up = grasp_and_lift(*ws, *plan, table, step);
 
   auto pickup = ws->wait_type("pickup_succeeded");
   ASSERT_TRUE(pickup.has_value());
@@ -730,23 +741,10 @@ TEST(LiveLab, ALibraryObjectSetRunsALiveSessionAndItsPickupIsStored) {
   ASSERT_TRUE(twin.ok());
   auto plan = sim::top_down_grasp_for(**twin, "crate");
   ASSERT_TRUE(plan.ok()) << plan.error().to_string();
-  const sim::Arm arm = plan->arm;
   const sim::TableGeometry table = (*twin)->config().table;
   twin->reset();
 
-  EXPECT_EQ(gripper(*ws, arm, "open")["type"], "ack");
-  Eigen::Isometry3d pre = plan->grasp;
-  pre.translation() -= plan->grasp.linear().col(0) * plan->approach_distance;
-  Eigen::Isometry3d high = pre;
-  high.translation().z() = std::max(pre.translation().z(), table.top_z + 0.35);
-  move(*ws, arm, high, 2.5, step);
-  move(*ws, arm, pre, 1.5, step);
-  move(*ws, arm, plan->grasp, 1.5, step);
-  EXPECT_EQ(gripper(*ws, arm, "close")["type"], "ack");
-  wait_sim(*ws, 1.0, step);
-  Eigen::Isometry3d up = plan->grasp;
-  up.translation().z() += plan->lift_height;
-  move(*ws, arm, up, 1.5, step);
+  grasp_and_lift(*ws, *plan, table, step);
   auto pickup = ws->wait_type("pickup_succeeded");
   ASSERT_TRUE(pickup.has_value());
   EXPECT_EQ((*pickup)["object"], "crate");

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 #include <png.h>
 
+#include <fstream>
+
 namespace grasplab::testing {
 
 std::vector<std::uint8_t> bytes_of(const std::string& s) {
@@ -91,6 +93,16 @@ std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& fil
 }
 
 }  // namespace
+
+void write_files(const std::filesystem::path& folder,
+                 const std::vector<storage::ObjectFile>& files) {
+  for (const storage::ObjectFile& f : files) {
+    std::filesystem::create_directories((folder / f.path).parent_path());
+    std::ofstream(folder / f.path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(f.bytes.data()),
+               static_cast<std::streamsize>(f.bytes.size()));
+  }
+}
 
 std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files) {
   return archive_of(files, true);

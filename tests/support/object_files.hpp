@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,9 @@ std::string box_obj(double sx, double sy, double sz);
 // fields, starting with ", "), mesh/box.obj, mesh/box.mtl, mesh/tex.png.
 std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx, double sy,
                                               double sz, const std::string& extra = "");
+// Writes the files under `folder` (created), as a researcher's folder.
+void write_files(const std::filesystem::path& folder,
+                 const std::vector<storage::ObjectFile>& files);
 // The files in one top-level folder "upload/" of a zip / gzip-compressed tar.
 std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files);
 std::vector<std::uint8_t> tar_gz_of(const std::vector<storage::ObjectFile>& files);

@@ -172,12 +172,7 @@ TEST(CliObjects, AddListShowRemoveOnARealDatabase) {
 
   // A folder of the same object is version 2.
   const fs::path folder = db.dir / "crate";
-  for (const auto& f : textured_box("crate", 0.06, 0.04, 0.12)) {
-    fs::create_directories((folder / f.path).parent_path());
-    std::ofstream(folder / f.path, std::ios::binary)
-        .write(reinterpret_cast<const char*>(f.bytes.data()),
-               static_cast<std::streamsize>(f.bytes.size()));
-  }
+  grasplab::testing::write_files(folder, textured_box("crate", 0.06, 0.04, 0.12));
   r = objects({"add", "--db", db.path, folder.string()});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("added crate@2"), std::string::npos) << r.out;
@@ -235,12 +230,7 @@ TEST(CliObjects, SetsOfCatalogAndLibraryObjectsThatEnvironmentsCanName) {
   testing::TempDb db;
   db.store.reset();
   const fs::path folder = db.dir / "crate";
-  for (const auto& f : textured_box("crate", 0.05, 0.05, 0.09)) {
-    fs::create_directories((folder / f.path).parent_path());
-    std::ofstream(folder / f.path, std::ios::binary)
-        .write(reinterpret_cast<const char*>(f.bytes.data()),
-               static_cast<std::streamsize>(f.bytes.size()));
-  }
+  grasplab::testing::write_files(folder, textured_box("crate", 0.05, 0.05, 0.09));
   ASSERT_EQ(objects({"add", "--db", db.path, folder.string()}).code, 0);
   CliRun r = objects({"set-add", "--db", db.path, "kitchen", "ball", "crate", "bowl"});
   ASSERT_EQ(r.code, 0) << r.err;
