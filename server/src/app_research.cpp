@@ -378,10 +378,6 @@ Result<bool> query_flag(const HttpRequest& req, const char* name) {
 }
 
 HttpResponse import_demonstrations(RequestContext& ctx) {
-  const auto& service = ctx.app.object_services.import_demonstrations;
-  if (!service)
-    return error_reply(503, "unavailable",
-                       "importing demonstrations needs the live lab (grasplab serve)", "");
   auto study = ctx.req.query_param("study");
   if (!study || study->empty())
     return error_reply(422, "invalid_argument",
@@ -406,6 +402,10 @@ HttpResponse import_demonstrations(RequestContext& ctx) {
     return error_reply(422, "invalid_argument",
                        "the body is the archive (.zip or .tar.gz) of the recordings folder",
                        "archive");
+  const auto& service = ctx.app.object_services.import_demonstrations;
+  if (!service)
+    return error_reply(503, "unavailable",
+                       "importing demonstrations needs the live lab (grasplab serve)", "");
   storage::ArchiveLimits lim;
   lim.max_files = kMaxImportArchiveFiles;
   lim.max_entries = 2 * kMaxImportArchiveFiles;

@@ -379,9 +379,6 @@ int cmd_generate(const Args& a) {
   // imported objects alone unless a built-in set is asked for too
   const std::string set =
       a.values.count("--objects") ? a.values.at("--objects") : (files || library ? "" : "10");
-  int code = 0;
-  auto store = open_db(a, true, code);
-  if (!store) return code;
   if (set.empty())
     p.objects.clear();
   else if (set == "10")
@@ -395,19 +392,7 @@ int cmd_generate(const Args& a) {
     return 2;
   }
   std::string imported;  // names of the --object-file objects, for the study name
-  if (library) {
-    const std::string& name = a.values.at("--object-set");
-    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, name);
-    if (!r) {
-      std::fprintf(stderr, "grasplab learn generate: --object-set %s: %s\n", name.c_str(),
-                   r.error().to_string().c_str());
-      return 2;
-    }
-    for (const std::string& why : r->problems)
-      std::fprintf(stderr, "grasplab learn generate: warning: %s\n", why.c_str());
-    p.objects = std::move(r->objects);
-    imported = "set " + name;
-  }
+  if (library) imported = "set " + a.values.at("--object-set");
   if (files) {
     if (a.all.at("--object-file").size() > 32) {
       std::fprintf(stderr, "grasplab learn generate: at most 32 --object-file\n");
@@ -455,6 +440,33 @@ int cmd_generate(const Args& a) {
                                           : set + " objects") +
                    (imported.empty() ? "" : (set.empty() ? "" : " + ") + imported) + ")";
   if (p.study_name.size() > 200) p.study_name.resize(200);
+  int code = 0;
+  auto store = open_db(a, true, code);
+  if (!store) return code;
+  if (library) {
+    // the library set's objects come first, then any --object-file ones
+    const std::string& name = a.values.at("--object-set");
+    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, name);
+    if (!r) {
+      std::fprintf(stderr, "grasplab learn generate: --object-set %s: %s\n", name.c_str(),
+                   r.error().to_string().c_str());
+      return 2;
+    }
+    for (const std::string& why : r->problems)
+      std::fprintf(stderr, "grasplab learn generate: warning: %s\n", why.c_str());
+    for (sim::ObjectSpec& o : r->objects) {
+      for (const sim::ObjectSpec& f : p.objects)
+        if (f.name == o.name) {
+          std::fprintf(stderr,
+                       "grasplab learn generate: --object-set %s: object name '%s' is also an "
+                       "--object-file's (names must be unique)\n",
+                       name.c_str(), o.name.c_str());
+          return 2;
+        }
+    }
+    p.objects.insert(p.objects.begin(), std::make_move_iterator(r->objects.begin()),
+                     std::make_move_iterator(r->objects.end()));
+  }
   p.now_ms = now_ms();
   ProgressPrinter pr("generate");
   auto rep = trials::generate_demonstrations(

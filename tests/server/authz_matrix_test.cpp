@@ -92,6 +92,7 @@ const std::map<std::string, Access>& expected_rules() {
       {"GET /api/sessions/{id}/events", Access::researcher},
       {"GET /api/studies/{id}/event-log", Access::researcher},
       {"GET /api/demonstrations", Access::researcher},
+      {"POST /api/demonstrations/import", Access::researcher},
       {"GET /api/demonstrations/{id}/cloud", Access::researcher},
       {"GET /api/demonstrations/{id}/image", Access::researcher},
       {"GET /api/models", Access::researcher},
