@@ -148,13 +148,15 @@ Rows sqlite_schema(const std::string& path) {
                    "SELECT type, name, tbl_name, coalesce(sql, '') FROM sqlite_master "
                    "WHERE name NOT LIKE 'sqlite_%' ORDER BY type, name"))
     out.push_back("object " + collapse_space(r));
-  // ... and what SQLite makes of it: columns with type, NOT NULL, default
-  // and key position; indexes with uniqueness and columns; foreign keys.
-  for (const std::string& r : sqlite_rows(
-           path,
-           "SELECT m.name, p.cid, p.name, p.type, p.\"notnull\", coalesce(p.dflt_value, 'NULL'), "
-           "p.pk FROM sqlite_master m JOIN pragma_table_xinfo(m.name) p "
-           "WHERE m.type = 'table' AND m.name NOT LIKE 'sqlite_%' ORDER BY m.name, p.cid"))
+  // ... and what SQLite makes of it: columns (in order, without their
+  // position so one inserted column is one line of difference) with type,
+  // NOT NULL, default and key position; indexes with uniqueness and
+  // columns; foreign keys.
+  for (const std::string& r :
+       sqlite_rows(path,
+                   "SELECT m.name, p.name, p.type, p.\"notnull\", coalesce(p.dflt_value, 'NULL'), "
+                   "p.pk FROM sqlite_master m JOIN pragma_table_xinfo(m.name) p "
+                   "WHERE m.type = 'table' AND m.name NOT LIKE 'sqlite_%' ORDER BY m.name, p.cid"))
     out.push_back("column " + r);
   for (const std::string& r :
        sqlite_rows(path,
@@ -786,9 +788,11 @@ TEST_P(MigrationFixtureTest, UpgradeKeepsEveryRowAndEndsAtTheFreshSchema) {
   { ASSERT_NE(fresh.open(), nullptr); }
   const Rows fresh_schema = schema_of(fresh);
   ASSERT_GT(fresh_schema.size(), 50u);  // the description is not empty
-  EXPECT_EQ(schema_diff(fresh_schema, schema_of(db)), "")
-      << "the upgrade from " << fixture_name(backend, v)
-      << " ends at another schema than a fresh database at version " << kSchemaVersion;
+  const std::string diff = schema_diff(fresh_schema, schema_of(db));
+  EXPECT_TRUE(diff.empty()) << "the upgrade from " << fixture_name(backend, v)
+                            << " ends at another schema than a fresh database at version "
+                            << kSchemaVersion << ":\n"
+                            << diff;
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, MigrationFixtureTest, ::testing::ValuesIn(all_cases()),
