@@ -24,6 +24,7 @@ add_library(grasplab_server STATIC
   src/app_accounts.cpp
   src/app_studies.cpp
   src/app_research.cpp
+  src/app_objects.cpp
   src/cli_serve.cpp
 )
 target_include_directories(grasplab_server PUBLIC include PRIVATE src)

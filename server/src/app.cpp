@@ -2,6 +2,7 @@
 // rule -> Origin/CSRF -> content type -> handler), metrics and JSON views.
 #include "grasplab/server/app.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 
@@ -269,7 +270,13 @@ HttpResponse App::Impl::dispatch(const HttpRequest& req) {
       if (!constant_time_equals(sent, csrf_token_for(ctx.who->session_token)))
         return error_reply(403, "csrf", "X-CSRF-Token does not match the session", "x-csrf-token");
     }
-    if (auto st = require_json_content(req); !st) return error_reply(st.error());
+    // upload routes carry archives and multipart forms: their handler
+    // checks the content type itself
+    const auto uploads = App::upload_paths();
+    const bool upload = req.method == "POST" &&
+                        std::find(uploads.begin(), uploads.end(), req.path) != uploads.end();
+    if (!upload)
+      if (auto st = require_json_content(req); !st) return error_reply(st.error());
   }
   return route.handler(ctx);
 }
@@ -554,6 +561,7 @@ Result<std::unique_ptr<App>> App::create(AppConfig config) {
   register_account_routes(*impl);
   register_study_routes(*impl);
   register_research_routes(*impl);
+  register_object_routes(*impl);
   r.add("GET", "/api/admin/routes", Access::admin, "the route table with access rules",
         [raw](RequestContext&) {
           json arr = json::array();

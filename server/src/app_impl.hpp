@@ -119,6 +119,7 @@ Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Stor
 void register_account_routes(App::Impl& app);
 void register_study_routes(App::Impl& app);
 void register_research_routes(App::Impl& app);  // app_research.cpp
+void register_object_routes(App::Impl& app);    // app_objects.cpp
 
 // JSON views of records (no secrets: never password hashes or token hashes).
 json user_json(const storage::User& u);

@@ -9,6 +9,7 @@
 #include "http_shared.hpp"
 #include "ws_connection.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -103,7 +104,12 @@ class Session {
   void do_read() {
     parser_.emplace();
     parser_->header_limit(static_cast<std::uint32_t>(shared_->opt.max_header_bytes));
-    parser_->body_limit(shared_->opt.max_body_bytes);
+    // Beast compares a Content-Length with the body limit while it reads the
+    // header, before on_header knows the route: the header is read with the
+    // largest limit, and on_header applies the route's own.
+    parser_->body_limit(shared_->opt.upload_paths.empty()
+                            ? shared_->opt.max_body_bytes
+                            : std::max(shared_->opt.max_body_bytes, shared_->opt.max_upload_bytes));
     beast::get_lowest_layer(derived().stream())
         .expires_after(std::chrono::milliseconds(shared_->opt.request_timeout_ms));
     http::async_read_header(
@@ -128,6 +134,8 @@ class Session {
         }
     }
     parser_->body_limit(body_limit_);
+    if (auto cl = parser_->content_length(); cl && *cl > body_limit_)
+      return on_read(http::error::body_limit, 0);
     if (beast::iequals(h[http::field::expect], "100-continue") && !parser_->is_done()) {
       auto cont =
           std::make_shared<http::response<http::empty_body>>(http::status::continue_, h.version());

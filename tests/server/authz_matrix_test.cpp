@@ -102,6 +102,16 @@ const std::map<std::string, Access>& expected_rules() {
       {"GET /api/merge-pairs", Access::researcher},
       {"GET /api/merge-pairs/{id}", Access::researcher},
       {"POST /api/merge-pairs/{id}/label", Access::researcher},
+      // the object library (server/src/app_objects.cpp)
+      {"POST /api/objects", Access::researcher},
+      {"GET /api/objects", Access::researcher},
+      {"GET /api/objects/{id}", Access::researcher},
+      {"GET /api/objects/{id}/previews/{n}", Access::researcher},
+      {"DELETE /api/objects/{id}", Access::researcher},
+      {"POST /api/object-sets", Access::researcher},
+      {"GET /api/object-sets", Access::researcher},
+      {"GET /api/object-sets/{id}", Access::researcher},
+      {"DELETE /api/object-sets/{id}", Access::researcher},
   };
   return rules;
 }

@@ -26,7 +26,7 @@ echo "== web browser tests (artefacts in $GRASPLAB_WEB_ARTIFACTS) =="
 # one file at a time: each starts its own server and browser (2 cores);
 # a file that hangs is stopped after 7 minutes
 failed=0
-files=(tests/web/researcher.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs
+files=(tests/web/researcher.test.mjs tests/web/objects.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs
   tests/web/platforms.test.mjs tests/web/journey.test.mjs)
 # The throttled-connection test (issue 19) does not pass yet: on a quiet
 # machine the page gets 4.9 fps unthrottled and the throttled run never sees

@@ -1,7 +1,7 @@
 // The researcher pages: one page with hash routes. Every action is a call of
 // the JSON API (docs/api.md); live views are spectator WebSockets
 // (/ws?watch=<session id>, read-only).
-import { api, get, post, patch, del, setCsrf, getBinary, ApiError } from './lib/api.js';
+import { api, get, post, patch, del, setCsrf, csrf, getBinary, ApiError } from './lib/api.js';
 import { decodeFrameHeader, decodeCameraFrame, decodeCloudFrame, KIND_CAMERA } from './lib/frames.js';
 import { LiveSocket, wsUrl } from './lib/live_socket.js';
 import { initialState, applyMessage } from './lib/participant_state.js';
@@ -58,6 +58,7 @@ const routes = [
   [/^#\/studies$/, studiesPage],
   [/^#\/studies\/(\d+)$/, studyPage],
   [/^#\/environments$/, environmentsPage],
+  [/^#\/objects$/, objectsPage],
   [/^#\/live\/(\d+)$/, livePage],
   [/^#\/events\/(\d+)$/, eventsPage],
   [/^#\/demos$/, demosPage],
@@ -109,7 +110,7 @@ async function route() {
 
 function renderNav() {
   const links = [
-    ['#/', 'Dashboard'], ['#/studies', 'Studies'], ['#/environments', 'Environments'], ['#/demos', 'Demonstrations'],
+    ['#/', 'Dashboard'], ['#/studies', 'Studies'], ['#/environments', 'Environments'], ['#/objects', 'Objects'], ['#/demos', 'Demonstrations'],
     ['#/runs', 'Learning runs'], ['#/merge', 'Merge labels'],
   ];
   nav.replaceChildren(
@@ -454,24 +455,220 @@ function crowdSection(study, reload) {
 }
 
 // ---- environments -------------------------------------------------------------------------------
+// The object set choices of an environment: the built-in sets, then the
+// library's sets, then "a list of catalog names" (free text).
+async function objectSetChoices() {
+  try {
+    const r = await get('/api/object-sets');
+    return { builtin: r.builtin_sets?.length ? r.builtin_sets : ['default', 'property', 'all'], library: r.sets.map((x) => x.name) };
+  } catch {
+    return { builtin: ['default', 'property', 'all'], library: [] };
+  }
+}
+
 async function environmentsPage() {
   const main = currentMain;
-  const envs = await get('/api/environments');
+  const [envs, choices] = await Promise.all([get('/api/environments'), objectSetChoices()]);
   const name = h('input', { name: 'env_name', required: true, maxlength: 200 });
-  const set = h('input', { name: 'object_set', value: 'default', maxlength: 200 });
+  const set = h('select', { name: 'object_set' },
+    h('optgroup', { label: 'built-in sets' }, choices.builtin.map((b) => h('option', { value: b }, b))),
+    choices.library.length ? h('optgroup', { label: 'library object sets' }, choices.library.map((b) => h('option', { value: b }, b))) : null,
+    h('optgroup', { label: 'other' }, h('option', { value: '__list' }, 'a list of catalog names…')));
+  const list = h('input', { name: 'object_list', maxlength: 200, placeholder: 'e.g. mug,bowl,sponge', hidden: true });
+  set.addEventListener('change', () => {
+    list.hidden = set.value !== '__list';
+  });
   const seed = h('input', { name: 'seed', type: 'number', min: 0, value: 1 });
-  const form = h('form', { class: 'inline', id: 'new-environment' }, field('Name', name), field('Object set', set), field('Seed', seed), h('button', { type: 'submit' }, 'Add environment'));
+  const form = h('form', { class: 'inline', id: 'new-environment' }, field('Name', name), field('Object set', set), list, field('Seed', seed), h('button', { type: 'submit' }, 'Add environment'));
   form.addEventListener('submit', async (ev) => {
     ev.preventDefault();
     try {
-      await post('/api/environments', { name: name.value, object_set: set.value, seed: Number(seed.value) });
+      const objectSet = set.value === '__list' ? list.value : set.value;
+      await post('/api/environments', { name: name.value, object_set: objectSet, seed: Number(seed.value) });
       if (main.isConnected) environmentsPage();
     } catch (e) {
       flash(errorText(e), 'error');
     }
   });
+  if (!main.isConnected) return;
   main.replaceChildren(h('h2', {}, 'Environments'),
     table(['id', 'name', 'object set', 'seed', 'scene version', 'in pool', 'busy'], envs.environments.map((e) => h('tr', {}, h('td', {}, e.id), h('td', {}, e.name), h('td', {}, e.object_set), h('td', {}, e.seed), h('td', {}, e.scene_version), h('td', {}, e.in_pool ? 'yes' : 'no'), h('td', {}, e.busy ? h('a', { href: `#/live/${e.session_id}` }, `session ${e.session_id}`) : 'free')))), form);
+}
+
+// ---- object library --------------------------------------------------------------------------------------
+// Uploads go through XMLHttpRequest for its upload progress events; an
+// archive is sent as the body itself, a folder as multipart/form-data whose
+// filenames are the files' paths in the folder.
+function archiveType(fileName) {
+  const n = fileName.toLowerCase();
+  if (n.endsWith('.zip')) return 'application/zip';
+  if (n.endsWith('.tar.gz') || n.endsWith('.tgz') || n.endsWith('.gz')) return 'application/gzip';
+  if (n.endsWith('.tar')) return 'application/x-tar';
+  return 'application/octet-stream';
+}
+
+function uploadObject(body, contentType, description, onProgress) {
+  return new Promise((resolve, reject) => {
+    const xhr = new XMLHttpRequest();
+    xhr.open('POST', `/api/objects${description ? `?description=${encodeURIComponent(description)}` : ''}`);
+    xhr.setRequestHeader('X-CSRF-Token', csrf());
+    if (contentType) xhr.setRequestHeader('Content-Type', contentType);
+    xhr.responseType = 'text';
+    xhr.upload.onprogress = (e) => onProgress(e.lengthComputable ? e.loaded / e.total : null, false);
+    xhr.upload.onload = () => onProgress(1, true);
+    xhr.onerror = () => reject(new ApiError(0, 'network', 'the upload did not reach the server'));
+    xhr.onload = () => {
+      let j = {};
+      try {
+        j = JSON.parse(xhr.responseText || '{}');
+      } catch {
+        /* not JSON (a proxy's page) */
+      }
+      if (xhr.status === 201) return resolve(j);
+      const e = j.error || {};
+      reject(new ApiError(xhr.status, e.code || 'http', e.message || `HTTP ${xhr.status}`, e.field));
+    };
+    xhr.send(body);
+  });
+}
+
+const cm = (m) => (m * 100).toFixed(1);
+function objectLabel(o) {
+  return `${o.name} v${o.version}`;
+}
+
+async function objectsPage() {
+  const main = currentMain;
+  const [objects, sets] = await Promise.all([get('/api/objects'), get('/api/object-sets')]);
+  // each set with the objects it places and their problems
+  const details = await Promise.all(sets.sets.map((s) => get(`/api/object-sets/${s.id}`).then((r) => r.set).catch((e) => ({ ...s, objects: [], problems: [errorText(e)] }))));
+  const reload = () => main.isConnected && objectsPage().catch((e) => flash(errorText(e), 'error'));
+
+  // upload
+  const archive = h('input', { type: 'file', name: 'archive', accept: '.zip,.tar.gz,.tgz,.tar,application/zip,application/gzip' });
+  const folder = h('input', { type: 'file', name: 'folder', webkitdirectory: true, multiple: true });
+  const description = h('input', { name: 'description', maxlength: 255, placeholder: 'only when the upload holds several .json files' });
+  const progress = h('progress', { id: 'upload-progress', max: 100, value: 0, hidden: true });
+  const status = h('span', { id: 'upload-status', class: 'muted', 'aria-live': 'polite' });
+  const uploadError = h('div', { id: 'upload-error', class: 'error', role: 'alert' });
+  const uploadBtn = h('button', { type: 'submit', class: 'primary' }, 'Upload');
+  const uploadForm = h('form', { class: 'card', id: 'object-upload' }, h('h3', {}, 'Upload an object'),
+    h('p', { class: 'muted' }, 'A .zip or .tar.gz holding the object description (JSON) and the mesh and texture files it names, or the folder itself (docs/object-description.md).'),
+    field('Archive (.zip, .tar.gz)', archive), field('or a folder', folder), field('Description file (optional)', description),
+    h('div', {}, progress, ' ', status), uploadError, uploadBtn);
+  uploadForm.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    uploadError.replaceChildren();
+    let body;
+    let type = null;
+    if (archive.files.length) {
+      const f = archive.files[0];
+      body = f;
+      type = archiveType(f.name);
+    } else if (folder.files.length) {
+      body = new FormData();
+      for (const f of folder.files) body.append('files', f, f.webkitRelativePath || f.name);
+    } else {
+      uploadError.textContent = 'Choose an archive or a folder first.';
+      return;
+    }
+    uploadBtn.disabled = true;
+    progress.hidden = false;
+    progress.value = 0;
+    status.textContent = 'uploading…';
+    try {
+      const r = await uploadObject(body, type, description.value.trim(), (fraction, done) => {
+        if (fraction != null) progress.value = Math.round(fraction * 100);
+        status.textContent = done ? 'uploaded; checking and rendering the previews…' : `uploading… ${fraction == null ? '' : `${Math.round(fraction * 100)} %`}`;
+      });
+      const o = r.object;
+      flash(`Added ${objectLabel(o)}${o.problems?.length ? ` (note: ${o.problems.join('; ')})` : ''}.`);
+      reload();
+    } catch (e) {
+      if (e.status === 401) {
+        me = null;
+        location.hash = '#/login';
+        return;
+      }
+      status.textContent = '';
+      progress.hidden = true;
+      uploadError.replaceChildren(h('strong', {}, 'The upload was refused: '), h('span', { class: 'error-message' }, e.message),
+        e.field ? h('span', {}, ' — field ', h('code', { class: 'error-field' }, e.field)) : null);
+    } finally {
+      uploadBtn.disabled = false;
+    }
+  });
+
+  // the library
+  const objectRows = objects.objects.map((o) => h('tr', { 'data-object': o.id, 'data-name': o.name, 'data-version': o.version },
+    h('td', {}, o.preview_urls?.length ? h('img', { class: 'object-preview', src: o.preview_urls[0], alt: `preview of ${objectLabel(o)}`, width: 96, height: 96, loading: 'lazy' }) : h('span', { class: 'muted' }, 'none')),
+    h('td', {}, o.name), h('td', {}, `v${o.version}`),
+    h('td', { class: 'object-size' }, `${cm(o.extent_m.x)} × ${cm(o.extent_m.y)} × ${cm(o.extent_m.z)} cm`),
+    h('td', { class: 'object-mass' }, `${o.mass_kg.toFixed(3)} kg`), h('td', { class: 'object-hulls' }, o.hull_count),
+    h('td', {}, `${o.file_count} (${(o.total_bytes / 1024).toFixed(0)} KiB)`), h('td', {}, fmtTime(o.created_at_ms)),
+    h('td', {}, h('button', {
+      type: 'button', class: 'delete-object',
+      onclick: async () => {
+        if (!window.confirm(`Delete ${objectLabel(o)}? Sets that list it keep it from going.`)) return;
+        try {
+          await del(`/api/objects/${o.id}`);
+          flash(`Deleted ${objectLabel(o)}.`);
+          reload();
+        } catch (e) {
+          flash(errorText(e), 'error');
+        }
+      },
+    }, 'Delete'))));
+
+  // object sets
+  const setName = h('input', { name: 'set_name', required: true, maxlength: 200 });
+  const builtinBoxes = sets.builtin_objects.map((b) => h('label', { class: 'check' }, h('input', { type: 'checkbox', name: 'builtin', value: b }), ` ${b}`));
+  const libraryBoxes = objects.objects.map((o) => h('label', { class: 'check' }, h('input', { type: 'checkbox', name: 'library', value: o.id }), ` ${objectLabel(o)}`));
+  const setError = h('div', { id: 'set-error', class: 'error', role: 'alert' });
+  const setForm = h('form', { class: 'card', id: 'new-object-set' }, h('h3', {}, 'New object set'), field('Name', setName),
+    h('fieldset', { class: 'set-library' }, h('legend', {}, 'Library objects'), libraryBoxes.length ? libraryBoxes : h('p', { class: 'muted' }, 'Upload an object first.')),
+    h('fieldset', { class: 'set-builtin' }, h('legend', {}, 'Built-in objects'), h('div', { class: 'check-grid' }, builtinBoxes)),
+    setError, h('button', { type: 'submit', class: 'primary' }, 'Create set'));
+  setForm.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    setError.replaceChildren();
+    const members = [
+      ...[...setForm.querySelectorAll('input[name=library]:checked')].map((i) => ({ object_id: Number(i.value) })),
+      ...[...setForm.querySelectorAll('input[name=builtin]:checked')].map((i) => ({ builtin: i.value })),
+    ];
+    try {
+      const r = await post('/api/object-sets', { name: setName.value, members });
+      flash(`Created the set ${r.set.name} (${r.set.objects.join(', ')}).`);
+      reload();
+    } catch (e) {
+      setError.replaceChildren(h('span', { class: 'error-message' }, e.message), e.field ? h('span', {}, ' — field ', h('code', { class: 'error-field' }, e.field)) : null);
+    }
+  });
+  const memberText = (m) => (m.builtin ? m.builtin : `${m.object_name} v${m.object_version}`);
+  const setRows = details.map((s) => h('tr', { 'data-set': s.id, 'data-name': s.name },
+    h('td', {}, s.name), h('td', {}, s.members.map(memberText).join(', ')), h('td', { class: 'set-objects' }, (s.objects || []).join(', ')),
+    h('td', { class: 'set-problems' }, s.problems?.length ? h('ul', {}, s.problems.map((p) => h('li', {}, p))) : h('span', { class: 'muted' }, 'none')),
+    h('td', {}, h('button', {
+      type: 'button', class: 'delete-set',
+      onclick: async () => {
+        if (!window.confirm(`Delete the object set ${s.name}?`)) return;
+        try {
+          await del(`/api/object-sets/${s.id}`);
+          flash(`Deleted the set ${s.name}.`);
+          reload();
+        } catch (e) {
+          flash(errorText(e), 'error');
+        }
+      },
+    }, 'Delete'))));
+
+  if (!main.isConnected) return;
+  main.replaceChildren(h('h2', {}, 'Objects'), uploadForm,
+    h('section', {}, h('h3', {}, `Object library (${objects.objects.length})`),
+      objects.objects.length ? table(['preview', 'name', 'version', 'size', 'mass', 'convex hulls', 'files', 'uploaded', ''], objectRows, { id: 'objects' }) : h('p', { class: 'muted' }, 'No object uploaded yet.')),
+    h('section', {}, h('h3', {}, 'Object sets'),
+      details.length ? table(['name', 'members', 'scene objects', 'problems', ''], setRows, { id: 'object-sets' }) : h('p', { class: 'muted' }, 'No object set yet.'),
+      setForm));
 }
 
 // ---- live session viewer (read-only) ----------------------------------------------------------------
@@ -685,4 +882,3 @@ async function mergePage() {
 window.addEventListener('hashchange', route);
 route();
 window.grasplabResearcher = { route };
-void del;
