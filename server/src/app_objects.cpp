@@ -256,7 +256,6 @@ json set_json(const storage::ObjectSet& s) {
 
 HttpResponse upload_object(RequestContext& ctx) {
   const ObjectServices& svc = ctx.app.object_services;
-  if (!svc.intake) return unavailable();
   std::string description;
   if (auto d = ctx.req.query_param("description")) {
     if (auto st = storage::check_object_file_path("description", *d); !st)
@@ -264,26 +263,29 @@ HttpResponse upload_object(RequestContext& ctx) {
     description = *d;
   }
   const MediaType ct = parse_media_type(ctx.req.header("content-type"));
+  const bool archive_type = ct.type == "application/zip" || ct.type == "application/gzip" ||
+                            ct.type == "application/x-gzip" || ct.type == "application/x-tar" ||
+                            ct.type == "application/x-compressed-tar" ||
+                            ct.type == "application/octet-stream";
+  if (!archive_type && ct.type != "multipart/form-data")
+    return error_reply(415, "unsupported_media_type",
+                       "an object upload is an archive (application/zip, application/gzip, "
+                       "application/x-tar, application/octet-stream) or multipart/form-data",
+                       "content-type");
+  if (!svc.intake) return unavailable();
   std::vector<storage::ObjectFile> files;
   if (ct.type == "multipart/form-data") {
     auto up = parse_multipart(ctx.req.body, ct.param("boundary").value_or(""));
     if (!up) return bad_input(up.error());
     files = std::move(up->files);
     if (description.empty()) description = std::move(up->description_file);
-  } else if (ct.type == "application/zip" || ct.type == "application/gzip" ||
-             ct.type == "application/x-gzip" || ct.type == "application/x-tar" ||
-             ct.type == "application/x-compressed-tar" || ct.type == "application/octet-stream") {
+  } else {
     if (ctx.req.body.empty())
       return error_reply(400, "bad_request", "the body must be the object's archive", "archive");
     const auto* p = reinterpret_cast<const std::uint8_t*>(ctx.req.body.data());
     auto read = storage::read_object_archive(std::span<const std::uint8_t>(p, ctx.req.body.size()));
     if (!read) return bad_input(read.error());
     files = std::move(*read);
-  } else {
-    return error_reply(415, "unsupported_media_type",
-                       "an object upload is an archive (application/zip, application/gzip, "
-                       "application/x-tar, application/octet-stream) or multipart/form-data",
-                       "content-type");
   }
   auto in = svc.intake(files, description);
   if (!in) return bad_input(in.error());
@@ -351,11 +353,11 @@ Result<json> checked_set_json(RequestContext& ctx, const storage::ObjectSet& s) 
 
 HttpResponse create_set(RequestContext& ctx) {
   const ObjectServices& svc = ctx.app.object_services;
-  if (!svc.check_set) return unavailable();
   TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "members"}));
   auto name_r = b.string("name", 1, storage::kMaxName, true);
   if (!name_r) return bad_input(name_r.error());
   const std::string name = **name_r;
+  if (!svc.check_set) return unavailable();
   auto is_in = [](const std::vector<std::string>& v, const std::string& x) {
     return std::find(v.begin(), v.end(), x) != v.end();
   };
@@ -467,9 +469,9 @@ HttpResponse list_sets(RequestContext& ctx) {
 }
 
 HttpResponse get_set(RequestContext& ctx) {
-  if (!ctx.app.object_services.check_set) return unavailable();
   TRY_ASSIGN(id, ctx.id("id"));
   TRY_ASSIGN(s, ctx.db().objects().get_set(id));
+  if (!ctx.app.object_services.check_set) return unavailable();
   auto j = checked_set_json(ctx, s);
   if (!j) {
     // a stored set that no longer resolves still shows, with the reason
