@@ -533,6 +533,7 @@ function uploadObject(body, contentType, description, onProgress) {
 }
 
 const cm = (m) => (m * 100).toFixed(1);
+const byteSize = (n) => (n < 1024 ? `${n} B` : n < 1048576 ? `${(n / 1024).toFixed(1)} KiB` : `${(n / 1048576).toFixed(1)} MiB`);
 function objectLabel(o) {
   return `${o.name} v${o.version}`;
 }
@@ -605,7 +606,7 @@ async function objectsPage() {
     h('td', {}, o.name), h('td', {}, `v${o.version}`),
     h('td', { class: 'object-size' }, `${cm(o.extent_m.x)} × ${cm(o.extent_m.y)} × ${cm(o.extent_m.z)} cm`),
     h('td', { class: 'object-mass' }, `${o.mass_kg.toFixed(3)} kg`), h('td', { class: 'object-hulls' }, o.hull_count),
-    h('td', {}, `${o.file_count} (${(o.total_bytes / 1024).toFixed(0)} KiB)`), h('td', {}, fmtTime(o.created_at_ms)),
+    h('td', {}, `${o.file_count} (${byteSize(o.total_bytes)})`), h('td', {}, fmtTime(o.created_at_ms)),
     h('td', {}, h('button', {
       type: 'button', class: 'delete-object',
       onclick: async () => {
