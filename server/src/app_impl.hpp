@@ -119,6 +119,7 @@ Result<storage::ParticipantSession> finish_session(App::Impl& app, storage::Stor
 void register_account_routes(App::Impl& app);
 void register_study_routes(App::Impl& app);
 void register_research_routes(App::Impl& app);  // app_research.cpp
+void register_object_routes(App::Impl& app);    // app_objects.cpp
 
 // JSON views of records (no secrets: never password hashes or token hashes).
 json user_json(const storage::User& u);
@@ -134,6 +135,10 @@ std::optional<std::string> completion_redirect_for(storage::Store& db, const sto
 inline json opt_json(const std::optional<std::string>& v) {
   return v ? json(*v) : json(nullptr);
 }
+
+// Whether the request's Content-Type is one of the archive types an upload
+// route takes (.zip, .tar.gz, octet-stream; app_objects.cpp).
+bool is_archive_content_type(const HttpRequest& req);
 
 // Content-Type of a body-carrying request must be application/json.
 Status require_json_content(const HttpRequest& req);

@@ -384,16 +384,7 @@ HttpResponse import_demonstrations(RequestContext& ctx) {
                        "name the study to import into: ?study=ID or ?study=NAME", "study");
   TRY_ASSIGN(skip_bad, query_flag(ctx.req, "skip_bad"));
   TRY_ASSIGN(dry_run, query_flag(ctx.req, "dry_run"));
-  std::string type = ctx.req.header("content-type");
-  type = type.substr(0, type.find(';'));
-  static const char* kArchiveTypes[] = {"application/zip",
-                                        "application/gzip",
-                                        "application/x-gzip",
-                                        "application/x-tar",
-                                        "application/x-compressed-tar",
-                                        "application/octet-stream"};
-  if (std::none_of(std::begin(kArchiveTypes), std::end(kArchiveTypes),
-                   [&](const char* t) { return iequals(type, t); }))
+  if (!is_archive_content_type(ctx.req))
     return error_reply(415, "unsupported_media_type",
                        "the body is an archive: application/zip, application/gzip or "
                        "application/octet-stream",

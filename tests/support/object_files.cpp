@@ -63,9 +63,8 @@ std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx
           {"mesh/tex.png", texture_png()}};
 }
 
-namespace {
-
-std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& files, bool zip) {
+std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& files, bool zip,
+                                     const std::string& prefix) {
   archive* a = archive_write_new();
   if (zip) {
     archive_write_set_format_zip(a);
@@ -73,17 +72,25 @@ std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& fil
     archive_write_set_format_pax_restricted(a);
     archive_write_add_filter_gzip(a);
   }
-  std::vector<std::uint8_t> out(8 << 20);
+  std::size_t cap = 1 << 20;
+  for (const auto& f : files) cap += f.bytes.size() + 1024;
+  std::vector<std::uint8_t> out(cap);
   size_t used = 0;
   archive_write_open_memory(a, out.data(), out.size(), &used);
   for (const auto& f : files) {
     archive_entry* e = archive_entry_new();
-    archive_entry_set_pathname(e, ("upload/" + f.path).c_str());
-    archive_entry_set_filetype(e, AE_IFREG);
+    archive_entry_set_pathname(e, (prefix + f.path).c_str());
     archive_entry_set_perm(e, 0644);
-    archive_entry_set_size(e, static_cast<la_int64_t>(f.bytes.size()));
-    archive_write_header(a, e);
-    archive_write_data(a, f.bytes.data(), f.bytes.size());
+    if (f.bytes.size() >= 2 && f.bytes[0] == '-' && f.bytes[1] == '>') {
+      archive_entry_set_filetype(e, AE_IFLNK);
+      archive_entry_set_symlink(e, std::string(f.bytes.begin() + 2, f.bytes.end()).c_str());
+      archive_write_header(a, e);
+    } else {
+      archive_entry_set_filetype(e, AE_IFREG);
+      archive_entry_set_size(e, static_cast<la_int64_t>(f.bytes.size()));
+      archive_write_header(a, e);
+      archive_write_data(a, f.bytes.data(), f.bytes.size());
+    }
     archive_entry_free(e);
   }
   archive_write_close(a);
@@ -91,8 +98,6 @@ std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& fil
   out.resize(used);
   return out;
 }
-
-}  // namespace
 
 void write_files(const std::filesystem::path& folder,
                  const std::vector<storage::ObjectFile>& files) {

@@ -25,6 +25,11 @@ std::vector<storage::ObjectFile> textured_box(const std::string& name, double sx
 // Writes the files under `folder` (created), as a researcher's folder.
 void write_files(const std::filesystem::path& folder,
                  const std::vector<storage::ObjectFile>& files);
+// An archive in memory (zip, else gzip-compressed tar), every path under
+// `prefix` (one top-level folder, as `zip -r mug.zip mug/` makes). A file
+// whose bytes start with "->" becomes a symbolic link to the rest.
+std::vector<std::uint8_t> archive_of(const std::vector<storage::ObjectFile>& files, bool zip,
+                                     const std::string& prefix = "upload/");
 // The files in one top-level folder "upload/" of a zip / gzip-compressed tar.
 std::vector<std::uint8_t> zip_of(const std::vector<storage::ObjectFile>& files);
 std::vector<std::uint8_t> tar_gz_of(const std::vector<storage::ObjectFile>& files);
