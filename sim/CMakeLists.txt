@@ -11,6 +11,7 @@ add_library(grasplab_sim STATIC
   src/grasp_executor.cpp
   src/physics_world.cpp
   src/pr2_kinematics.cpp
+  src/resting_poses.cpp
   src/table.cpp
 )
 target_include_directories(grasplab_sim PUBLIC include PRIVATE src)

@@ -4,6 +4,7 @@
 //   grasplab sim objects
 #include "cli_sim.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "grasplab/sim/grasp_executor.hpp"
 #include "grasplab/sim/mesh_import.hpp"
 #include "grasplab/sim/object_catalog.hpp"
+#include "grasplab/sim/resting_poses.hpp"
 
 namespace grasplab::cli {
 namespace {
@@ -34,11 +36,14 @@ constexpr const char* kUsage =
     "    --clouds FILE.pcd   write the segmented object clouds (binary PCD,\n"
     "                        field 'label' = cluster number, base_link frame) and\n"
     "                        FILE.json beside it: each cluster's true object and pose\n"
+    "    --varied-poses      lay each object as it declares (upright, a stable face,\n"
+    "                        or settled from a random drop) instead of upright\n"
     "  grasp      a scripted top-down grasp of one object; prints what happened\n"
     "    --seed N            scene seed, default 7\n"
     "    --object NAME       object to grasp (see 'grasplab sim objects')\n"
     "    --offset M          shift along the object's long axis, metres (-0.3..0.3)\n"
-    "  objects    list the generated objects and their properties\n"
+    "  objects    list the objects, their properties and how they rest; for\n"
+    "             \"faces\" the stable poses of drop tests with their frequencies\n"
     "\n"
     "  common: --objects default|properties|all   the scene's object set\n"
     "          --object-file FILE.json            add an imported object (repeatable)\n";
@@ -53,6 +58,7 @@ struct Options {
   double offset = 0;
   std::string object_set = "default";
   std::vector<std::string> object_files;
+  bool varied_poses = false;
 };
 
 bool parse_number(std::string_view text, double lo, double hi, double& out) {
@@ -69,6 +75,10 @@ bool parse(int argc, char** argv, Options& o) {
   for (int i = 2; i < argc; ++i) {
     const std::string_view flag = argv[i];
     if (flag == "--help" || flag == "-h") return false;
+    if (flag == "--varied-poses") {
+      o.varied_poses = true;
+      continue;
+    }
     if (i + 1 >= argc) {
       std::fprintf(stderr, "grasplab sim: %s needs a value\n", argv[i]);
       return false;
@@ -124,6 +134,7 @@ bool parse(int argc, char** argv, Options& o) {
 Result<std::unique_ptr<sim::Environment>> make_environment(const Options& o) {
   sim::EnvironmentConfig c;
   c.seed = o.seed;
+  c.varied_poses = o.varied_poses;
   if (o.object_set == "default") c.objects = sim::default_objects();
   if (o.object_set == "properties") c.objects = sim::property_objects();
   if (o.object_set == "all") c.objects = sim::all_generated_objects();
@@ -148,9 +159,17 @@ int snapshot(const Options& o) {
   }
   std::printf("scene seed %llu: %d objects\n", static_cast<unsigned long long>(o.seed),
               (*env)->object_count());
-  for (const sim::ObjectState& s : (*env)->objects())
-    std::printf("  %-8s at (%.3f, %.3f, %.3f) m, section %d\n", s.name.c_str(), s.pose.position.x,
+  for (const sim::ObjectState& s : (*env)->objects()) {
+    std::printf("  %-8s at (%.3f, %.3f, %.3f) m, section %d", s.name.c_str(), s.pose.position.x,
                 s.pose.position.y, s.pose.position.z, s.section);
+    if (o.varied_poses) {
+      // which way up it lies: the table's up in the object's frame
+      const Eigen::Vector3d up =
+          to_isometry(s.pose).linear().transpose() * Eigen::Vector3d::UnitZ();
+      std::printf(", up (%.2f, %.2f, %.2f) in its frame", up.x(), up.y(), up.z());
+    }
+    std::printf("\n");
+  }
   if (!o.out.empty()) {
     Result<std::vector<std::uint8_t>> jpeg = (*env)->render_jpeg(*camera, o.quality);
     if (!jpeg) {
@@ -278,16 +297,50 @@ int grasp(const Options& o) {
   return 1;
 }
 
-int objects() {
-  for (const sim::ObjectSpec& s : sim::all_generated_objects()) {
+// "+z up" when an up-vector (object frame) lies along an axis, else its numbers.
+std::string describe_up(const Eigen::Vector3d& up) {
+  static const char* kAxis[3] = {"x", "y", "z"};
+  char buf[64];
+  for (int k = 0; k < 3; ++k)
+    if (std::abs(up[k]) > 0.985) {  // within 10 degrees
+      std::snprintf(buf, sizeof buf, "%s%s up", up[k] > 0 ? "+" : "-", kAxis[k]);
+      return buf;
+    }
+  std::snprintf(buf, sizeof buf, "up (%.2f, %.2f, %.2f)", up.x(), up.y(), up.z());
+  return buf;
+}
+
+int objects(const Options& o) {
+  std::vector<sim::ObjectSpec> specs = sim::all_generated_objects();
+  for (const std::string& f : o.object_files) {
+    Result<sim::ObjectSpec> spec = sim::load_object_description(f);
+    if (!spec) {
+      std::fprintf(stderr, "grasplab sim objects: %s\n", spec.error().to_string().c_str());
+      return 2;
+    }
+    specs.push_back(std::move(spec.value()));
+  }
+  for (const sim::ObjectSpec& s : specs) {
     const sim::ObjectExtent e = sim::object_extent(s);
     double mass = 0;
     for (const sim::PartSpec& p : s.parts) mass += p.mass;
     std::string props;
     for (const std::string& p : s.properties) props += (props.empty() ? "" : ", ") + p;
-    std::printf("%-8s %5.1f x %5.1f x %5.1f cm  %4.0f g  %s\n", s.name.c_str(),
+    std::printf("%-8s %5.1f x %5.1f x %5.1f cm  %4.0f g  rests %-7s  %s\n", s.name.c_str(),
                 100 * (e.max.x - e.min.x), 100 * (e.max.y - e.min.y), 100 * (e.max.z - e.min.z),
-                1000 * mass, props.c_str());
+                1000 * mass, sim::to_string(s.resting), props.c_str());
+    if (s.resting != sim::RestingMode::kFaces) continue;
+    // drop tests, computed now (about a second an object)
+    Result<std::shared_ptr<const sim::StablePoseSet>> set = sim::stable_poses(s);
+    if (!set) {
+      std::printf("         stable poses: %s\n", set.error().to_string().c_str());
+      continue;
+    }
+    std::printf("         stable poses (%d of %d drops came to rest):\n", (*set)->settled,
+                (*set)->drops);
+    for (const sim::StablePose& p : (*set)->poses)
+      std::printf("           %5.1f %%  %-24s %5.1f cm tall\n", 100 * p.probability,
+                  describe_up(p.up_in_object).c_str(), 100 * p.height);
   }
   return 0;
 }
@@ -302,7 +355,7 @@ int run_sim_command(int argc, char** argv) {
   }
   if (o.sub == "snapshot") return snapshot(o);
   if (o.sub == "grasp") return grasp(o);
-  if (o.sub == "objects") return objects();
+  if (o.sub == "objects") return objects(o);
   std::fprintf(stderr, "grasplab sim: unknown subcommand '%s'\n\n%s", o.sub.c_str(), kUsage);
   return 2;
 }

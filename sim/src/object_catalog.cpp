@@ -147,9 +147,20 @@ class PartBuilder {
   PartSpec part_;
 };
 
+// How each generated object may lie in a scene with varied poses: open
+// containers and the figures with breakable parts stand upright, the ball
+// rolls anywhere, the rest lie on whatever stable face a drop finds.
+RestingMode declared_resting(const std::string& name) {
+  if (name == "bowl" || name == "cup" || name == "basket" || name == "toy" || name == "flower")
+    return RestingMode::kUpright;
+  if (name == "ball") return RestingMode::kFree;
+  return RestingMode::kFaces;
+}
+
 ObjectSpec make_object(std::string name, std::string label, std::vector<PartSpec> parts,
                        std::vector<std::string> properties = {}, ObjectSymmetry symmetry = {}) {
   ObjectSpec o;
+  o.resting = declared_resting(name);
   o.symmetry = symmetry;
   o.name = std::move(name);
   o.label = std::move(label);

@@ -366,7 +366,7 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
   };
   static const std::set<std::string> kKnown = {
       "name", "label",    "visual", "collision",  "scale",      "up_axis", "rotation_rpy",
-      "mass", "friction", "color",  "com_offset", "properties", "symmetry"};
+      "mass", "friction", "color",  "com_offset", "properties", "symmetry", "resting"};
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!kKnown.count(it.key())) return bad(it.key(), "is not a known field");
 
@@ -488,6 +488,14 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
         spec.symmetry.centre = {v[0], v[1], v[2]};
       }
     }
+  }
+
+  if (j.contains("resting")) {
+    const auto& r = j["resting"];
+    std::optional<RestingMode> m;
+    if (r.is_string()) m = parse_resting_mode(r.get<std::string>());
+    if (!m) return bad("resting", "must be one of upright, faces, free");
+    spec.resting = *m;
   }
 
   const fs::path dir = json_file.parent_path();

@@ -8,7 +8,9 @@
 // its canonical pose. Units: metres, kilograms, newtons.
 #pragma once
 
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "grasplab/core/geometry.hpp"
@@ -50,6 +52,34 @@ struct PartSpec {
   double crush_force = 0;    // N
 };
 
+// How an object may lie on the table when a scene asks for varied poses
+// (EnvironmentConfig::varied_poses; docs/object-description.md).
+enum class RestingMode {
+  kUpright,  // only on its base (object frame z up), any yaw: a cup, a bowl
+  kFaces,    // any stable pose found by drop tests, by its frequency: a box, a phone
+  kFree,     // dropped from a random orientation and settled by physics each time
+};
+
+// "upright", "faces", "free".
+inline const char* to_string(RestingMode m) {
+  switch (m) {
+    case RestingMode::kUpright:
+      return "upright";
+    case RestingMode::kFaces:
+      return "faces";
+    case RestingMode::kFree:
+      return "free";
+  }
+  return "upright";
+}
+
+// The mode named by to_string's word; nullopt for anything else.
+inline std::optional<RestingMode> parse_resting_mode(std::string_view s) {
+  for (RestingMode m : {RestingMode::kUpright, RestingMode::kFaces, RestingMode::kFree})
+    if (s == to_string(m)) return m;
+  return std::nullopt;
+}
+
 struct ObjectSpec {
   std::string name;             // stable id, e.g. "cup"; unique in a scene
   std::string label;            // what a person would call it, e.g. "cup"
@@ -65,6 +95,9 @@ struct ObjectSpec {
   // (object frame); ground truth judges recovered poses up to these only.
   // Default none: every pose is distinct.
   ObjectSymmetry symmetry;
+  // How it may lie on the table in a scene with varied poses. The default
+  // scene ignores it (every object upright, flat ones on either face).
+  RestingMode resting = RestingMode::kUpright;
 };
 
 }  // namespace grasplab::sim

@@ -72,7 +72,9 @@ std::vector<Vec3> reduce_hull_points(const std::vector<Vec3>& points,
 //    "friction": 0.8,                     (optional, 0..5, default 0.8)
 //    "color": [r, g, b],                  (optional, 0..255)
 //    "com_offset": [x, y, z],             (optional, metres, object frame)
-//    "properties": ["slippery", ...]}     (optional tags)
+//    "properties": ["slippery", ...],     (optional tags)
+//    "symmetry": "none" | ...,            (optional, see the docs)
+//    "resting": "upright"|"faces"|"free"} (optional, default "upright")
 // Paths are relative to the description file. The result has one rigid part
 // "body" with the visual mesh and one kConvexHull shape per collision piece.
 // Errors name the file and the field: "not_found", "corrupt" (not JSON,
