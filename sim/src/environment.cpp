@@ -12,6 +12,7 @@
 #include "grasplab/sim/mesh_builder.hpp"
 #include "grasplab/sim/object_catalog.hpp"
 #include "grasplab/sim/point_cloud_builder.hpp"
+#include "grasplab/sim/resting_poses.hpp"
 #include "physics_world.hpp"
 
 namespace grasplab::sim {
@@ -28,7 +29,8 @@ constexpr int kStateVersion = 1;
 // m between object footprints when placed: more than the segmentation's
 // cluster distance, so neighbours never merge into one cluster
 constexpr double kPlacementGap = 0.045;
-constexpr double kDefaultHeadTilt = 1.05;  // rad: the head looks down at the table
+constexpr double kDefaultHeadTilt = 1.05;   // rad: the head looks down at the table
+constexpr double kFreeSettleSeconds = 4.0;  // s a "free" object's drop may take to come to rest
 
 using Iso = Eigen::Isometry3d;
 
@@ -243,7 +245,12 @@ struct Environment::Impl {
   };
 
   static Footprint footprint(const ObjectSpec& s, double x, double y, double yaw) {
-    const ObjectExtent e = object_extent(s);
+    return footprint(object_extent(s), x, y, yaw);
+  }
+
+  // The footprint of an extent (in a z-up frame turned by yaw about z and
+  // moved to (x, y)).
+  static Footprint footprint(const ObjectExtent& e, double x, double y, double yaw) {
     Footprint f;
     const Eigen::Rotation2Dd r(yaw);
     const Eigen::Vector2d c_obj(0.5 * (e.min.x + e.max.x), 0.5 * (e.min.y + e.max.y));
@@ -289,16 +296,85 @@ struct Environment::Impl {
     return t;
   }
 
+  // How an object of a scene with varied poses lies: its tilt (object
+  // frame into a z-up frame, any yaw after it) and its extent so tilted.
+  struct RestChoice {
+    Eigen::Quaterniond tilt = Eigen::Quaterniond::Identity();
+    ObjectExtent extent;
+  };
+
+  DropTestOptions drop_options() const {
+    DropTestOptions o;
+    o.time_step = config.time_step;
+    return o;
+  }
+
+  static RestChoice tilted(const ObjectSpec& s, const Eigen::Quaterniond& tilt) {
+    return {tilt, posed_extent(s, tilt)};
+  }
+
+  // The most frequent stable pose, else upright.
+  RestChoice most_stable(const ObjectSpec& s) const {
+    Result<std::shared_ptr<const StablePoseSet>> set = stable_poses(s, drop_options());
+    if (!set || (*set)->poses.empty()) return {Eigen::Quaterniond::Identity(), object_extent(s)};
+    return tilted(s, (*set)->poses.front().tilt);
+  }
+
+  // Draws how object s lies (varied poses): upright; a stable pose by its
+  // frequency; or the pose a drop from a random orientation settled in (a
+  // drop world of its own, so it cannot roll into its neighbours; up to 3
+  // drops, then the most stable pose). `fallback`: the most stable pose for
+  // "faces" and "free" (an object that did not stay on the table).
+  RestChoice choose_rest(const ObjectSpec& s, std::mt19937_64& rng, bool fallback) const {
+    const RestChoice upright{Eigen::Quaterniond::Identity(), object_extent(s)};
+    if (s.resting == RestingMode::kUpright) return upright;
+    if (fallback) return most_stable(s);
+    if (s.resting == RestingMode::kFaces) {
+      Result<std::shared_ptr<const StablePoseSet>> set = stable_poses(s, drop_options());
+      if (!set || (*set)->poses.empty()) return upright;
+      const double u = std::uniform_real_distribution<double>(0, 1)(rng);
+      double sum = 0;
+      for (const StablePose& p : (*set)->poses) {
+        sum += p.probability;
+        if (u < sum) return tilted(s, p.tilt);
+      }
+      return tilted(s, (*set)->poses.back().tilt);
+    }
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      const SettledDrop d =
+          drop_and_settle(s, random_orientation(rng), kFreeSettleSeconds, config.time_step);
+      if (d.at_rest) return tilted(s, tilt_of(Eigen::Quaterniond(d.pose.linear())));
+    }
+    return most_stable(s);
+  }
+
+  // Object frame in base_link for a chosen rest at (x, y) turned by yaw:
+  // its lowest point 1 mm above the table top.
+  Iso varied_pose(const RestChoice& c, double x, double y, double yaw) const {
+    Iso t = translation(x, y, config.table.top_z + 0.001 - c.extent.min.z);
+    t.rotate(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+    t.rotate(c.tilt);
+    return t;
+  }
+
   // Places the given objects at random free spots (largest first) avoiding
   // the objects in `keep`. Footprints stay kPlacementGap apart; when no free spot
-  // is found the roomiest candidate is used.
+  // is found the roomiest candidate is used. With varied poses each object
+  // first draws how it lies (choose_rest) and the footprint of that pose is
+  // what is placed.
   void place_objects(const std::vector<int>& which, const std::vector<int>& keep,
-                     std::uint64_t seed) {
+                     std::uint64_t seed, bool fallback = false) {
     std::mt19937_64 rng(seed);
     const TableGeometry& tb = config.table;
     std::vector<Footprint> occupied;
     for (int i : keep) {
       const Iso p = world->observation(i).pose;
+      if (config.varied_poses) {
+        // the table-aligned box around it as it lies
+        const ObjectExtent e = posed_extent(world->object_spec(i), Eigen::Quaterniond(p.linear()));
+        occupied.push_back(footprint(e, p.translation().x(), p.translation().y(), 0.0));
+        continue;
+      }
       const Eigen::Vector3d xa = p.linear().col(0);
       occupied.push_back(footprint(world->object_spec(i), p.translation().x(), p.translation().y(),
                                    std::atan2(xa.y(), xa.x())));
@@ -315,10 +391,13 @@ struct Environment::Impl {
     const Iso head_pose = kin.head_camera_optical(0.0, kDefaultHeadTilt);
     for (int i : order) {
       const ObjectSpec& s = world->object_spec(i);
+      RestChoice rest;
+      if (config.varied_poses) rest = choose_rest(s, rng, fallback);
+      const ObjectExtent extent = config.varied_poses ? rest.extent : object_extent(s);
       double best_sep = -1e9, bx = 0.5 * (x_lo + x_hi), by = 0, byaw = 0;
       for (int attempt = 0; attempt < 4000; ++attempt) {
         const double x = ux(rng), y = uy(rng), yaw = uyaw(rng);
-        const Footprint f = footprint(s, x, y, yaw);
+        const Footprint f = footprint(extent, x, y, yaw);
         // the footprint must lie on the table
         bool inside = true;
         for (int cx : {-1, 1})
@@ -353,9 +432,33 @@ struct Environment::Impl {
         }
         if (sep > kPlacementGap) break;
       }
-      occupied.push_back(footprint(s, bx, by, byaw));
-      world->reset_object(i, rest_pose(s, rng, bx, by, byaw));
+      occupied.push_back(footprint(extent, bx, by, byaw));
+      world->reset_object(i, config.varied_poses ? varied_pose(rest, bx, by, byaw)
+                                                 : rest_pose(s, rng, bx, by, byaw));
     }
+  }
+
+  // Varied poses, after the settling physics: an object that did not stay
+  // on the table (rolled or tipped off) is placed again in its most stable
+  // pose; at most two rounds. Returns the objects still off the table.
+  int keep_varied_objects_on_table(std::uint64_t seed) {
+    const TableGeometry& tb = config.table;
+    std::vector<int> off;
+    for (int round = 0; round < 3; ++round) {
+      off.clear();
+      std::vector<int> on;
+      for (int i = 0; i < world->object_count(); ++i) {
+        const ObjectObservation& o = world->observation(i);
+        const Eigen::Vector3d p = o.pose.translation();
+        const bool stays =
+            o.touches_table && tb.over_table(p.x(), p.y()) && o.bottom_z < tb.top_z + 0.02;
+        (stays ? on : off).push_back(i);
+      }
+      if (off.empty() || round == 2) break;
+      place_objects(off, on, seed * 7919 + round + 1, true);
+      run_physics_seconds(0.5);
+    }
+    return static_cast<int>(off.size());
   }
 
   void reset_robot() {
@@ -1038,6 +1141,7 @@ Result<std::unique_ptr<Environment>> Environment::create(const EnvironmentConfig
   impl->place_objects(impl->all_indices(), {}, c.seed);
   impl->reset_robot();
   impl->run_physics_seconds(1.0);
+  if (c.varied_poses) impl->keep_varied_objects_on_table(c.seed);
   impl->world->set_sim_time(0);
   impl->last_good_state = impl->save();
   impl->last_good_time = 0;
@@ -1237,6 +1341,7 @@ void Environment::prepare_next_session(std::uint64_t seed) {
   m.reset_robot();
   m.place_objects(misplaced, kept, seed);
   m.run_physics_seconds(0.5);
+  if (m.config.varied_poses) m.keep_varied_objects_on_table(seed);
   m.events.clear();
   std::fill(m.rest_since.begin(), m.rest_since.end(), -1.0);
   for (int i = 0; i < m.world->object_count(); ++i) {

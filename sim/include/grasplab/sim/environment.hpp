@@ -43,6 +43,15 @@ struct Workspace {
 struct EnvironmentConfig {
   std::uint64_t seed = 1;           // placement and sensor noise
   std::vector<ObjectSpec> objects;  // empty: the paper's ten default objects
+  // false (default): every object stands upright at a random yaw, and flat
+  // objects (book, phone) lie on either face: the scenes of the paper's
+  // study, exactly as they always were. true: each object lies as its
+  // ObjectSpec::resting declares (upright; a stable pose from drop tests,
+  // drawn by its frequency; or wherever a drop from a random orientation
+  // settled), placed by the footprint of that pose; an object that does not
+  // stay on the table is placed again in its most stable pose
+  // (docs/object-description.md, "Resting poses").
+  bool varied_poses = false;
   TableGeometry table;
   Workspace workspace;
   double torso_lift = 0.30;        // m, 0 .. 0.33
