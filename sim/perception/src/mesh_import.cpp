@@ -365,7 +365,7 @@ Result<ObjectSpec> load_object_description(const fs::path& json_file) {
     return make_error("invalid_argument", json_file.string() + ": " + field + " " + what, field);
   };
   static const std::set<std::string> kKnown = {
-      "name", "label",    "visual", "collision",  "scale",      "up_axis", "rotation_rpy",
+      "name", "label",    "visual", "collision",  "scale",      "up_axis",  "rotation_rpy",
       "mass", "friction", "color",  "com_offset", "properties", "symmetry", "resting"};
   for (auto it = j.begin(); it != j.end(); ++it)
     if (!kKnown.count(it.key())) return bad(it.key(), "is not a known field");
