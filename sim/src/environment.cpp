@@ -410,17 +410,21 @@ struct Environment::Impl {
         if (!inside) continue;
         // within reach of the nearer shoulder (angled grasps at the far side)
         if (std::hypot(x - 0.05, std::abs(y) - 0.188) > 0.75) continue;
-        // and seen whole by the head camera in its default pose
+        // and seen whole by the head camera in its default pose (with
+        // varied poses its top corners too: a phone on its edge stands tall)
         bool visible = true;
-        for (int cx : {-1, 1})
-          for (int cy : {-1, 1}) {
-            const Eigen::Vector2d c =
-                f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
-            const std::optional<Eigen::Vector2d> px =
-                project_world(head_k, head_pose, Eigen::Vector3d(c.x(), c.y(), tb.top_z));
-            visible = visible && px && px->x() > 4 && px->x() < head_k.width - 4 && px->y() > 4 &&
-                      px->y() < head_k.height - 4;
-          }
+        const int levels = config.varied_poses ? 2 : 1;
+        for (int level = 0; level < levels; ++level)
+          for (int cx : {-1, 1})
+            for (int cy : {-1, 1}) {
+              const Eigen::Vector2d c =
+                  f.centre + cx * f.half[0] * f.axis[0] + cy * f.half[1] * f.axis[1];
+              const double z = tb.top_z + (level ? extent.max.z - extent.min.z : 0.0);
+              const std::optional<Eigen::Vector2d> px =
+                  project_world(head_k, head_pose, Eigen::Vector3d(c.x(), c.y(), z));
+              visible = visible && px && px->x() > 4 && px->x() < head_k.width - 4 && px->y() > 4 &&
+                        px->y() < head_k.height - 4;
+            }
         if (!visible) continue;
         double sep = 1.0;
         for (const Footprint& o : occupied) sep = std::min(sep, separation(f, o));
