@@ -29,13 +29,13 @@
 #include <vector>
 
 #include "grasplab/learning/dataset.hpp"
-#include "grasplab/sim/mesh_import.hpp"
 #include "grasplab/learning/recognition.hpp"
+#include "grasplab/sim/mesh_import.hpp"
 #include "grasplab/storage/pg_store.hpp"
 #include "grasplab/storage/store.hpp"
 #include "grasplab/trials/demonstration_generator.hpp"
-#include "grasplab/trials/learning_runs.hpp"
 #include "grasplab/trials/demonstration_import.hpp"
+#include "grasplab/trials/learning_runs.hpp"
 #include "grasplab/trials/object_intake.hpp"
 #include "grasplab/trials/object_sets.hpp"
 
@@ -304,7 +304,7 @@ std::unique_ptr<storage::Store> open_db(const Args& a, bool create, int& code) {
     return nullptr;
   }
   auto s = storage::open_store(storage::is_pg_location(it->second) ? it->second
-                                                                 : "sqlite:" + it->second);
+                                                                   : "sqlite:" + it->second);
   if (!s) {
     std::fprintf(stderr, "grasplab learn %s: --db: %s\n", a.sub->name,
                  s.error().to_string().c_str());
@@ -592,8 +592,8 @@ int cmd_train_grasps(const Args& a) {
   if (auto it = a.values.find("--object-set"); it != a.values.end()) {
     Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, it->second);
     if (!r) {
-      std::fprintf(stderr, "grasplab learn train-grasps: --object-set %s: %s\n",
-                   it->second.c_str(), r.error().to_string().c_str());
+      std::fprintf(stderr, "grasplab learn train-grasps: --object-set %s: %s\n", it->second.c_str(),
+                   r.error().to_string().c_str());
       return 2;
     }
     // the set's built-in members are known already; its library objects are not

@@ -51,8 +51,8 @@ struct HttpServerOptions {
   std::vector<std::string> upload_paths;
   std::size_t max_upload_bytes = 80ull << 20;
   int upload_timeout_ms = 300'000;
-  int request_timeout_ms = 15'000;           // to receive one whole request (also keep-alive idle)
-  int write_timeout_ms = 30'000;             // to send one response
+  int request_timeout_ms = 15'000;  // to receive one whole request (also keep-alive idle)
+  int write_timeout_ms = 30'000;    // to send one response
   std::size_t max_connections = 512;
   // Built-in TLS: both set = every connection is TLS (TLS 1.2+). PEM files.
   std::string tls_cert_file;
