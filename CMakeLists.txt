@@ -16,6 +16,36 @@ option(GRASPLAB_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(GRASPLAB_BUILD_BENCH "Build the benchmark programs" ON)
 
 add_compile_options(-Wall -Wextra)
+
+# Debug information: line tables only (-g1) in the optimised build and the
+# sanitizer builds. Stack traces, ASan reports and profilers keep function
+# names with file:line; the compilers spend ~30 % less CPU than with -g
+# (measured here: registration.cpp 50.5 -> 34.3 s, ws_connection.cpp 47.9 ->
+# 33.6 s, lab_test.cpp 21.3 -> 15.1 s) and the links shrink with it.
+# -DGRASPLAB_FULL_DEBUG_INFO=ON for variables and types in gdb.
+option(GRASPLAB_FULL_DEBUG_INFO "Full debug information (-g) instead of line tables (-g1)" OFF)
+if(NOT GRASPLAB_FULL_DEBUG_INFO)
+  add_compile_options($<$<CONFIG:RelWithDebInfo>:-g1>)
+  if(GRASPLAB_SANITIZE OR GRASPLAB_TSAN)
+    add_compile_options($<$<CONFIG:Debug>:-g1>)
+  endif()
+endif()
+
+# The linker: mold when the machine has it (deploy/install-deps.sh installs
+# Debian's), 4-5x faster than GNU ld on the grasplab executable (5 s against
+# 18-26 s here) and the test binaries; GNU ld otherwise.
+# -DGRASPLAB_LINKER=default keeps the compiler's default linker.
+set(GRASPLAB_LINKER "auto" CACHE STRING "Linker: auto (mold if found), mold, default")
+if(NOT GRASPLAB_LINKER STREQUAL "default")
+  include(CheckLinkerFlag)
+  check_linker_flag(CXX "-fuse-ld=mold" GRASPLAB_HAVE_MOLD)
+  if(GRASPLAB_HAVE_MOLD)
+    add_link_options(-fuse-ld=mold)
+  elseif(GRASPLAB_LINKER STREQUAL "mold")
+    message(FATAL_ERROR "GRASPLAB_LINKER=mold but -fuse-ld=mold does not link (apt install mold)")
+  endif()
+endif()
+
 if(GRASPLAB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   # A Debug sanitizer build compiles at -O1 (with -g), ASan's recommended

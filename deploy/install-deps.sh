@@ -7,6 +7,8 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake ninja-build pkg-config git ca-certificates
+  # a fast linker (CMakeLists.txt uses it when present: links 4-5x faster)
+  mold
   # libraries named in the README's dependency table
   libboost1.74-dev libsqlite3-dev libpcl-dev libeigen3-dev libbullet-dev
   libosmesa6-dev libturbojpeg0-dev libassimp-dev libpng-dev libsodium-dev nlohmann-json3-dev

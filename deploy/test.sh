@@ -16,18 +16,24 @@ jobs=${GRASPLAB_JOBS:-$(nproc)}
 deploy/install-deps.sh
 
 echo "== build (RelWithDebInfo) =="
+start=$SECONDS
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build build -j "$jobs"
+echo "build: $((SECONDS - start)) s"
 
 echo "== tests =="
+start=$SECONDS
 (cd build && ctest --output-on-failure -j "$jobs" --timeout 900)
+echo "tests: $((SECONDS - start)) s"
 
 echo "== web pages: build, unit tests, browser tests (headless Chromium) =="
+start=$SECONDS
 tests/web/run.sh build/server/grasplab
+echo "web tests: $((SECONDS - start)) s"
 
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   echo "== sanitizer build (ASan + UBSan): core, sim, perception, storage, live-lab, learning and trials tests =="
-  # Debug + GRASPLAB_SANITIZE compiles at -O1 -g (CMakeLists.txt): ASan's
+  # Debug + GRASPLAB_SANITIZE compiles at -O1 -g1 (CMakeLists.txt): ASan's
   # recommended setting (at -O0 single trials tests took 90-570 s).
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
@@ -74,4 +80,4 @@ if [[ -n "${GRASPLAB_TSAN:-}" ]]; then
     -E 'AClientThatNeverReads|BadInputIsAnswered')
   echo "tsan tests: $((SECONDS - start)) s"
 fi
-echo "== all tests passed =="
+echo "== all tests passed in $SECONDS s =="

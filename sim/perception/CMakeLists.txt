@@ -20,6 +20,9 @@ target_link_libraries(grasplab_sim_perception
   PRIVATE PkgConfig::OSMESA PkgConfig::TURBOJPEG PkgConfig::ASSIMP PkgConfig::PNG grasplab_pcl
           nlohmann_json::nlohmann_json)
 # Let our Assimp::aiAssertViolation (src/mesh_import.cpp) interpose the
-# library's aborting one in every executable that links this library.
+# library's aborting one in every executable that links this library. The
+# --undefined pulls mesh_import.o out of the archive even where nothing else
+# asks for it, so the exported symbol always exists (mold warns otherwise).
 target_link_options(grasplab_sim_perception INTERFACE
+  "LINKER:--undefined=_ZN6Assimp17aiAssertViolationEPKcS1_i"
   "LINKER:--export-dynamic-symbol=_ZN6Assimp17aiAssertViolationEPKcS1_i")
