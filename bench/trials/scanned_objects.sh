@@ -9,11 +9,29 @@
 # rotation about their centre (their skins are nearly uniform), the paper
 # cup any turn about its axis (plain, no handle).
 #
-# usage: bench/trials/scanned_objects.sh DIR [--symmetric]   (prints the description paths)
-# then:  build/bench/trials/bench_fresh_scenes --set files $(sed 's/^/--object-file /' DIR/list)
+# usage: bench/trials/scanned_objects.sh DIR [--symmetric] [--library DB SET [--varied-poses]]
+#   prints the description paths; then, e.g.
+#   build/bench/trials/bench_fresh_scenes --set files $(sed 's/^/--object-file /' DIR/list)
+# --library DB SET: as a researcher brings them, each object as its own folder
+#   (DIR/lib/NAME: the asset's files copied beside a description with relative
+#   paths, outside the source tree) uploaded into the object library of DB with
+#   `grasplab objects add`, and an object set SET of the ten (`objects set-add`,
+#   --varied-poses: the set asks for varied resting poses). GRASPLAB_BIN names
+#   the binary (default build/server/grasplab). Then:
+#   grasplab learn generate --db DB --object-set SET; grasplab learn evaluate --db DB --object-set SET
 set -euo pipefail
-out=${1:?usage: scanned_objects.sh DIR [--symmetric]}
-sym=${2:-}
+out=${1:?usage: scanned_objects.sh DIR [--symmetric] [--library DB SET [--varied-poses]]}
+shift
+sym="" library_db="" library_set="" varied=""
+while (($#)); do
+  case $1 in
+    --symmetric) sym=--symmetric ;;
+    --library) library_db=${2:?--library DB SET}; library_set=${3:?--library DB SET}; shift 2 ;;
+    --varied-poses) varied=--varied-poses ;;
+    *) echo "scanned_objects.sh: unknown option $1" >&2; exit 2 ;;
+  esac
+  shift
+done
 assets=$(cd "$(dirname "$0")/../../.." && pwd)/shared/assets/objects
 if [ ! -d "$assets" ]; then
   echo "no ../shared/assets beside the source tree: nothing to describe" >&2
@@ -43,4 +61,24 @@ cup='"scale": 0.5'
 [ "$sym" = --symmetric ] && cup+=', "symmetry": "vertical"'
 describe bullet_cup "paper cup" bullet_cup/Cup/textured-0008192.obj bullet_cup/Cup/cup_vhacd.obj 0.10 "$cup"
 describe bullet_jenga "wooden block" bullet_jenga/jenga.obj bullet_jenga/jenga.obj 0.05 '"scale": [0.15, 0.05, 0.03]'
-cat "$out/list"
+if [[ -z "$library_db" ]]; then
+  cat "$out/list"
+  exit 0
+fi
+# the library: one folder per object, its asset files copied beside it
+bin=${GRASPLAB_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/build/server/grasplab}
+names=()
+while read -r f; do
+  name=$(basename "$f" .json)
+  visual=$(sed -n 's/.*"visual": "\([^"]*\)".*/\1/p' "$f")
+  src=${visual#"$assets"/}
+  src=$assets/${src%%/*}  # the asset's own folder
+  dest=$out/lib/$name
+  rm -rf "$dest"
+  mkdir -p "$dest"
+  cp -R "$src"/. "$dest"/
+  sed "s#$src/##g" "$f" > "$dest/$name.json"
+  "$bin" objects add --db "$library_db" "$dest/$name.json" >/dev/null
+  names+=("$name")
+done < "$out/list"
+"$bin" objects set-add --db "$library_db" "$library_set" "${names[@]}" $varied

@@ -248,6 +248,7 @@ json set_json(const storage::ObjectSet& s) {
   return {{"id", s.id},
           {"name", s.name},
           {"members", members},
+          {"poses", s.varied_poses ? "varied" : "upright"},
           {"created_by", s.created_by ? json(*s.created_by) : json(nullptr)},
           {"created_at_ms", s.created_at_ms}};
 }
@@ -361,10 +362,18 @@ Result<json> checked_set_json(RequestContext& ctx, const storage::ObjectSet& s) 
 
 HttpResponse create_set(RequestContext& ctx) {
   const ObjectServices& svc = ctx.app.object_services;
-  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "members"}));
+  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body, {"name", "members", "poses"}));
   auto name_r = b.string("name", 1, storage::kMaxName, true);
   if (!name_r) return bad_input(name_r.error());
   const std::string name = **name_r;
+  auto poses_r = b.string("poses", 1, 16, false);
+  if (!poses_r) return bad_input(poses_r.error());
+  const std::string poses = poses_r->value_or("upright");
+  if (poses != "upright" && poses != "varied")
+    return error_reply(400, "invalid_argument",
+                       "poses must be 'upright' (every object stands as described) or 'varied' "
+                       "(each object lies as its description's resting rule allows)",
+                       "poses");
   if (!svc.check_set) return unavailable();
   auto is_in = [](const std::vector<std::string>& v, const std::string& x) {
     return std::find(v.begin(), v.end(), x) != v.end();
@@ -389,6 +398,7 @@ HttpResponse create_set(RequestContext& ctx) {
                        "members");
   storage::NewObjectSet ns;
   ns.name = name;
+  ns.varied_poses = poses == "varied";
   ns.created_by = ctx.who->user.id;
   ns.created_at_ms = ctx.now_ms();
   for (std::size_t i = 0; i < members.size(); ++i) {

@@ -60,10 +60,13 @@ const std::vector<Sub>& subcommands() {
        "  --object-set NAME     the objects of an object set of the database's library\n"
        "                        ('grasplab objects', POST /api/object-sets) or any\n"
        "                        environment object_set value; instead of --objects\n"
+       "  --varied-poses        lay each object as its description's resting rule allows\n"
+       "                        (upright, a stable face, a free drop) instead of upright;\n"
+       "                        on by itself for a set that asks for varied poses\n"
        "  --no-images           do not store head camera images\n",
        {"--db", "--objects", "--views", "--profile", "--seed", "--mislabel-rate", "--attempts",
         "--study", "--object-file", "--object-set"},
-       {"--no-images"},
+       {"--no-images", "--varied-poses"},
        {"--object-file"}},
       {"pairs",
        "propose candidate merge pairs (transform metrics) for yes/no labelling",
@@ -159,10 +162,12 @@ const std::vector<Sub>& subcommands() {
        "  --object-file F.json  an imported mesh object the models may be of (the one given\n"
        "                        to 'learn generate --object-file'); repeatable\n"
        "  --object-set NAME     the library objects of this object set (the one given to\n"
-       "                        'learn generate --object-set')\n",
+       "                        'learn generate --object-set')\n"
+       "  --varied-poses        trials lay the object as its resting rule allows (on by\n"
+       "                        itself for a set that asks for varied poses)\n",
        {"--db", "--label", "--model", "--trials", "--max-grasps", "--seed", "--object-file",
         "--object-set"},
-       {},
+       {"--varied-poses"},
        {"--object-file"}},
       {"evaluate",
        "the paper's evaluations on simulated data: a Markdown report with SVG plots",
@@ -183,11 +188,18 @@ const std::vector<Sub>& subcommands() {
        "  --expert-study ID     expert demonstrations, 10 objects\n"
        "  --holdout-study ID    29-object demonstrations for holdout with swap\n"
        "  --property-crowd-study ID, --property-expert-study ID   Fig. 17 objects\n"
+       "  --object-set NAME     evaluate on this object set's objects in place of the 10\n"
+       "                        built-in ones (studies default to those 'learn generate\n"
+       "                        --object-set NAME' made; the 29-object and property\n"
+       "                        sections only with their --*-study)\n"
+       "  --varied-poses        grasp trials and fresh scenes lay objects as their resting\n"
+       "                        rules allow (on by itself for a set that asks for it)\n"
        "  --no-grasps           skip the simulated grasp sections\n",
        {"--db", "--out", "--seed", "--folds", "--max-pairs", "--iterations", "--max-grasps",
         "--similar-pairs", "--eval-trials", "--training-trials", "--threads", "--crowd-study",
-        "--expert-study", "--holdout-study", "--property-crowd-study", "--property-expert-study"},
-       {"--no-grasps"}},
+        "--expert-study", "--holdout-study", "--property-crowd-study", "--property-expert-study",
+        "--object-set"},
+       {"--no-grasps", "--varied-poses"}},
       {"runs",
        "list learning runs, newest first",
        "  --db FILE             database\n"
@@ -466,7 +478,9 @@ int cmd_generate(const Args& a) {
     }
     p.objects.insert(p.objects.begin(), std::make_move_iterator(r->objects.begin()),
                      std::make_move_iterator(r->objects.end()));
+    p.scene.varied_poses = r->varied_poses;
   }
+  if (a.has("--varied-poses")) p.scene.varied_poses = true;
   p.now_ms = now_ms();
   ProgressPrinter pr("generate");
   auto rep = trials::generate_demonstrations(
@@ -599,7 +613,9 @@ int cmd_train_grasps(const Args& a) {
     // the set's built-in members are known already; its library objects are not
     for (sim::ObjectSpec& o : r->objects)
       if (!trials::is_builtin_object_set(o.name)) p.extra_objects.push_back(std::move(o));
+    p.varied_poses = r->varied_poses;
   }
+  if (a.has("--varied-poses")) p.varied_poses = true;
   p.now_ms = now_ms();
   ProgressPrinter pr("train-grasps");
   auto r = trials::run_train_grasps(*store, p, pr.callback());
@@ -648,6 +664,18 @@ int cmd_evaluate(const Args& a) {
   int code = 0;
   auto store = open_db(a, false, code);
   if (!store) return code;
+  if (auto set = a.values.find("--object-set"); set != a.values.end()) {
+    Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(*store, set->second);
+    if (!r) {
+      std::fprintf(stderr, "grasplab learn evaluate: --object-set %s: %s\n", set->second.c_str(),
+                   r.error().to_string().c_str());
+      return 2;
+    }
+    p.set_name = set->second;
+    p.set_objects = std::move(r->objects);
+    p.varied_poses = r->varied_poses;
+  }
+  if (a.has("--varied-poses")) p.varied_poses = true;
   p.now_ms = now_ms();
   ProgressPrinter pr("evaluate");
   auto r = trials::run_evaluate(*store, p, pr.callback());

@@ -39,7 +39,9 @@ constexpr const char* kUsage =
     "                       object set lists it\n"
     "  set-add SET MEMBER...  a named object set (an environment's object_set, 'learn\n"
     "                       generate --object-set'): members are catalog names, library\n"
-    "                       objects as NAME (newest), NAME@VERSION or #ID, in placement order\n"
+    "                       objects as NAME (newest), NAME@VERSION or #ID, in placement order;\n"
+    "                       --varied-poses: its scenes lay each object as its description's\n"
+    "                       resting rule allows (upright, any stable face, free)\n"
     "  sets [--json]        the object sets with their scene objects and problems\n"
     "  set-remove SET       delete a set; refused while an environment names it\n";
 
@@ -146,7 +148,10 @@ nlohmann::json set_json(storage::Store& s, const storage::ObjectSet& set) {
                          {"object_name", m.object_name},
                          {"object_version", m.object_version}});
   }
-  nlohmann::json j = {{"id", set.id}, {"name", set.name}, {"members", members}};
+  nlohmann::json j = {{"id", set.id},
+                      {"name", set.name},
+                      {"members", members},
+                      {"poses", set.varied_poses ? "varied" : "upright"}};
   Result<trials::ResolvedObjectSet> r = trials::resolve_object_set(s, set.name);
   if (r.ok()) {
     nlohmann::json names = nlohmann::json::array();
@@ -161,7 +166,7 @@ nlohmann::json set_json(storage::Store& s, const storage::ObjectSet& set) {
 
 // set-add / sets / set-remove
 int set_command(storage::Store& s, const std::string& cmd, const std::string& name,
-                const std::vector<std::string>& members, bool json) {
+                const std::vector<std::string>& members, bool json, bool varied_poses) {
   if (cmd == "sets") {
     auto all = s.objects().list_sets();
     if (!all.ok()) return fail(cmd, all.error());
@@ -173,8 +178,9 @@ int set_command(storage::Store& s, const std::string& cmd, const std::string& na
     }
     if (arr.empty()) std::printf("no object sets\n");
     for (const nlohmann::json& j : arr) {
-      std::printf("%s (id %lld):", j["name"].get<std::string>().c_str(),
-                  static_cast<long long>(j["id"].get<std::int64_t>()));
+      std::printf("%s (id %lld%s):", j["name"].get<std::string>().c_str(),
+                  static_cast<long long>(j["id"].get<std::int64_t>()),
+                  j["poses"] == "varied" ? ", varied poses" : "");
       if (j.contains("objects"))
         for (const auto& n : j["objects"]) std::printf(" %s", n.get<std::string>().c_str());
       else
@@ -198,6 +204,7 @@ int set_command(storage::Store& s, const std::string& cmd, const std::string& na
   if (Status st = trials::check_object_set_name(name); !st.ok()) return fail(cmd, st.error());
   storage::NewObjectSet ns;
   ns.name = name;
+  ns.varied_poses = varied_poses;
   ns.created_at_ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now().time_since_epoch())
           .count();
@@ -233,7 +240,8 @@ int set_command(storage::Store& s, const std::string& cmd, const std::string& na
   if (json) {
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf("object set %s (id %lld):", name.c_str(), static_cast<long long>(created->id));
+    std::printf("object set %s (id %lld%s):", name.c_str(), static_cast<long long>(created->id),
+                varied_poses ? ", varied poses" : "");
     for (const auto& n : j["objects"]) std::printf(" %s", n.get<std::string>().c_str());
     std::printf("\n");
     for (const auto& p : j["problems"])
@@ -252,13 +260,15 @@ int run_objects_command(int argc, char** argv) {
   const std::string cmd = argv[1];
   std::string db, previews, target;
   std::vector<std::string> members;  // set-add: positionals after the set name
-  bool json = false;
+  bool json = false, varied_poses = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     if ((a == "--db" || a == "--previews") && i + 1 < argc) {
       (a == "--db" ? db : previews) = argv[++i];
     } else if (a == "--json") {
       json = true;
+    } else if (a == "--varied-poses" && cmd == "set-add") {
+      varied_poses = true;
     } else if (!a.starts_with("--") && target.empty()) {
       target = a;
     } else if (!a.starts_with("--") && cmd == "set-add" &&
@@ -340,7 +350,7 @@ int run_objects_command(int argc, char** argv) {
     return 0;
   }
   if (cmd == "set-add" || cmd == "sets" || cmd == "set-remove")
-    return set_command(s, cmd, target, members, json);
+    return set_command(s, cmd, target, members, json, varied_poses);
   auto o = resolve(s, target, cmd == "remove");
   if (!o.ok()) return fail(cmd, o.error());
   if (cmd == "remove") {

@@ -29,8 +29,7 @@ constexpr int kStateVersion = 1;
 // m between object footprints when placed: more than the segmentation's
 // cluster distance, so neighbours never merge into one cluster
 constexpr double kPlacementGap = 0.045;
-constexpr double kDefaultHeadTilt = 1.05;   // rad: the head looks down at the table
-constexpr double kFreeSettleSeconds = 4.0;  // s a "free" object's drop may take to come to rest
+constexpr double kDefaultHeadTilt = 1.05;  // rad: the head looks down at the table
 
 using Iso = Eigen::Isometry3d;
 
@@ -313,39 +312,11 @@ struct Environment::Impl {
     return {tilt, posed_extent(s, tilt)};
   }
 
-  // The most frequent stable pose, else upright.
-  RestChoice most_stable(const ObjectSpec& s) const {
-    Result<std::shared_ptr<const StablePoseSet>> set = stable_poses(s, drop_options());
-    if (!set || (*set)->poses.empty()) return {Eigen::Quaterniond::Identity(), object_extent(s)};
-    return tilted(s, (*set)->poses.front().tilt);
-  }
-
-  // Draws how object s lies (varied poses): upright; a stable pose by its
-  // frequency; or the pose a drop from a random orientation settled in (a
-  // drop world of its own, so it cannot roll into its neighbours; up to 3
-  // drops, then the most stable pose). `fallback`: the most stable pose for
-  // "faces" and "free" (an object that did not stay on the table).
+  // Draws how object s lies (varied poses; sim::draw_resting_tilt).
+  // `fallback`: the most stable pose for "faces" and "free" (an object that
+  // did not stay on the table).
   RestChoice choose_rest(const ObjectSpec& s, std::mt19937_64& rng, bool fallback) const {
-    const RestChoice upright{Eigen::Quaterniond::Identity(), object_extent(s)};
-    if (s.resting == RestingMode::kUpright) return upright;
-    if (fallback) return most_stable(s);
-    if (s.resting == RestingMode::kFaces) {
-      Result<std::shared_ptr<const StablePoseSet>> set = stable_poses(s, drop_options());
-      if (!set || (*set)->poses.empty()) return upright;
-      const double u = std::uniform_real_distribution<double>(0, 1)(rng);
-      double sum = 0;
-      for (const StablePose& p : (*set)->poses) {
-        sum += p.probability;
-        if (u < sum) return tilted(s, p.tilt);
-      }
-      return tilted(s, (*set)->poses.back().tilt);
-    }
-    for (int attempt = 0; attempt < 3; ++attempt) {
-      const SettledDrop d =
-          drop_and_settle(s, random_orientation(rng), kFreeSettleSeconds, config.time_step);
-      if (d.at_rest) return tilted(s, tilt_of(Eigen::Quaterniond(d.pose.linear())));
-    }
-    return most_stable(s);
+    return tilted(s, draw_resting_tilt(s, rng, fallback, drop_options()));
   }
 
   // Object frame in base_link for a chosen rest at (x, y) turned by yaw:

@@ -382,4 +382,37 @@ std::uint64_t stable_pose_computations() {
   return cache().computations.load();
 }
 
+Eigen::Quaterniond draw_resting_tilt(const ObjectSpec& spec, std::mt19937_64& rng, bool most_stable,
+                                     const DropTestOptions& options) {
+  constexpr double kFreeSettleSeconds = 4.0;  // s a "free" object's drop may take to come to rest
+  if (spec.resting == RestingMode::kUpright) return Eigen::Quaterniond::Identity();
+  // the drop tests run only when a stable pose is wanted (not for a free drop)
+  const auto poses = [&]() -> std::shared_ptr<const StablePoseSet> {
+    Result<std::shared_ptr<const StablePoseSet>> set = stable_poses(spec, options);
+    return set && !(*set)->poses.empty() ? *set : nullptr;
+  };
+  const auto most_frequent = [&] {
+    const auto set = poses();
+    return set ? set->poses.front().tilt : Eigen::Quaterniond::Identity();
+  };
+  if (most_stable) return most_frequent();
+  if (spec.resting == RestingMode::kFaces) {
+    const auto set = poses();
+    if (!set) return Eigen::Quaterniond::Identity();
+    const double u = std::uniform_real_distribution<double>(0, 1)(rng);
+    double sum = 0;
+    for (const StablePose& p : set->poses) {
+      sum += p.probability;
+      if (u < sum) return p.tilt;
+    }
+    return set->poses.back().tilt;
+  }
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const SettledDrop d =
+        drop_and_settle(spec, random_orientation(rng), kFreeSettleSeconds, options.time_step);
+    if (d.at_rest) return tilt_of(Eigen::Quaterniond(d.pose.linear()));
+  }
+  return most_frequent();
+}
+
 }  // namespace grasplab::sim

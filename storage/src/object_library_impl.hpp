@@ -228,8 +228,10 @@ class ObjectLibraryImpl final : public ObjectLibraryRepository {
                             "members[" + std::to_string(i) + "]");
       }
       GL_OBJ_PREPARE(s, db_,
-                     "INSERT INTO object_sets(name, created_by, created_at_ms) VALUES(?,?,?)");
+                     "INSERT INTO object_sets(name, created_by, created_at_ms, varied_poses) "
+                     "VALUES(?,?,?,?)");
       s.bind(1, ns.name).bind(2, ns.created_by).bind(3, ns.created_at_ms);
+      s.bind(4, static_cast<std::int64_t>(ns.varied_poses ? 1 : 0));
       GL_TRY(s.run("create object set"));
       const std::int64_t id = db_.last_insert_id();
       for (std::size_t i = 0; i < ns.members.size(); ++i) {
@@ -314,10 +316,10 @@ class ObjectLibraryImpl final : public ObjectLibraryRepository {
     ObjectSet set;
     {
       GL_OBJ_PREPARE(s, db_,
-                     by_id ? "SELECT o.id, o.name, o.created_by, o.created_at_ms FROM object_sets "
-                             "o WHERE o.id = ?"
-                           : "SELECT o.id, o.name, o.created_by, o.created_at_ms FROM object_sets "
-                             "o WHERE o.name = ?");
+                     by_id ? "SELECT o.id, o.name, o.created_by, o.created_at_ms, o.varied_poses "
+                             "FROM object_sets o WHERE o.id = ?"
+                           : "SELECT o.id, o.name, o.created_by, o.created_at_ms, o.varied_poses "
+                             "FROM object_sets o WHERE o.name = ?");
       if (by_id)
         s.bind(1, id);
       else
@@ -332,6 +334,7 @@ class ObjectLibraryImpl final : public ObjectLibraryRepository {
       set.name = s.text(1);
       set.created_by = s.opt_i64(2);
       set.created_at_ms = s.i64(3);
+      set.varied_poses = s.i64(4) != 0;
     }
     GL_OBJ_PREPARE(m, db_,
                    "SELECT m.builtin, m.object_id, o.name, o.version FROM object_set_members m "

@@ -340,6 +340,11 @@ CREATE TABLE object_set_members(
 CREATE INDEX object_set_members_object ON object_set_members(object_id);
 )SQL";
 
+constexpr const char* kV8 = R"SQL(
+ALTER TABLE object_sets ADD COLUMN varied_poses INTEGER NOT NULL DEFAULT 0
+  CHECK (varied_poses IN (0, 1));
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -355,6 +360,7 @@ constexpr Migration kMigrations[] = {
     {5, "merge pairs keep the registration's transform", kV5},
     {6, "crowd platforms, open links, participant records with consent", kV6},
     {7, "object library and object sets", kV7},
+    {8, "object sets with varied resting poses", kV8},
 };
 
 std::int64_t now_ms() {

@@ -759,6 +759,72 @@ TEST(LiveLab, ALibraryObjectSetRunsALiveSessionAndItsPickupIsStored) {
   EXPECT_EQ(d->summary.environment_id, env_id);
 }
 
+// A set that asks for varied poses: the live scene lays its objects as their
+// resting rules allow. A 4 x 4 x 16 cm tower that may lie free stands 16 cm
+// tall in an upright scene; dropped free it comes to rest on a long side
+// (the seed is fixed, so the test is deterministic).
+TEST(LiveLab, AnObjectSetWithVariedPosesLaysItsObjectsDown) {
+  Lab lab(0, true);
+  Result<trials::IntakeResult> in = trials::intake_object(
+      grasplab::testing::textured_box("tower", 0.04, 0.04, 0.16, R"(, "resting": "free")"));
+  ASSERT_TRUE(in.ok()) << in.error().to_string();
+  {
+    auto db = lab.db();
+    auto added = db->objects().add_object(in->object);
+    ASSERT_TRUE(added.ok()) << added.error().to_string();
+    for (bool varied : {false, true}) {
+      storage::NewObjectSet ns;
+      ns.name = varied ? "lying" : "standing";
+      ns.varied_poses = varied;
+      ns.members.push_back({.object_id = added->id});
+      ASSERT_TRUE(db->objects().create_set(ns).ok());
+    }
+    auto set = db->objects().find_set("lying");
+    ASSERT_TRUE(set.ok());
+    EXPECT_TRUE(set->varied_poses);
+    auto resolved = trials::resolve_object_set(*db, "lying");
+    ASSERT_TRUE(resolved.ok()) << resolved.error().to_string();
+    EXPECT_TRUE(resolved->varied_poses);
+    EXPECT_FALSE(trials::resolve_object_set(*db, "standing")->varied_poses);
+  }
+  // the set's poses show in its reply
+  Reply sets = lab.researcher->get("/api/object-sets");
+  ASSERT_EQ(sets.status, 200) << sets.body;
+  std::map<std::string, std::string> poses;
+  const json listed = sets.j();
+  for (const json& s : listed["sets"]) poses[s["name"]] = s["poses"];
+  EXPECT_EQ(poses["lying"], "varied");
+  EXPECT_EQ(poses["standing"], "upright");
+
+  // the tallest point of the tower's cloud above the table, as a participant sees it
+  const std::int64_t study = lab.add_study("score");
+  auto tower_height = [&](const std::string& set, const std::string& env_name) -> double {
+    Reply r = lab.researcher->post("/api/environments",
+                                   json{{"name", env_name}, {"object_set", set}, {"seed", kSeed}});
+    EXPECT_EQ(r.status, 201) << r.body;
+    if (r.status != 201) return -1;
+    const std::int64_t env_id = r.j()["environment"]["id"];
+    // the earlier participant keeps the other environment: this one gets the new one
+    Participant p = lab.enter(study);
+    EXPECT_EQ(p.environment_id, env_id);
+    auto ws = lab.connect(p.cookie);
+    if (!ws || !ws->wait_type("session_start") || !ws->wait_binary(2, 1)) return -1;
+    auto clouds = live::decode_cloud_frame(ws->latest_binary(2));
+    if (!clouds.ok() || clouds->size() != 1) return -1;
+    float lo = 1e9f, hi = -1e9f;
+    for (const auto& pt : clouds->front().points) {
+      lo = std::min(lo, pt.z);
+      hi = std::max(hi, pt.z);
+    }
+    return hi - sim::EnvironmentConfig{}.table.top_z;
+  };
+  const double standing = tower_height("standing", "upright tower");
+  EXPECT_GT(standing, 0.14);
+  const double lying = tower_height("lying", "tower lying free");
+  EXPECT_GT(lying, 0.02);
+  EXPECT_LT(lying, 0.07);  // on a 4 cm side, not on its 4 x 4 cm end
+}
+
 // A recorded demonstration as a researcher brings it (docs/import.md): a
 // segmented cloud as PCD (a 6 x 4 x 10 cm box's visible faces, red front,
 // 3 mm spacing, base_link) and its JSON.

@@ -406,6 +406,11 @@ TEST_F(ObjectRoutes, SetsOfBuiltInAndLibraryObjectsAndWhatDeletingIsRefusedBy) {
   EXPECT_EQ(r.error_field(), "members[0].object");
   r = make({{"name", "mine"}, {"members", json::array()}});
   EXPECT_EQ(r.status, 400) << r.body;
+  for (const json& bad_poses : {json("sideways"), json(true), json("")}) {
+    r = make({{"name", "mine"}, {"members", ok_members}, {"poses", bad_poses}});
+    EXPECT_EQ(r.status, 400) << r.body;
+    EXPECT_EQ(r.error_field(), "poses") << r.body;
+  }
   r = make(
       {{"name", "mine"}, {"members", json::array({{{"builtin", builtin}, {"object_id", crate}}})}});
   EXPECT_EQ(r.status, 400) << r.body;
@@ -431,8 +436,13 @@ TEST_F(ObjectRoutes, SetsOfBuiltInAndLibraryObjectsAndWhatDeletingIsRefusedBy) {
   ASSERT_EQ(s["objects"].size(), 2u);
   EXPECT_EQ(s["objects"][1], "crate");
   EXPECT_TRUE(s["problems"].is_array());
+  EXPECT_EQ(s["poses"], "upright");  // the default
   r = make({{"name", "mine"}, {"members", ok_members}});
   EXPECT_EQ(r.status, 409) << r.body;
+  r = make({{"name", "mine lying"}, {"members", ok_members}, {"poses", "varied"}});
+  ASSERT_EQ(r.status, 201) << r.body;
+  EXPECT_EQ(r.j()["set"]["poses"], "varied");
+  EXPECT_EQ(researcher_->del("/api/object-sets/" + r.j()["set"]["id"].dump()).status, 204);
 
   r = researcher_->get("/api/object-sets/" + std::to_string(set_id));
   ASSERT_EQ(r.status, 200) << r.body;

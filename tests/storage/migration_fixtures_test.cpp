@@ -594,6 +594,17 @@ void check_v7_rows(Store& s) {
   EXPECT_EQ(set->members[1].object_id, 1);
   EXPECT_EQ(set->members[1].object_name, "mug");
   EXPECT_EQ(set->members[1].object_version, 1);
+  // sets of before version 8 stand their objects upright
+  EXPECT_FALSE(set->varied_poses);
+}
+
+void check_v8_rows(Store& s) {
+  SCOPED_TRACE("rows of version 8");
+  GL_GET(set, s.objects().find_set("lying about"));
+  EXPECT_EQ(set->id, 3);
+  EXPECT_TRUE(set->varied_poses);
+  ASSERT_EQ(set->members.size(), 1u);
+  EXPECT_EQ(set->members[0].builtin, "phone");
 }
 
 // ---- new rows in every table after the upgrade -------------------------------
@@ -710,9 +721,12 @@ void write_new_rows(Store& s, const TestDb& db, int v) {
   os.name = "after upgrade";
   os.members = {{"bowl", std::nullopt, "", 0}, {std::nullopt, obj->id, "", 0}};
   os.created_at_ms = t;
+  os.varied_poses = true;
   GL_GET(set, s.objects().create_set(os));
-  EXPECT_EQ(set->id, v >= 7 ? 2 : 1);
+  // after the fixture's sets (ids 1, and 3 from version 8)
+  EXPECT_EQ(set->id, v >= 8 ? 4 : v >= 7 ? 2 : 1);
   EXPECT_EQ(set->members.size(), 2u);
+  EXPECT_TRUE(set->varied_poses);
 }
 
 // ---- the tests -----------------------------------------------------------------
@@ -771,6 +785,7 @@ TEST_P(MigrationFixtureTest, UpgradeKeepsEveryRowAndEndsAtTheFreshSchema) {
     if (v >= 5) check_v5_rows(*s);
     if (v >= 6) check_v6_rows(*s);
     if (v >= 7) check_v7_rows(*s);
+    if (v >= 8) check_v8_rows(*s);
     write_new_rows(*s, db, v);
     EXPECT_EQ(s->integrity_check().value(), "ok");
   }

@@ -177,8 +177,18 @@ TEST_P(ObjectLibraryTest, SetsListBuiltinAndLibraryMembersInOrder) {
   EXPECT_EQ(set->members[1].object_name, "mug");
   EXPECT_EQ(set->members[1].object_version, 1);
   EXPECT_EQ(lib().find_set("my objects")->id, set->id);
+  EXPECT_FALSE(lib().find_set("my objects")->varied_poses);  // upright unless asked
   EXPECT_EQ(lib().find_set("nope").error().code, "not_found");
   EXPECT_EQ(lib().list_sets()->size(), 1u);
+  NewObjectSet varied = s;
+  varied.name = "lying about";
+  varied.varied_poses = true;
+  auto vset = lib().create_set(varied);
+  ASSERT_TRUE(vset.ok()) << vset.error().to_string();
+  EXPECT_TRUE(vset->varied_poses);
+  EXPECT_TRUE(lib().get_set(vset->id)->varied_poses);
+  EXPECT_TRUE(lib().find_set("lying about")->varied_poses);
+  ASSERT_TRUE(lib().delete_set(vset->id).ok());
 
   EXPECT_EQ(lib().create_set(s).error().code, "conflict");  // name taken
   NewObjectSet bad = s;

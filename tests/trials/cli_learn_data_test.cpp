@@ -641,6 +641,85 @@ TEST(CliLearnData, GenerateAndTrainOnALibraryObjectSet) {
   EXPECT_NE(r.err.find("not both"), std::string::npos) << r.err;
 }
 
+// A library set that asks for varied poses, through generate and evaluate:
+// the simulated demonstrations show the 5 x 5 x 9 cm crate lying on its
+// sides as well as standing, and `learn evaluate --object-set` reports the
+// set's own sections (recognition, fresh scenes, grasp trials) in place of
+// the 10 built-in objects.
+TEST(CliLearnData, EvaluateOnALibrarySetWithVariedPoses) {
+  trials::testing::TempDb db;
+  {
+    auto in = trials::intake_object(
+        grasplab::testing::textured_box("crate", 0.05, 0.05, 0.09, R"(, "resting": "faces")"));
+    ASSERT_TRUE(in.ok()) << in.error().to_string();
+    auto added = db.store->objects().add_object(in->object);
+    ASSERT_TRUE(added.ok());
+    storage::NewObjectSet ns;
+    ns.name = "lying crates";
+    ns.varied_poses = true;
+    ns.members.push_back({.object_id = added->id});
+    ns.members.push_back({.builtin = "ball"});
+    ASSERT_TRUE(db.store->objects().create_set(ns).ok());
+  }
+  db.store.reset();
+  CliRun r = learn({"generate", "--db", db.path, "--object-set", "lying crates", "--views", "6",
+                    "--attempts", "4", "--no-images", "--mislabel-rate", "0"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  int standing = 0, lying = 0;
+  {
+    auto s = storage::open_store("sqlite:" + db.path);
+    ASSERT_TRUE(s.ok());
+    auto list = (*s)->demonstrations().list({});
+    ASSERT_TRUE(list.ok());
+    for (const auto& d : *list) {
+      auto t = (*s)->demonstrations().ground_truth(d.id);
+      ASSERT_TRUE(t.ok());
+      if (t->object_name != "crate") continue;
+      // the crate's long axis (object z) against the table's up
+      const double up = (to_isometry(t->object_pose).linear() * Eigen::Vector3d::UnitZ()).z();
+      (std::abs(up) > 0.9 ? standing : lying) += 1;
+    }
+  }
+  EXPECT_GE(lying, 1) << "standing " << standing << "\n" << r.out;
+  EXPECT_GE(standing + lying, 3) << r.out;
+
+  const fs::path out = fs::path(db.path).parent_path() / "report";
+  r = learn({"evaluate",
+             "--db",
+             db.path,
+             "--out",
+             out.string(),
+             "--object-set",
+             "lying crates",
+             "--iterations",
+             "1",
+             "--folds",
+             "2",
+             "--max-pairs",
+             "20",
+             "--similar-pairs",
+             "4",
+             "--max-grasps",
+             "2",
+             "--training-trials",
+             "6",
+             "--eval-trials",
+             "2"});
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("recognition on fresh scenes, set lying crates (label)"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("grasp success, crowd"), std::string::npos) << r.out;
+  std::ifstream f(out / "report.md");
+  const std::string report((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_NE(report.find("### Object set lying crates (Fig. 14, 15)"), std::string::npos) << report;
+  EXPECT_NE(report.find("| crate |"), std::string::npos) << report;
+  EXPECT_EQ(report.find("29 objects"), std::string::npos) << report;  // not asked for
+  // an unknown set is refused before anything runs
+  r = learn({"evaluate", "--db", db.path, "--out", out.string(), "--object-set", "no such set"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("no such set"), std::string::npos) << r.err;
+}
+
 // ------------------------------------------------- the scanned assets (optional)
 
 TEST_F(LearnData, ScannedLemonWhenTheSharedAssetsArePresent) {

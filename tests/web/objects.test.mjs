@@ -160,10 +160,13 @@ test('an object set of the uploaded box and a built-in object', async () => {
   await page.fill('#new-object-set input[name=set_name]', 'my-objects');
   await page.check(`#new-object-set input[name=library][value="${crateId}"]`);
   await page.check(`#new-object-set input[name=builtin][value="${builtin}"]`);
+  await page.selectOption('#new-object-set select[name=poses]', 'varied');
   await page.click('#new-object-set button[type=submit]');
   const row = '#object-sets tr[data-name=my-objects]';
   await page.waitForSelector(row, { timeout: 30000 });
   assert.match(await page.textContent(`${row} .set-objects`), new RegExp(`crate.*${builtin}`));
+  // the set asks for varied resting poses, and the server kept it so
+  assert.equal(await page.textContent(`${row} .set-poses`), 'varied');
   // a set name that is a built-in set is refused with its field
   await page.fill('#new-object-set input[name=set_name]', 'default');
   await page.check(`#new-object-set input[name=builtin][value="${builtin}"]`);

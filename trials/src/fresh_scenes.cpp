@@ -89,6 +89,7 @@ Result<FreshSceneResult> evaluate_fresh_scenes(const learning::Recognizer& recog
     sim::EnvironmentConfig cfg;
     cfg.seed = p.seed + static_cast<std::uint64_t>(k);
     cfg.objects = on_table;
+    cfg.varied_poses = p.varied_poses;
     auto env = sim::Environment::create(cfg);
     if (!env) return env.error();
     auto clusters = (*env)->segment_objects();

@@ -414,7 +414,9 @@ Result<TrainGraspsResult> run_train_grasps(storage::Store& store, const TrainGra
                              "extra_objects"));
     objects.push_back(o);
   }
-  SimGraspTester tester(objects);
+  SimTesterParams tester_params;
+  tester_params.scene.varied_poses = p.varied_poses;
+  SimGraspTester tester(objects, tester_params);
   int done = 0;
   for (std::int64_t id : ids) {
     auto model = learning::load_model(store, id);
@@ -516,7 +518,7 @@ namespace {
 // One unit of the simulated grasp evaluation (Fig. 14/15/17): an object and
 // a grasp source. Run on a worker thread with that thread's own simulator.
 struct GraspJob {
-  std::string section;                 // "10 objects" | "property objects"
+  std::string section;                 // "10 objects" (or "set NAME") | "property objects"
   std::string label;                   // the object's label (= the model's label)
   std::string object;                  // simulated object name
   std::string source;                  // "crowd" | "expert" | "geometric"
@@ -650,9 +652,15 @@ std::vector<GraspObjectResult> run_grasp_jobs(const std::vector<GraspJob>& jobs,
   auto worker = [&]() {
     try {
       for (std::size_t i = next++; i < jobs.size(); i = next++) {
-        auto spec = object_by_name(jobs[i].object);
+        const auto own =
+            std::find_if(p.set_objects.begin(), p.set_objects.end(),
+                         [&](const sim::ObjectSpec& o) { return o.name == jobs[i].object; });
+        auto spec = own != p.set_objects.end() ? Result<sim::ObjectSpec>(*own)
+                                               : object_by_name(jobs[i].object);
         if (!spec) throw std::runtime_error(spec.error().to_string());
-        SimGraspTester tester({*spec}, p.tester);
+        SimTesterParams tp = p.tester;
+        tp.scene.varied_poses = tp.scene.varied_poses || p.varied_poses;
+        SimGraspTester tester({*spec}, tp);
         results[i] = run_grasp_job(tester, jobs[i], p);
         std::lock_guard<std::mutex> lock(mu);
         ++done;
@@ -738,7 +746,7 @@ std::optional<std::int64_t> study_or(storage::Store& store, std::optional<std::i
 }
 
 struct FreshSet {
-  const char* name;
+  std::string name;
   std::optional<std::int64_t> study;
   std::vector<sim::ObjectSpec> objects;
   std::size_t per_scene;
@@ -764,11 +772,40 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   if (p.max_training_trials < 1 || p.max_training_trials > 100000)
     return make_error("invalid_argument", "max training trials must be 1 .. 100000",
                       "max_training_trials");
-  const auto crowd = study_or(store, p.crowd_study, "simulated crowd (10 objects)");
-  const auto expert = study_or(store, p.expert_study, "simulated expert (10 objects)");
-  const auto holdout = study_or(store, p.holdout_study, "simulated crowd (29 objects)");
-  const auto pcrowd = study_or(store, p.property_crowd_study, "simulated crowd (properties)");
-  const auto pexpert = study_or(store, p.property_expert_study, "simulated expert (properties)");
+  // the section of the 10 objects, or of the researcher's set in their place
+  const bool own_set = !p.set_objects.empty();
+  if (own_set) {
+    if (p.set_objects.size() > 64)
+      return make_error("invalid_argument", "an object set has at most 64 objects", "set_objects");
+    if (p.set_name.empty() || p.set_name.size() > 200)
+      return make_error("invalid_argument", "the set's name must be 1 .. 200 characters",
+                        "set_name");
+    std::set<std::string> names, labels;
+    for (const sim::ObjectSpec& o : p.set_objects)
+      if (!names.insert(o.name).second || !labels.insert(o.label).second)
+        return make_error("invalid_argument",
+                          "two objects of the set share the name or label '" + o.name + "'",
+                          "set_objects");
+  }
+  const std::string main_section = own_set ? "set " + p.set_name : "10 objects";
+  const std::vector<sim::ObjectSpec> main_objects = own_set ? p.set_objects : ten_objects();
+  // a set object by label, else a built-in one
+  const auto spec_by_label = [&](const std::string& label) -> Result<sim::ObjectSpec> {
+    for (const sim::ObjectSpec& o : main_objects)
+      if (o.label == label) return o;
+    if (own_set) return make_error("not_found", "no object labelled '" + label + "' in the set");
+    return object_by_label(label);
+  };
+  const auto named_study = [&](std::optional<std::int64_t> given, const std::string& name,
+                               bool builtin_only) -> std::optional<std::int64_t> {
+    if (given || !builtin_only || !own_set) return study_or(store, given, name);
+    return std::nullopt;  // the built-in sections run on a set only when asked for
+  };
+  const auto crowd = named_study(p.crowd_study, "simulated crowd (" + main_section + ")", false);
+  const auto expert = named_study(p.expert_study, "simulated expert (" + main_section + ")", false);
+  const auto holdout = named_study(p.holdout_study, "simulated crowd (29 objects)", true);
+  const auto pcrowd = named_study(p.property_crowd_study, "simulated crowd (properties)", true);
+  const auto pexpert = named_study(p.property_expert_study, "simulated expert (properties)", true);
   Json pj{{"out", p.out_dir},
           {"seed", p.seed},
           {"folds", p.folds},
@@ -785,7 +822,14 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
           {"grasps", p.grasps},
           {"fresh_scenes", p.fresh_scenes},
           {"seed_set", to_string(p.seed_set)},
-          {"every_set_object", p.every_set_object}};
+          {"every_set_object", p.every_set_object},
+          {"varied_poses", p.varied_poses}};
+  if (own_set) {
+    Json names = Json::array();
+    for (const sim::ObjectSpec& o : p.set_objects) names.push_back(o.name);
+    pj["object_set"] = p.set_name;
+    pj["set_objects"] = names;
+  }
   using Named = std::pair<const char*, std::optional<std::int64_t>>;
   for (const Named& nv :
        {Named{"crowd_study", crowd}, Named{"expert_study", expert}, Named{"holdout_study", holdout},
@@ -800,7 +844,9 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   EvaluateResult out;
   out.run_id = run.id();
   learning::ReportData rd;
-  rd.title = "grasplab learning evaluation (simulated data)";
+  rd.title = own_set
+                 ? "grasplab learning evaluation on object set " + p.set_name + " (simulated data)"
+                 : "grasplab learning evaluation (simulated data)";
   const auto t_start = std::chrono::steady_clock::now();
 
   std::vector<learning::TruthView> crowd_truth;
@@ -809,8 +855,11 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   rd.notes.push_back({"recognition data", crowd ? std::to_string(crowd_views->size()) +
                                                       " crowd demonstrations (study " +
                                                       std::to_string(*crowd) + ")"
-                                                : "none: run 'grasplab learn generate --objects 10 "
-                                                  "--profile crowd'"});
+                                          : own_set ? "none: run 'grasplab learn generate "
+                                                      "--object-set " +
+                                                          p.set_name + " --profile crowd'"
+                                                    : "none: run 'grasplab learn generate "
+                                                      "--objects 10 --profile crowd'"});
 
   // merge classifier from simulation-labelled pairs (cross-validated):
   // same-label pairs (correct or failed registrations, mislabels) and
@@ -821,7 +870,7 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
   if (crowd_truth.size() >= 4) {
     learning::LoadFilter f;
     f.study_id = crowd;
-    auto gt_views = load_ground_truth_views(store, f);
+    auto gt_views = load_ground_truth_views(store, f, main_objects);
     if (!gt_views) return fail(gt_views.error());
     MergePairSetParams mp;
     mp.max_same_label = p.max_pairs;
@@ -892,8 +941,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     if (!r) return fail(r.error());
     sub = std::move(r.value());
     if (progress) progress("recognition sub-sampling", p.iterations, p.iterations);
-    out.headline.push_back(
-        {"recognition, 10 objects (sub-sampling)", pct(sub->mean) + " ± " + pct(sub->sd)});
+    out.headline.push_back({"recognition, " + main_section + " (sub-sampling)",
+                            pct(sub->mean) + " ± " + pct(sub->sd)});
   }
   rd.subsampling = sub ? &*sub : nullptr;
 
@@ -917,13 +966,13 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     out.headline.push_back(
         {"recognition, holdout with swap (" + std::to_string(labels.size()) + " labels)",
          pct(hold->mean)});
-  } else {
+  } else if (!own_set) {
     rd.notes.push_back({"holdout data", "none: run 'grasplab learn generate --objects 29'"});
   }
   rd.holdout = hold ? &*hold : nullptr;
 
   // the headline recognition figures: fresh scenes the models never saw
-  for (const FreshSet& fs : {FreshSet{"10 objects", crowd, ten_objects(), 10, 900'000},
+  for (const FreshSet& fs : {FreshSet{main_section, crowd, main_objects, 10, 900'000},
                              FreshSet{"29 objects", holdout, twenty_nine_objects(), 9, 950'000}}) {
     if (!fs.study || p.fresh_scenes <= 0) continue;
     std::vector<learning::TruthView> truth;
@@ -944,6 +993,7 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     fp.scenes = p.fresh_scenes;
     fp.per_scene = fs.per_scene;
     fp.seed = seed_base(p.seed_set) + fs.seed_offset + p.seed;
+    fp.varied_poses = p.varied_poses;
     auto r = evaluate_fresh_scenes(rec, model_truth(split.kept, truth), fp);
     if (!r) return fail(r.error());
     if (progress) progress("fresh scenes (" + std::string(fs.name) + ")", 1, 1);
@@ -985,14 +1035,14 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
     std::vector<std::unique_ptr<ObjectModel>> model_store;
     std::vector<GraspJob> learned_jobs, geometric_jobs;
     struct Section {
-      const char* name;
+      std::string name;
       std::optional<std::int64_t> crowd, expert;
     };
     int object_index = 0;
     // objects of a section without a learned row, and why (for the caption)
     std::map<std::string, std::vector<std::string>> missing_learned;
     for (const Section& sec :
-         {Section{"10 objects", crowd, expert}, Section{"property objects", pcrowd, pexpert}}) {
+         {Section{main_section, crowd, expert}, Section{"property objects", pcrowd, pexpert}}) {
       if (progress) progress("grasp models (" + std::string(sec.name) + ")", 0, 1);
       std::map<std::string, std::map<std::string, ObjectModel>> models;  // source -> label -> model
       std::set<std::string> labels;
@@ -1002,7 +1052,9 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
         if (!v) return fail(v.error());
         if (v->empty()) continue;
         for (const View& view : *v)
-          if (object_by_label(view.label)) labels.insert(view.label);
+          if (sec.name == main_section ? spec_by_label(view.label).ok()
+                                       : object_by_label(view.label).ok())
+            labels.insert(view.label);
         learning::BuildParams b;
         b.seed = p.seed;
         auto built = learning::build_models(*v, decide, b);
@@ -1015,11 +1067,11 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       // demonstration shows (the geometric planner still tries it)
       if (p.every_set_object) {
         const std::vector<sim::ObjectSpec> set =
-            std::string(sec.name) == "10 objects" ? ten_objects() : property_objects();
+            sec.name == main_section ? main_objects : property_objects();
         for (const sim::ObjectSpec& o : set) labels.insert(o.label);
       }
       for (const std::string& label : labels) {
-        auto spec = object_by_label(label);
+        auto spec = sec.name == main_section ? spec_by_label(label) : object_by_label(label);
         std::vector<std::string> without;
         for (const auto& [source, per_label] : models)
           if (!per_label.count(label)) without.push_back(source);
@@ -1031,7 +1083,7 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
         missing_learned[sec.name].push_back(note);
       }
       for (const std::string& label : labels) {
-        auto spec = object_by_label(label);
+        auto spec = sec.name == main_section ? spec_by_label(label) : object_by_label(label);
         GraspJob base;
         base.section = sec.name;
         base.label = label;
@@ -1075,8 +1127,8 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
       if (hrows.empty() || hrows.back().object != r.object) hrows.push_back({r.object, {}});
       hrows.back().success[r.source] = r.high_ratio();
     }
-    rd.grasp_success = success_rows["10 objects"];
-    const std::vector<learning::GraspSuccessRow>& high = high_rows["10 objects"];
+    rd.grasp_success = success_rows[main_section];
+    const std::vector<learning::GraspSuccessRow>& high = high_rows[main_section];
     const std::vector<learning::GraspSuccessRow>& prop_success = success_rows["property objects"];
     rd.grasp_success_text =
         "Fig. 14: grasp success per object on " + std::to_string(p.eval_trials) +
@@ -1091,7 +1143,7 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
         " trials), then the high-probability grasps best first, the first reachable one "
         "executed. Geometric: the baseline planner on the segmented cloud only. The same " +
         std::to_string(p.eval_trials) + " poses per object for every source.";
-    for (const std::string& note : missing_learned["10 objects"])
+    for (const std::string& note : missing_learned[main_section])
       rd.grasp_success_text += " Not learned: " + note + ".";
     if (!high.empty())
       rd.bar_sections.push_back(
@@ -1190,8 +1242,9 @@ Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams&
          "high-probability grasps). Fig. 15: the expert ratio of high-probability grasps "
          "clearly above the crowd's. Fig. 17: learned grasps beat the geometric planner on "
          "every supplemental object (100 % for the bottle).\n\n"
-      << "### 10 objects (Fig. 14, 15)\n\n"
-      << grasp_table(grasp_results, "10 objects") << "\n### Property objects (Fig. 17)\n\n"
+      << "### " << (own_set ? "Object set " + p.set_name : std::string("10 objects"))
+      << " (Fig. 14, 15)\n\n"
+      << grasp_table(grasp_results, main_section) << "\n### Property objects (Fig. 17)\n\n"
       << grasp_table(grasp_results, "property objects") << "\n"
       << "Trials: " << p.eval_trials << " evaluation trials per object and source, training "
       << "at most " << p.max_grasps << " grasps x N = 3 (at most " << p.max_training_trials

@@ -52,13 +52,16 @@ std::string PairSetSummary::to_string() const {
   return o.str();
 }
 
-Result<std::vector<GroundTruthView>> load_ground_truth_views(storage::Store& store,
-                                                             const learning::LoadFilter& filter) {
+Result<std::vector<GroundTruthView>> load_ground_truth_views(
+    storage::Store& store, const learning::LoadFilter& filter,
+    const std::vector<sim::ObjectSpec>& objects) {
   auto loaded = learning::load_demonstrations(store, filter);
   if (!loaded) return loaded.error();
   std::vector<GroundTruthView> out;
   for (learning::TruthView& t : loaded->with_truth) {
-    t.symmetry = symmetry_of(t.object);
+    const auto own = std::find_if(objects.begin(), objects.end(),
+                                  [&](const sim::ObjectSpec& o) { return o.name == t.object; });
+    t.symmetry = own != objects.end() ? own->symmetry : symmetry_of(t.object);
     out.push_back(std::move(t));
   }
   return out;

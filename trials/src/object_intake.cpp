@@ -326,6 +326,7 @@ Result<ResolvedObjectSet> resolve_object_set(storage::Store& db, const std::stri
   if (object_set.find(',') == std::string::npos || !is_builtin_object_set(object_set)) {
     Result<storage::ObjectSet> set = db.objects().find_set(object_set);
     if (set.ok()) {
+      out.varied_poses = set->varied_poses;
       for (const storage::ObjectSetMember& m : set->members) {
         if (m.builtin) {
           Result<sim::ObjectSpec> spec = builtin_object(*m.builtin);

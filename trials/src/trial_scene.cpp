@@ -7,6 +7,7 @@
 
 #include "grasplab/core/eigen.hpp"
 #include "grasplab/sim/object_catalog.hpp"
+#include "grasplab/sim/resting_poses.hpp"
 
 namespace grasplab::trials {
 namespace {
@@ -76,8 +77,19 @@ Result<PlacedObject> TrialScenes::place(const std::string& object, std::uint64_t
   const sim::ObjectExtent e = sim::object_extent(*spec(object));
   const double height = e.max.z - e.min.z;
   const double flat = std::min(e.max.x - e.min.x, e.max.y - e.min.y);
-  if (params_.either_face && height < 0.35 * flat &&
-      std::uniform_real_distribution<double>(0, 1)(rng) < 0.5) {
+  if (params_.varied_poses) {
+    // how it lies, turned about z: its lowest point 2 mm above the table top
+    // and the middle of its footprint at the drawn (x, y)
+    const Eigen::Quaterniond q =
+        Eigen::Quaterniond(Eigen::AngleAxisd(yaw(rng), Eigen::Vector3d::UnitZ())) *
+        sim::draw_resting_tilt(*spec(object), rng);
+    const sim::ObjectExtent pe = sim::posed_extent(*spec(object), q);
+    pose.linear() = q.toRotationMatrix();
+    pose.translation() = Eigen::Vector3d(pose.translation().x() - 0.5 * (pe.min.x + pe.max.x),
+                                         pose.translation().y() - 0.5 * (pe.min.y + pe.max.y),
+                                         env.config().table.top_z + 0.002 - pe.min.z);
+  } else if (params_.either_face && height < 0.35 * flat &&
+             std::uniform_real_distribution<double>(0, 1)(rng) < 0.5) {
     // a half-turn about the object's x axis through its middle height
     pose.translation() += pose.linear() * Eigen::Vector3d(0, 0, e.min.z + e.max.z);
     pose.rotate(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()));

@@ -626,7 +626,10 @@ async function objectsPage() {
   const builtinBoxes = sets.builtin_objects.map((b) => h('label', { class: 'check' }, h('input', { type: 'checkbox', name: 'builtin', value: b }), ` ${b}`));
   const libraryBoxes = objects.objects.map((o) => h('label', { class: 'check' }, h('input', { type: 'checkbox', name: 'library', value: o.id }), ` ${objectLabel(o)}`));
   const setError = h('div', { id: 'set-error', class: 'error', role: 'alert' });
-  const setForm = h('form', { class: 'card', id: 'new-object-set' }, h('h3', {}, 'New object set'), field('Name', setName),
+  const setPoses = h('select', { name: 'poses' },
+    h('option', { value: 'upright' }, 'upright: every object stands as described'),
+    h('option', { value: 'varied' }, "varied: each object lies as its description's resting rule allows"));
+  const setForm = h('form', { class: 'card', id: 'new-object-set' }, h('h3', {}, 'New object set'), field('Name', setName), field('Resting poses', setPoses),
     h('fieldset', { class: 'set-library' }, h('legend', {}, 'Library objects'), libraryBoxes.length ? libraryBoxes : h('p', { class: 'muted' }, 'Upload an object first.')),
     h('fieldset', { class: 'set-builtin' }, h('legend', {}, 'Built-in objects'), h('div', { class: 'check-grid' }, builtinBoxes)),
     setError, h('button', { type: 'submit', class: 'primary' }, 'Create set'));
@@ -638,7 +641,7 @@ async function objectsPage() {
       ...[...setForm.querySelectorAll('input[name=builtin]:checked')].map((i) => ({ builtin: i.value })),
     ];
     try {
-      const r = await post('/api/object-sets', { name: setName.value, members });
+      const r = await post('/api/object-sets', { name: setName.value, members, poses: setPoses.value });
       flash(`Created the set ${r.set.name} (${r.set.objects.join(', ')}).`);
       reload();
     } catch (e) {
@@ -647,7 +650,7 @@ async function objectsPage() {
   });
   const memberText = (m) => (m.builtin ? m.builtin : `${m.object_name} v${m.object_version}`);
   const setRows = details.map((s) => h('tr', { 'data-set': s.id, 'data-name': s.name },
-    h('td', {}, s.name), h('td', {}, s.members.map(memberText).join(', ')), h('td', { class: 'set-objects' }, (s.objects || []).join(', ')),
+    h('td', {}, s.name), h('td', {}, s.members.map(memberText).join(', ')), h('td', { class: 'set-objects' }, (s.objects || []).join(', ')), h('td', { class: 'set-poses' }, s.poses ?? 'upright'),
     h('td', { class: 'set-problems' }, s.problems?.length ? h('ul', {}, s.problems.map((p) => h('li', {}, p))) : h('span', { class: 'muted' }, 'none')),
     h('td', {}, h('button', {
       type: 'button', class: 'delete-set',
@@ -668,7 +671,7 @@ async function objectsPage() {
     h('section', {}, h('h3', {}, `Object library (${objects.objects.length})`),
       objects.objects.length ? table(['preview', 'name', 'version', 'size', 'mass', 'convex hulls', 'files', 'uploaded', ''], objectRows, { id: 'objects' }) : h('p', { class: 'muted' }, 'No object uploaded yet.')),
     h('section', {}, h('h3', {}, 'Object sets'),
-      details.length ? table(['name', 'members', 'scene objects', 'problems', ''], setRows, { id: 'object-sets' }) : h('p', { class: 'muted' }, 'No object set yet.'),
+      details.length ? table(['name', 'members', 'scene objects', 'poses', 'problems', ''], setRows, { id: 'object-sets' }) : h('p', { class: 'muted' }, 'No object set yet.'),
       setForm));
 }
 

@@ -215,6 +215,7 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     live::WorkerOptions wo;
     wo.environment.seed = static_cast<std::uint64_t>(std::max<std::int64_t>(1, record.seed));
     wo.environment.objects = std::move(objects->objects);
+    wo.environment.varied_poses = objects->varied_poses;
     wo.environment_id = record.id;
     wo.speed = opt.sim_speed;
     wo.manual_stepping = opt.manual_stepping;

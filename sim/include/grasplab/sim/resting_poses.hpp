@@ -104,4 +104,15 @@ ObjectExtent posed_extent(const ObjectSpec& spec, const Eigen::Quaterniond& rota
 // A rotation drawn uniformly over all rotations (Shoemake's method).
 Eigen::Quaterniond random_orientation(std::mt19937_64& rng);
 
+// How `spec` lies in a scene with varied poses, drawn from `rng` by its
+// `resting` rule: "upright" the identity; "faces" one of its stable poses
+// (stable_poses, with `options`) by frequency; "free" the tilt a drop from a
+// random orientation settled in (drop_and_settle, up to 3 drops of at most
+// 4 s, then the most stable pose). `most_stable`: the most frequent stable
+// pose for "faces" and "free" without drawing (an object placed again after
+// it left the table). Returns the tilt: object frame into a z-up frame, any
+// yaw about z may follow. An object whose drop tests fail stands upright.
+Eigen::Quaterniond draw_resting_tilt(const ObjectSpec& spec, std::mt19937_64& rng,
+                                     bool most_stable = false, const DropTestOptions& options = {});
+
 }  // namespace grasplab::sim

@@ -602,6 +602,10 @@ struct ObjectSetMember {
 struct NewObjectSet {
   std::string name{};                      // 1..kMaxName, unique (case-sensitive), no '@'
   std::vector<ObjectSetMember> members{};  // 1..kMaxSetMembers, in placement order
+  // scenes of the set draw each object's resting pose (its declared
+  // `resting`: upright, any stable face, or dropped free) instead of
+  // standing every object upright (sim::EnvironmentConfig::varied_poses)
+  bool varied_poses = false;
   std::optional<std::int64_t> created_by{};
   std::int64_t created_at_ms = 0;
 };
@@ -610,6 +614,7 @@ struct ObjectSet {
   std::int64_t id = 0;
   std::string name{};
   std::vector<ObjectSetMember> members{};
+  bool varied_poses = false;
   std::optional<std::int64_t> created_by{};
   std::int64_t created_at_ms = 0;
 };

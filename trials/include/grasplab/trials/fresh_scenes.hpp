@@ -50,6 +50,8 @@ struct FreshSceneParams {
   // clusters with fewer points are not queries (the lab's pickup needs a
   // view of the object; the segmentation keeps tiny fragments too)
   std::size_t min_cluster_points = 60;
+  // scenes lay objects as their resting rules allow (sim::EnvironmentConfig::varied_poses)
+  bool varied_poses = false;
 };
 
 struct FreshObjectResult {

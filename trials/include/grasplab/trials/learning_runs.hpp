@@ -109,6 +109,8 @@ struct TrainGraspsParams {
   // objects the simulated trials may place besides the 29 built-in ones:
   // imported meshes (`learn generate --object-file`), found by ground truth name
   std::vector<sim::ObjectSpec> extra_objects;
+  // the trials lay the object as its resting rule allows (TrialSceneParams::varied_poses)
+  bool varied_poses = false;
   std::int64_t now_ms = 0;
 };
 struct ModelTraining {
@@ -164,6 +166,18 @@ struct EvaluateParams {
   // (evaluation_seeds.hpp: the documented figures use the held-out set).
   int fresh_scenes = 6;  // 0 .. 200
   SeedSet seed_set = SeedSet::kTuning;
+  // A set of the researcher's own objects (`learn evaluate --object-set`):
+  // its objects take the place of the 10 built-in objects in the sections
+  // of the 10 objects (merge pairs, recognition, fresh scenes, Fig. 14/15),
+  // which are then named "set NAME"; the crowd and expert studies default to
+  // the ones `learn generate --object-set NAME` names; the 29-object and
+  // property sections run only when their studies are given. Empty = the
+  // built-in sets (1 .. 64 objects otherwise, unique names and labels).
+  std::string set_name;
+  std::vector<sim::ObjectSpec> set_objects;
+  // grasp trials and fresh scenes lay objects as their resting rules allow
+  // (a set that asks for varied poses); false = upright at a random yaw
+  bool varied_poses = false;
   std::int64_t now_ms = 0;
 };
 // One object and grasp source of the grasp sections (Fig. 14/15/17).
@@ -195,7 +209,7 @@ struct EvaluateResult {
   PairSetSummary merge_pairs;                     // the tree's training pairs
   learning::BinaryScores merge_cv;                // cross-validated scores of the chosen tree
   PairPoseSummary pair_poses;                     // strict pose accuracy of those pairs, per object
-  std::map<std::string, FreshSceneResult> fresh;  // "10 objects", "29 objects"
+  std::map<std::string, FreshSceneResult> fresh;  // "10 objects" (or "set NAME"), "29 objects"
 };
 Result<EvaluateResult> run_evaluate(storage::Store& store, const EvaluateParams& params,
                                     const RunProgress& progress = {});

@@ -31,6 +31,7 @@
 #include "grasplab/learning/dataset.hpp"
 #include "grasplab/learning/evaluation.hpp"
 #include "grasplab/learning/model_builder.hpp"
+#include "grasplab/sim/object_spec.hpp"
 
 namespace grasplab::storage {
 class Store;
@@ -43,10 +44,12 @@ namespace grasplab::trials {
 using GroundTruthView = learning::TruthView;
 
 // Views of one study (or all) that carry simulation ground truth, with each
-// object's symmetry filled in from its spec (object_sets.hpp symmetry_of).
+// object's symmetry filled in from its spec: one of `objects` by name (a
+// library set's), else the built-in catalog's (object_sets.hpp symmetry_of).
 // Errors: storage's.
-Result<std::vector<GroundTruthView>> load_ground_truth_views(storage::Store& store,
-                                                             const learning::LoadFilter& filter);
+Result<std::vector<GroundTruthView>> load_ground_truth_views(
+    storage::Store& store, const learning::LoadFilter& filter,
+    const std::vector<sim::ObjectSpec>& objects = {});
 
 enum class PairKind { kSameLabel, kSimilarObject };
 const char* to_string(PairKind k);

@@ -70,6 +70,8 @@ Result<sim::ObjectSpec> load_library_object(const std::vector<storage::ObjectFil
 struct ResolvedObjectSet {
   std::vector<sim::ObjectSpec> objects;
   std::vector<std::string> problems;
+  // a library set that asks for varied resting poses (built-in forms never do)
+  bool varied_poses = false;
 };
 Result<ResolvedObjectSet> resolve_object_set(storage::Store& db, const std::string& object_set);
 // Whether `object_set` is one of the built-in forms above (no database needed).

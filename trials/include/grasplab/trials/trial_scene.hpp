@@ -36,6 +36,11 @@ struct TrialSceneParams {
   // book, the phone) lie on either face with equal chance, as the lab's
   // scenes place them; false = always the face they settled on at creation
   bool either_face = true;
+  // each placement draws how the object lies by its description's `resting`
+  // rule (upright, a stable face by frequency, or a free drop:
+  // sim::draw_resting_tilt), then a uniform yaw; either_face is not used.
+  // false = the settled upright pose turned about z (the paper's scenes)
+  bool varied_poses = false;
 };
 
 struct PlacedObject {
@@ -55,7 +60,8 @@ class TrialScenes {
   TrialScenes& operator=(const TrialScenes&) = delete;
 
   // Puts `object` alone on the table at a fresh random resting pose drawn
-  // from `seed` (uniform in the region, uniform yaw), lets it settle, then
+  // from `seed` (uniform in the region, uniform yaw; with varied_poses also
+  // how it lies), lets it settle, then
   // segments the head camera's depth. Errors: not_found (object not in the
   // set), placement_failed (it rolled off, or segmentation found no cluster
   // of min_cluster_points), the simulator's errors.
