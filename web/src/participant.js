@@ -22,7 +22,7 @@ let skewMs = 0;
 let endedShown = false;
 
 // counters the browser tests read (window.grasplab)
-const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, decodeErrors: 0, lastFrameAt: 0, messages: [], overlay: null };
+const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, cloudPoints: 0, decodeErrors: 0, decodeMs: 0, lastFrameAt: 0, messages: [], overlay: null };
 
 function setText(el, text) {
   if (el.textContent !== text) el.textContent = text;
@@ -32,18 +32,22 @@ function show(el, visible) {
 }
 
 // ---- camera frames: worker decode, latest-wins per stream ------------------------
-// One frame is in the worker at a time. While it decodes, each stream keeps
-// its own newest waiting frame (a camera slot and a cloud slot), so a cloud
-// frame never displaces a camera frame or the other way round: the server
-// renders a camera only when the scene changed, and a dropped camera frame
-// would leave the view black until something moved.
-const worker = new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' });
+// Camera frames and object-cloud frames have a decoder (worker) each, so a
+// cloud being decoded never holds up the camera view (latency first). Each
+// stream has one frame in its worker at a time and keeps its own newest
+// waiting frame while that decodes: a cloud frame never displaces a camera
+// frame or the other way round (the server renders a camera only when the
+// scene changed, and a dropped camera frame would leave the view black
+// until something moved).
 const cameraCanvas = $('camera');
 const bitmapCtx = cameraCanvas.getContext('bitmaprenderer');
-let workerBusy = false;
-const waiting = { camera: null, clouds: null };
-let nextFromWaiting = 'camera'; // alternate when both wait
+const decoders = {};
 let frameSeq = 0;
+for (const kind of ['camera', 'clouds']) {
+  const d = { worker: new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' }), busy: false, waiting: null, postedAt: 0 };
+  d.worker.onmessage = (ev) => onDecoded(d, ev.data);
+  decoders[kind] = d;
+}
 
 // ---- the placement target in the camera image ------------------------------------
 // The highlighted section's outline, projected with the camera model the
@@ -90,30 +94,22 @@ function frameStream(buffer) {
 }
 
 function submitFrame(buffer) {
-  if (workerBusy) {
-    waiting[frameStream(buffer)] = buffer; // latest wins within its own stream
+  const d = decoders[frameStream(buffer)];
+  if (d.busy) {
+    d.waiting = buffer; // latest wins within its own stream
     return;
   }
-  workerBusy = true;
-  worker.postMessage({ seq: ++frameSeq, buffer }, [buffer]);
+  d.busy = true;
+  d.postedAt = performance.now();
+  d.worker.postMessage({ seq: ++frameSeq, buffer }, [buffer]);
 }
 
-function submitWaiting() {
-  const order = nextFromWaiting === 'camera' ? ['camera', 'clouds'] : ['clouds', 'camera'];
-  for (const k of order) {
-    if (!waiting[k]) continue;
-    const b = waiting[k];
-    waiting[k] = null;
-    nextFromWaiting = k === 'camera' ? 'clouds' : 'camera';
-    submitFrame(b);
-    return;
-  }
-}
-
-worker.onmessage = (ev) => {
-  const m = ev.data;
-  workerBusy = false;
+function onDecoded(d, m) {
+  d.busy = false;
+  // decode time of this stream's frames (ms, smoothed), for the tests
+  const ms = performance.now() - d.postedAt;
   if (m.kind === 'camera') {
+    stats.decodeMs = stats.decodeMs ? 0.8 * stats.decodeMs + 0.2 * ms : ms;
     if (m.header.camera === camera) {
       if (cameraCanvas.width !== m.bitmap.width) cameraCanvas.width = m.bitmap.width;
       if (cameraCanvas.height !== m.bitmap.height) cameraCanvas.height = m.bitmap.height;
@@ -127,12 +123,17 @@ worker.onmessage = (ev) => {
     }
   } else if (m.kind === 'clouds') {
     stats.cloudFrames++;
+    stats.cloudPoints = m.objects.reduce((n, o) => n + o.count, 0);
     scene?.setClouds(m.objects);
   } else {
     stats.decodeErrors++;
   }
-  submitWaiting();
-};
+  if (d.waiting) {
+    const b = d.waiting;
+    d.waiting = null;
+    submitFrame(b);
+  }
+}
 
 // ---- rendering of the state ------------------------------------------------------
 let lastFlips = 0;

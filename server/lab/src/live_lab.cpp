@@ -367,7 +367,9 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
       if (stream_) {
         const double now = now_ms();
         for (const live::Session::FrameAck& a : session_->take_frame_acks())
-          stream_->on_acked(frame_key(a.camera, a.seq), now);
+          stream_->on_acked(
+              a.clouds ? live::StreamController::cloud_key(a.seq) : frame_key(a.camera, a.seq),
+              now);
         stream_event = update_stream_locked(now);
       }
     }
@@ -391,12 +393,44 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     std::lock_guard lock(mu_);
     writing_camera_ = false;
     if (!session_) return nullptr;
-    // clouds first (they change rarely and matter), then the newest camera frame
-    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
-    if (clouds.bytes) {
-      sent_clouds_ = clouds.sequence;
-      return clouds.bytes;
+    if (!stream_) {
+      // spectators (and participants without adaptation): clouds first
+      // (they change rarely and matter), then the newest camera frame
+      if (auto clouds = next_clouds_locked()) return clouds;
+      return next_camera_locked(0);
     }
+    // the participant: camera frames first (they answer commands), within
+    // the controller's window; the newest object clouds when no camera
+    // frame is on its way, inside the same window and the clouds' share of
+    // the link, thinned to what the link carries in kCloudLinkMs. Each
+    // waits in its own slot of the worker (latest-wins per stream), so
+    // neither displaces the other; an ack wakes the writer again.
+    const double now = now_ms();
+    if (auto frame = next_camera_locked(now)) return frame;
+    if (!stream_->may_send_cloud(now)) return nullptr;
+    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
+    if (!clouds.bytes) return nullptr;
+    sent_clouds_ = clouds.sequence;
+    std::shared_ptr<const std::vector<std::uint8_t>> bytes = clouds.bytes;
+    if (const std::size_t cap = stream_->cloud_byte_cap(); cap > 0 && bytes->size() > cap) {
+      Result<std::vector<std::uint8_t>> thin = live::thin_cloud_frame(*bytes, cap);
+      if (thin) bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(*thin));
+    }
+    stream_->on_cloud_sent(live::StreamController::cloud_key(clouds.sequence), bytes->size(), now);
+    return bytes;
+  }
+
+  // mu_ held: the newest object clouds not sent yet (no adaptation), or null.
+  std::shared_ptr<const std::vector<std::uint8_t>> next_clouds_locked() {
+    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
+    if (!clouds.bytes) return nullptr;
+    sent_clouds_ = clouds.sequence;
+    return clouds.bytes;
+  }
+
+  // mu_ held: the newest frame of the selected camera not sent yet, within
+  // the controller's window when there is one (now = its time), or null.
+  std::shared_ptr<const std::vector<std::uint8_t>> next_camera_locked(double now) {
     // frame sequences count per camera: remember the last one sent of each,
     // so a newly selected camera's first frame is never taken for one
     // already sent of another camera with the same number
@@ -405,10 +439,8 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     live::PublishedFrame frame = session_->next_camera_frame(sent_frames_.at(cam));
     if (!frame.bytes) return nullptr;
     if (stream_) {
-      // the participant: at most the controller's window of frames
-      // unacknowledged; the newest waits in the worker's slot (an ack wakes
-      // the writer again)
-      const double now = now_ms();
+      // at most the controller's window of frames unacknowledged; the
+      // newest waits in the worker's slot
       if (!stream_->may_send(now)) return nullptr;
       const std::uint32_t last = sent_frames_.at(cam);
       const std::uint32_t gap = last > 0 && frame.sequence > last ? frame.sequence - last - 1 : 0;
@@ -435,7 +467,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   void on_close() override { lab_->detach(this, environment_id_); }
 
   static std::uint64_t frame_key(sim::CameraId camera, std::uint32_t seq) {
-    return (static_cast<std::uint64_t>(camera) << 32) | seq;
+    return live::StreamController::camera_key(static_cast<int>(camera), seq);
   }
   static double now_ms() {
     return std::chrono::duration<double, std::milli>(
@@ -460,6 +492,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
                                 {"quality", st.quality},
                                 {"target_fps", st.target_fps},
                                 {"delay_ms", std::round(st.delay_ms)},
+                                {"link_kbps", std::round(st.link_kbps)},
                                 {"grade", std::string(live::to_string(st.grade))},
                                 {"acks", st.acks}});
   }

@@ -224,4 +224,33 @@ Result<std::vector<FrameObject>> decode_cloud_frame(std::span<const std::uint8_t
   return out;
 }
 
+Result<std::vector<std::uint8_t>> thin_cloud_frame(std::span<const std::uint8_t> frame,
+                                                   std::size_t max_bytes) {
+  Result<FrameHeader> h = decode_frame_header(frame);
+  if (!h) return h.error();
+  Result<std::vector<FrameObject>> objects = decode_cloud_frame(frame);
+  if (!objects) return objects.error();
+  if (frame.size() <= max_bytes) return std::vector<std::uint8_t>(frame.begin(), frame.end());
+  // fixed part: header, object count, 18 bytes per object; 9 bytes a point
+  const std::size_t fixed = kFrameHeaderBytes + 2 + 18 * objects->size();
+  std::size_t points = 0;
+  for (const FrameObject& o : *objects) points += o.points.size();
+  const std::size_t room = max_bytes > fixed ? (max_bytes - fixed) / 9 : 0;
+  // stride k keeps ceil(n / k) points of an object of n
+  std::size_t k = room > 0 ? std::max<std::size_t>(1, points / room) : points + 1;
+  auto kept = [&](std::size_t stride) {
+    std::size_t n = 0;
+    for (const FrameObject& o : *objects) n += (o.points.size() + stride - 1) / stride;
+    return n;
+  };
+  while (k <= points && kept(k) > room) ++k;
+  for (FrameObject& o : *objects) {
+    std::vector<ColoredPoint> thin;
+    thin.reserve(o.points.size() / k + 1);
+    for (std::size_t i = 0; i < o.points.size(); i += k) thin.push_back(o.points[i]);
+    o.points = std::move(thin);
+  }
+  return encode_cloud_frame(*h, *objects);
+}
+
 }  // namespace grasplab::live

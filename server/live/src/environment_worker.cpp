@@ -895,9 +895,10 @@ struct EnvironmentWorker::Impl {
     }
     const sim::GripperReading gl = env->gripper(sim::Arm::kLeft);
     const sim::GripperReading gr = env->gripper(sim::Arm::kRight);
-    // at rest (no visible change for one chunk of simulated time) with open
-    // grippers: the segmentation a later pickup will use
-    const bool settled = env->sim_time() - version_changed_at >= opt.chunk_seconds - 1e-9 &&
+    // at rest (no visible change for rest_seconds of simulated time) with
+    // open grippers: the segmentation a later pickup will use
+    const bool settled = env->sim_time() - version_changed_at >=
+                             std::max(opt.rest_seconds, opt.chunk_seconds) - 1e-9 &&
                          !gl.closed && !gr.closed && !gl.arm_moving && !gr.arm_moving;
     if (session && settled && version != rest_version && !segmentation_pending) {
       segment_and_publish();
@@ -1037,6 +1038,8 @@ Result<std::unique_ptr<EnvironmentWorker>> EnvironmentWorker::start(WorkerOption
     return make_error("out_of_range", "chunk_seconds must be in 1/240 .. 0.5 s", "chunk_seconds");
   if (!(options.speed >= 0 && options.speed <= 1000))
     return make_error("out_of_range", "speed must be in 0..1000 (0 = unthrottled)", "speed");
+  if (!(options.rest_seconds >= 0 && options.rest_seconds <= 5))
+    return make_error("out_of_range", "rest_seconds must be in 0 .. 5 s", "rest_seconds");
   if (options.queue_capacity < 1 || options.queue_capacity > 4096)
     return make_error("out_of_range", "queue_capacity must be in 1..4096", "queue_capacity");
   auto impl = std::make_unique<Impl>();

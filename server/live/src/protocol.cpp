@@ -201,13 +201,27 @@ Status parse_body(const json& j, Command& c) {
     case CommandType::kHeartbeat:
       return only_fields(j, {"type", "id"}, "");
     case CommandType::kFrameAck: {
-      if (Status s = only_fields(j, {"type", "id", "camera", "seq"}, ""); !s) return s;
-      GL_TRY(cam, get_string(j, "camera", "camera"));
-      Result<sim::CameraId> id = sim::camera_from_string(*cam);
-      if (!id)
-        return err("out_of_range", "camera must be \"head\", \"left_forearm\" or \"right_forearm\"",
-                   "camera");
-      c.camera = *id;
+      // kind "camera" (default) names the camera; kind "clouds" (an
+      // object-cloud frame) names none
+      if (Status s = only_fields(j, {"type", "id", "kind", "camera", "seq"}, ""); !s) return s;
+      if (j.contains("kind")) {
+        GL_TRY(kind, get_string(j, "kind", "kind"));
+        if (*kind == "clouds")
+          c.clouds = true;
+        else if (*kind != "camera")
+          return err("out_of_range", "kind must be \"camera\" or \"clouds\"", "kind");
+      }
+      if (c.clouds) {
+        if (j.contains("camera"))
+          return err("unknown_field", "a frame_ack of kind \"clouds\" names no camera", "camera");
+      } else {
+        GL_TRY(cam, get_string(j, "camera", "camera"));
+        Result<sim::CameraId> id = sim::camera_from_string(*cam);
+        if (!id)
+          return err("out_of_range",
+                     "camera must be \"head\", \"left_forearm\" or \"right_forearm\"", "camera");
+        c.camera = *id;
+      }
       GL_TRY(seq, get_int(j, "seq", 1, 4'294'967'295LL, "seq"));
       c.seq = static_cast<std::uint32_t>(*seq);
       return ok_status();

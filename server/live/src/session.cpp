@@ -44,7 +44,7 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
       return out;
     }
     if (frame_acks_.size() >= kMaxPendingFrameAcks) frame_acks_.erase(frame_acks_.begin());
-    frame_acks_.push_back({c.camera, c.seq, now});
+    frame_acks_.push_back({c.camera, c.seq, c.clouds, now});
     return out;
   }
   if (!limiter_.allow(clock_->now_ms())) {

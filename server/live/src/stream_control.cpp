@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 namespace grasplab::live {
 
@@ -68,10 +69,20 @@ void StreamController::on_sent(std::uint64_t key, std::size_t bytes, std::uint32
   if (period_start_ < 0) period_start_ = t_ms;
   ++period_sent_;
   period_skipped_ += static_cast<int>(std::min<std::uint32_t>(sequence_gap, 1000));
-  in_flight_.push_back({key, bytes, t_ms});
+  in_flight_.push_back({key, bytes, t_ms, false, last_ack_ms_});
   while (in_flight_.size() > kMaxInFlight * 2) in_flight_.pop_front();
   written_sent_ms_.push_back(t_ms);
   while (written_sent_ms_.size() > kMaxInFlight * 2) written_sent_ms_.pop_front();
+}
+
+void StreamController::on_cloud_sent(std::uint64_t key, std::size_t bytes, double t_ms) {
+  if (period_start_ < 0) period_start_ = t_ms;
+  in_flight_.push_back({key, bytes, t_ms, true, last_ack_ms_});
+  while (in_flight_.size() > kMaxInFlight * 2) in_flight_.pop_front();
+  // the clouds' share of the link: this frame's bytes, spread over time
+  next_cloud_ms_ = link_rate_ > 0
+                       ? t_ms + 1000.0 * static_cast<double>(bytes) / (kCloudShare * link_rate_)
+                       : t_ms;
 }
 
 bool StreamController::on_acked(std::uint64_t key, double t_ms) {
@@ -80,11 +91,36 @@ bool StreamController::on_acked(std::uint64_t key, double t_ms) {
   if (it == in_flight_.end()) return false;
   acks_ = true;
   written_sent_ms_.clear();
-  delivered(it->bytes, std::max(0.0, t_ms - it->sent_ms));
+  const double delay = std::max(0.0, t_ms - it->sent_ms);
+  // back-to-back: this frame left while the previous acknowledged one was
+  // still on its way (it reached the bottleneck before that one had left
+  // it: sent at least a base delay before that ack), so the time between
+  // the two acks is what the bottleneck took for this frame's bytes
+  double base = period_min_delays_.empty()
+                    ? -1.0
+                    : *std::min_element(period_min_delays_.begin(), period_min_delays_.end());
+  if (period_frames_ > 0 && (base < 0 || period_min_delay_ < base)) base = period_min_delay_;
+  if (base >= 0 && last_ack_ms_ >= 0 && it->sent_ms + base <= last_ack_ms_ &&
+      t_ms - last_ack_ms_ >= 1.0)
+    rate_sample(1000.0 * static_cast<double>(it->bytes) / (t_ms - last_ack_ms_));
+  last_ack_ms_ = t_ms;
+  if (it->cloud)
+    period_cloud_bytes_ += static_cast<double>(it->bytes);
+  else
+    delivered(it->bytes, delay);
   // frames sent before it and never acknowledged were lost to the client
   // (a reconnect, a camera switch): they stop counting against the window
   in_flight_.erase(in_flight_.begin(), it + 1);
   return true;
+}
+
+void StreamController::rate_sample(double bytes_per_s) {
+  rate_samples_.push_back(bytes_per_s);
+  while (rate_samples_.size() > kRateSamples) rate_samples_.pop_front();
+  if (rate_samples_.size() < kMinRateSamples) return;
+  std::vector<double> v(rate_samples_.begin(), rate_samples_.end());
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  link_rate_ = v[v.size() / 2];
 }
 
 void StreamController::on_written(std::size_t bytes, double t_ms) {
@@ -104,11 +140,46 @@ void StreamController::delivered(std::size_t bytes, double delay_ms) {
   if (first || delay_ms < period_min_delay_) period_min_delay_ = delay_ms;
 }
 
+double StreamController::expiry_ms(const InFlight& f) const {
+  // a large frame on a slow link takes its time: twice its transmission on top
+  const double transmission =
+      link_rate_ > 0 ? 1000.0 * static_cast<double>(f.bytes) / link_rate_ : 0.0;
+  return kAckTimeoutMs + 2 * transmission;
+}
+
+void StreamController::expire(double t_ms) {
+  while (!in_flight_.empty() && t_ms - in_flight_.front().sent_ms > expiry_ms(in_flight_.front()))
+    in_flight_.pop_front();
+}
+
+int StreamController::camera_in_flight() const {
+  return static_cast<int>(std::count_if(in_flight_.begin(), in_flight_.end(),
+                                        [](const InFlight& f) { return !f.cloud; }));
+}
+
+bool StreamController::cloud_in_flight() const {
+  return std::any_of(in_flight_.begin(), in_flight_.end(),
+                     [](const InFlight& f) { return f.cloud; });
+}
+
 bool StreamController::may_send(double t_ms) {
   if (!acks_) return true;
-  while (!in_flight_.empty() && t_ms - in_flight_.front().sent_ms > kAckTimeoutMs)
-    in_flight_.pop_front();
+  expire(t_ms);
+  // a cloud frame in flight takes one slot of the window
   return static_cast<int>(in_flight_.size()) < window();
+}
+
+bool StreamController::may_send_cloud(double t_ms) {
+  if (!acks_) return true;
+  expire(t_ms);
+  if (camera_in_flight() > 0 || cloud_in_flight()) return false;
+  if (static_cast<int>(in_flight_.size()) >= window()) return false;
+  return t_ms >= next_cloud_ms_;
+}
+
+std::size_t StreamController::cloud_byte_cap() const {
+  if (!acks_ || link_rate_ <= 0) return 0;
+  return std::max(kMinCloudCap, static_cast<std::size_t>(link_rate_ * kCloudLinkMs / 1000.0));
 }
 
 bool StreamController::update(double t_ms) {
@@ -125,7 +196,7 @@ bool StreamController::update(double t_ms) {
   decide(period);
   period_start_ = t_ms;
   period_frames_ = period_sent_ = period_skipped_ = 0;
-  period_bytes_ = period_delay_sum_ = 0;
+  period_bytes_ = period_delay_sum_ = period_cloud_bytes_ = 0;
   return fps_ != fps_before || quality_ != quality_before;
 }
 
@@ -145,7 +216,8 @@ void StreamController::decide(double period_ms) {
     return;
   }
   const double fps_now = period_frames_ * 1000.0 / period_ms;
-  const double bytes_per_s = period_bytes_ * 1000.0 / period_ms;
+  // camera and cloud bytes: what the path carried
+  const double bytes_per_s = (period_bytes_ + period_cloud_bytes_) * 1000.0 / period_ms;
   const double frame_bytes = period_bytes_ / period_frames_;
   fps_ewma_ = fps_ewma_ == 0 ? fps_now : kEwma * fps_now + (1 - kEwma) * fps_ewma_;
   bytes_per_s_ewma_ =
@@ -167,10 +239,14 @@ void StreamController::decide(double period_ms) {
 
   if (congested_) {
     periods_since_congestion_ = 0;
-    // what the link carried while it was the bottleneck
-    capacity_bytes_per_s_ = capacity_bytes_per_s_ == 0
-                                ? bytes_per_s
-                                : kEwma * bytes_per_s + (1 - kEwma) * capacity_bytes_per_s_;
+    // what the bottleneck carries: its measured rate (back-to-back
+    // samples), else what the path carried while it was congested
+    if (link_rate_ > 0)
+      capacity_bytes_per_s_ = link_rate_;
+    else
+      capacity_bytes_per_s_ = capacity_bytes_per_s_ == 0
+                                  ? bytes_per_s
+                                  : kEwma * bytes_per_s + (1 - kEwma) * capacity_bytes_per_s_;
     const double affordable_fps = kBudgetShare * capacity_bytes_per_s_ / frame_bytes;
     if (quality_ > limits_.min_quality) {
       // 2. frame rate before quality: smaller frames first
@@ -178,8 +254,12 @@ void StreamController::decide(double period_ms) {
       const int step = ratio < 0.5 ? 20 : ratio < 0.8 ? 10 : 5;
       quality_ = std::max(limits_.min_quality, quality_ - step);
     } else {
+      // to what fits; with the bottleneck rate measured, a frame rate that
+      // fits stays (the window holds the queue); without it, one less each
+      // congested period
       const int fit = static_cast<int>(std::floor(affordable_fps));
-      fps_ = std::clamp(std::min(fit, fps_ - 1), limits_.min_fps, limits_.max_fps);
+      const int next = link_rate_ > 0 ? std::min(fit, fps_) : std::min(fit, fps_ - 1);
+      fps_ = std::clamp(next, limits_.min_fps, limits_.max_fps);
     }
     return;
   }
@@ -187,6 +267,8 @@ void StreamController::decide(double period_ms) {
   // 3. headroom: frame rate back first, then quality, within the capacity
   // measured the last time the link was the bottleneck
   if (++periods_since_congestion_ > kForgetCapacityPeriods) capacity_bytes_per_s_ = 0;
+  if (link_rate_ > 0 && capacity_bytes_per_s_ > 0)
+    capacity_bytes_per_s_ = std::max(capacity_bytes_per_s_, link_rate_);
   auto fits = [&](double needed_bytes_per_s) {
     return capacity_bytes_per_s_ == 0 ||
            needed_bytes_per_s < kHeadroomShare * capacity_bytes_per_s_;
@@ -204,6 +286,7 @@ StreamStats StreamController::stats() const {
   StreamStats s;
   s.delivered_fps = fps_ewma_;
   s.bitrate_kbps = bytes_per_s_ewma_ * 8 / 1000;
+  s.link_kbps = link_rate_ * 8 / 1000;
   s.delay_ms = delay_ms_;
   s.base_delay_ms = period_min_delays_.empty()
                         ? 0.0

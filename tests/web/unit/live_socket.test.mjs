@@ -1,6 +1,6 @@
 // LiveSocket's frame acknowledgements (docs/protocol.md §1 frame_ack): which
 // binary frames are acknowledged and with what, and that a socket with
-// ackFrames sends one frame_ack per camera frame (a fake WebSocket class).
+// ackFrames sends one frame_ack per camera and cloud frame (a fake WebSocket class).
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { LiveSocket, frameAckOf } from '../../../web/src/lib/live_socket.js';
@@ -17,17 +17,21 @@ function frame(kind, camera, seq, payload = 3) {
   return b;
 }
 
-test('frameAckOf reads camera and sequence of camera frames only', () => {
+test('frameAckOf reads camera and sequence of camera frames, the sequence of cloud frames', () => {
   assert.deepEqual(frameAckOf(frame(1, 0, 7)), { camera: 'head', seq: 7 });
   assert.deepEqual(frameAckOf(frame(1, 2, 4294967295)), { camera: 'right_forearm', seq: 4294967295 });
-  assert.equal(frameAckOf(frame(2, 0, 7)), null); // clouds are not acknowledged
+  // clouds count against the same window: acknowledged by kind
+  assert.deepEqual(frameAckOf(frame(2, 0, 7)), { kind: 'clouds', seq: 7 });
+  assert.equal(frameAckOf(frame(2, 1, 7)), null); // clouds come from the head camera only
+  assert.equal(frameAckOf(frame(2, 0, 0)), null);
+  assert.equal(frameAckOf(frame(3, 0, 7)), null); // unknown kind
   assert.equal(frameAckOf(frame(1, 9, 7)), null); // unknown camera
   assert.equal(frameAckOf(frame(1, 0, 0)), null); // sequences start at 1
   assert.equal(frameAckOf(new ArrayBuffer(10)), null);
   assert.equal(frameAckOf('text'), null);
 });
 
-test('a socket with ackFrames acknowledges each camera frame on arrival', () => {
+test('a socket with ackFrames acknowledges each camera and cloud frame on arrival', () => {
   const sent = [];
   class FakeWs {
     constructor() {
@@ -45,15 +49,16 @@ test('a socket with ackFrames acknowledges each camera frame on arrival', () => 
   FakeWs.last.onmessage({ data: frame(1, 1, 5) });
   FakeWs.last.onmessage({ data: frame(2, 0, 6) });
   assert.equal(got.length, 2);
-  assert.equal(sent.length, 1);
+  assert.equal(sent.length, 2);
   assert.equal(sent[0].type, 'frame_ack');
   assert.equal(sent[0].camera, 'left_forearm');
   assert.equal(sent[0].seq, 5);
   assert.ok(Number.isInteger(sent[0].id));
+  assert.deepEqual({ type: sent[1].type, kind: sent[1].kind, seq: sent[1].seq, camera: sent[1].camera }, { type: 'frame_ack', kind: 'clouds', seq: 6, camera: undefined });
   s.close();
   const plain = new LiveSocket('ws://x/ws', { onBinary: () => {} }, { WebSocketImpl: FakeWs, heartbeatMs: 1e9 });
   plain.connect();
   FakeWs.last.onmessage({ data: frame(1, 0, 1) });
-  assert.equal(sent.length, 1); // without ackFrames nothing is sent
+  assert.equal(sent.length, 2); // without ackFrames nothing is sent
   plain.close();
 });

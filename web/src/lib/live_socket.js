@@ -4,7 +4,7 @@
 // 4001 (replaced by a newer connection of the same participant).
 // Text frames are parsed and handed to onMessage; binary frames go to
 // onBinary as ArrayBuffers (decoding happens in the frame worker).
-// With `ackFrames` every camera frame is acknowledged on arrival
+// With `ackFrames` every camera and cloud frame is acknowledged on arrival
 // (`frame_ack`, docs/protocol.md §1): the server adapts the stream's JPEG
 // quality and frame rate to what arrives (docs/protocol.md "Stream adaptation").
 
@@ -18,15 +18,20 @@ export function backoffMs(n) {
 
 const CAMERA_NAMES = ['head', 'left_forearm', 'right_forearm'];
 
-// The frame_ack fields of a binary frame, or null when it is not a camera
-// frame (GLBF header: byte 5 kind, byte 6 camera, bytes 8..11 sequence LE).
+// The frame_ack fields of a binary frame: {camera, seq} of a camera frame,
+// {kind: 'clouds', seq} of an object-cloud frame (both count against the
+// server's acknowledgement window), or null for anything else (GLBF header:
+// byte 5 kind, byte 6 camera, bytes 8..11 sequence LE).
 export function frameAckOf(buffer) {
   if (!(buffer instanceof ArrayBuffer) || buffer.byteLength < 32) return null;
   const v = new DataView(buffer);
-  if (v.getUint8(5) !== 1) return null;
-  const camera = CAMERA_NAMES[v.getUint8(6)];
+  const kind = v.getUint8(5);
   const seq = v.getUint32(8, true);
-  return camera && seq > 0 ? { camera, seq } : null;
+  if (seq === 0) return null;
+  if (kind === 2) return v.getUint8(6) === 0 ? { kind: 'clouds', seq } : null;
+  if (kind !== 1) return null;
+  const camera = CAMERA_NAMES[v.getUint8(6)];
+  return camera ? { camera, seq } : null;
 }
 
 export class LiveSocket {

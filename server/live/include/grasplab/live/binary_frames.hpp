@@ -69,4 +69,14 @@ Result<FrameHeader> decode_frame_header(std::span<const std::uint8_t> frame);
 Result<std::span<const std::uint8_t>> decode_camera_frame(std::span<const std::uint8_t> frame);
 Result<std::vector<FrameObject>> decode_cloud_frame(std::span<const std::uint8_t> frame);
 
+// A cloud frame of at most `max_bytes` (whole message, >= the header and
+// object headers): every k-th point of each object is kept, the same k for
+// all objects (the smallest that fits), so every object stays and the
+// density drops evenly; header, objects, origins and the kept points'
+// positions (to the millimetre) and colours are unchanged. A frame that
+// fits already comes back as it is. For a participant's slow connection
+// (stream_control.hpp: StreamController::cloud_byte_cap).
+Result<std::vector<std::uint8_t>> thin_cloud_frame(std::span<const std::uint8_t> frame,
+                                                   std::size_t max_bytes);
+
 }  // namespace grasplab::live

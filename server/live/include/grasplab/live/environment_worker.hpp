@@ -47,7 +47,14 @@ struct WorkerOptions {
   // Simulated seconds per wall second: 1 = real time, 4 = four times faster,
   // 0 = as fast as the CPU allows (tests).
   double speed = 1.0;
-  std::size_t queue_capacity = 64;      // commands waiting, 1..4096
+  std::size_t queue_capacity = 64;  // commands waiting, 1..4096
+  // Simulated seconds without a visible change (grippers open, arms still)
+  // before the scene counts as at rest and is segmented (object clouds,
+  // demonstration views); 0..5, at least one chunk counts. A head turned key by key
+  // (steps every ~50-250 ms) is not at rest between the steps: each rest
+  // segmentation costs a render and 40-80 ms of PCL, and its cloud frame
+  // (~100 KB) is a second's worth of a 1 Mbit/s link.
+  double rest_seconds = 0.3;
   storage::DbWriter* writer = nullptr;  // may be null (nothing stored); must outlive the worker
   const Clock* clock = nullptr;         // idle timers and slot ends; null = system clock
   // Tests that assert a physical outcome: physics moves only through

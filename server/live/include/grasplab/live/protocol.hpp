@@ -53,6 +53,7 @@ enum class CommandType {
   kInstructions,
   kHeartbeat,
   // {"type":"frame_ack","id","camera","seq"}: the client received a camera
+  // frame; {"type":"frame_ack","id","kind":"clouds","seq"}: an object-cloud
   // frame (docs/protocol.md §1). Answered by the connection, never queued,
   // no reply when accepted; feeds the stream adaptation (stream_control.hpp).
   kFrameAck,
@@ -73,6 +74,7 @@ struct Command {
   std::string text;                             // label: 1..64 printable characters (UTF-8 allowed)
   bool visible = false;                         // instructions
   std::uint32_t seq = 0;                        // frame_ack: frame sequence 1..2^32-1
+  bool clouds = false;                          // frame_ack: of an object-cloud frame
 };
 
 // A rejected message: becomes {"type":"error", "op", "id", "code",

@@ -60,6 +60,7 @@ class Session {
   struct FrameAck {
     sim::CameraId camera = sim::CameraId::kHead;
     std::uint32_t seq = 0;
+    bool clouds = false;     // an object-cloud frame (camera unused)
     std::int64_t at_ms = 0;  // when it arrived (the session's clock)
   };
   static constexpr std::size_t kMaxPendingFrameAcks = 64;
