@@ -328,6 +328,13 @@ CREATE TABLE object_set_members(
 CREATE INDEX object_set_members_object ON object_set_members(object_id);
 )SQL";
 
+// v8: the participants' camera stream limits a study sets (a JSON object;
+// '{}' = the server's). Lands as migration 9 after the other pending
+// migration 8 (renumber kV8 -> kV9 and the version when merging).
+constexpr const char* kV8 = R"SQL(
+ALTER TABLE studies ADD COLUMN stream_limits_json TEXT NOT NULL DEFAULT '{}';
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -342,8 +349,9 @@ constexpr Migration kMigrations[] = {
     {5, "merge pairs keep the registration's transform", kV5},
     {6, "crowd platforms, open links, participant records with consent", kV6},
     {7, "object library and object sets", kV7},
+    {8, "study stream limits", kV8},
 };
-static_assert(std::size(kMigrations) == 7, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 8, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;

@@ -10,7 +10,7 @@ namespace {
 constexpr const char* kStudySelect =
     "SELECT id, name, description, start_ms, end_ms, session_length_s, repeatable, "
     "anonymous_allowed, status, created_by, created_at_ms, platform, completion_redirect, "
-    "repeat_rule, consent_text, open_token FROM studies";
+    "repeat_rule, consent_text, open_token, stream_limits_json FROM studies";
 
 Result<Study> read_study(Stmt& s) {
   Study t;
@@ -36,12 +36,15 @@ Result<Study> read_study(Stmt& s) {
   t.repeat_rule = *rr;
   t.consent_text = s.text(14);
   t.open_token = s.opt_text(15);
+  t.stream_limits_json = s.text(16);
   return t;
 }
 
 // The crowd settings of a study (both create and update).
 Status check_crowd_fields(const std::string& redirect, const std::string& consent,
-                          const std::optional<std::string>& open_token) {
+                          const std::optional<std::string>& open_token,
+                          const std::string& stream_limits_json) {
+  GL_TRY(check_json("stream_limits_json", stream_limits_json, kMaxStreamLimitsJson));
   GL_TRY(check_redirect_url("completion_redirect", redirect));
   GL_TRY(check_text("consent_text", consent, 0, kMaxDescription));
   if (open_token) {
@@ -119,19 +122,21 @@ class SqliteStudies final : public StudyRepository {
   Result<Study> create_study(const NewStudy& n) override {
     GL_TRY(check_study_fields(n.name, n.description, n.start_ms, n.end_ms, n.session_length_s));
     GL_TRY(check_opt_id("created_by", n.created_by));
-    GL_TRY(check_crowd_fields(n.completion_redirect, n.consent_text, n.open_token));
+    GL_TRY(check_crowd_fields(n.completion_redirect, n.consent_text, n.open_token,
+                              n.stream_limits_json));
     GL_LOCK(db_);
     return db_.write("create study", [&]() -> Result<Study> {
       GL_PREPARE(s, db_,
                  "INSERT INTO studies(name, description, start_ms, end_ms, session_length_s, "
                  "repeatable, anonymous_allowed, status, created_by, created_at_ms, platform, "
-                 "completion_redirect, repeat_rule, consent_text, open_token) "
-                 "VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+                 "completion_redirect, repeat_rule, consent_text, open_token, stream_limits_json) "
+                 "VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
       s.bind(1, n.name).bind(2, n.description).bind(3, n.start_ms).bind(4, n.end_ms);
       s.bind(5, n.session_length_s).bind(6, n.repeatable).bind(7, n.anonymous_allowed);
       s.bind(8, to_string(n.status)).bind(9, n.created_by).bind(10, n.created_at_ms);
       s.bind(11, to_string(n.platform)).bind(12, n.completion_redirect);
       s.bind(13, to_string(n.repeat_rule)).bind(14, n.consent_text).bind(15, n.open_token);
+      s.bind(16, n.stream_limits_json);
       if (Status st = s.run("create study"); !st.ok()) {
         Error e = st.error();
         if (e.code == "conflict") {
@@ -147,18 +152,21 @@ class SqliteStudies final : public StudyRepository {
   Status update_study(const Study& t) override {
     GL_TRY(check_id("id", t.id));
     GL_TRY(check_study_fields(t.name, t.description, t.start_ms, t.end_ms, t.session_length_s));
-    GL_TRY(check_crowd_fields(t.completion_redirect, t.consent_text, t.open_token));
+    GL_TRY(check_crowd_fields(t.completion_redirect, t.consent_text, t.open_token,
+                              t.stream_limits_json));
     GL_LOCK(db_);
     return db_.write("update study", [&]() -> Status {
       GL_PREPARE(s, db_,
                  "UPDATE studies SET name=?, description=?, start_ms=?, end_ms=?, "
                  "session_length_s=?, repeatable=?, anonymous_allowed=?, status=?, platform=?, "
-                 "completion_redirect=?, repeat_rule=?, consent_text=?, open_token=? WHERE id=?");
+                 "completion_redirect=?, repeat_rule=?, consent_text=?, open_token=?, "
+                 "stream_limits_json=? WHERE id=?");
       s.bind(1, t.name).bind(2, t.description).bind(3, t.start_ms).bind(4, t.end_ms);
       s.bind(5, t.session_length_s).bind(6, t.repeatable).bind(7, t.anonymous_allowed);
       s.bind(8, to_string(t.status)).bind(9, to_string(t.platform));
       s.bind(10, t.completion_redirect).bind(11, to_string(t.repeat_rule));
-      s.bind(12, t.consent_text).bind(13, t.open_token).bind(14, t.id);
+      s.bind(12, t.consent_text).bind(13, t.open_token).bind(14, t.stream_limits_json);
+      s.bind(15, t.id);
       if (Status st = s.run("update study"); !st.ok()) {
         Error e = st.error();
         if (e.code == "conflict") {

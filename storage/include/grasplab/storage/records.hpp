@@ -46,6 +46,7 @@ inline constexpr std::size_t kMaxOpenToken = 64;
 inline constexpr std::size_t kMaxEventType = 64;
 inline constexpr std::size_t kMaxEventPayload = 64 * 1024;
 inline constexpr std::size_t kMaxJson = 1024 * 1024;            // metadata, params, metrics
+inline constexpr std::size_t kMaxStreamLimitsJson = 1024;       // a study's stream limits
 inline constexpr std::size_t kMaxSceneState = 4 * 1024 * 1024;  // environment scene JSON
 inline constexpr std::size_t kMaxImageBytes = 8 * 1024 * 1024;  // head image JPEG
 inline constexpr std::size_t kMaxReportText = 4 * 1024 * 1024;
@@ -172,8 +173,11 @@ struct NewStudy {
   CrowdPlatform platform = CrowdPlatform::none;
   std::string completion_redirect{};  // 0..kMaxRedirectUrl; "" = none; {code} etc. filled in
   RepeatRule repeat_rule = RepeatRule::resume;
-  std::string consent_text{};                // 0..kMaxDescription; "" = no consent step
-  std::optional<std::string> open_token{};   // study open link /s/<token>; unique; null = none
+  std::string consent_text{};               // 0..kMaxDescription; "" = no consent step
+  std::optional<std::string> open_token{};  // study open link /s/<token>; unique; null = none
+  // the participants' camera stream limits, a JSON object (the server
+  // checks its members, docs/api.md "Stream limits"); "{}" = the server's
+  std::string stream_limits_json = "{}";     // <= kMaxStreamLimitsJson
   std::optional<std::int64_t> created_by{};  // user id
   std::int64_t created_at_ms = 0;
 };
@@ -194,6 +198,7 @@ struct Study {
   RepeatRule repeat_rule = RepeatRule::resume;
   std::string consent_text{};               // 0..kMaxDescription; "" = no consent step
   std::optional<std::string> open_token{};  // study open link /s/<token>; unique; null = none
+  std::string stream_limits_json = "{}";    // JSON object; "{}" = the server's limits
   std::optional<std::int64_t> created_by{};
   std::int64_t created_at_ms = 0;
 };
