@@ -6,6 +6,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <tuple>
 
 #include "app_impl.hpp"
 #include "grasplab/storage/export.hpp"
@@ -26,6 +27,53 @@ constexpr std::int64_t kMaxSlotsPerRequest = 500;
 constexpr std::int64_t kMaxTimeMs = 32503680000000;  // year 3000
 
 // ---- studies ----------------------------------------------------------------------
+
+// The study's limits of its participants' camera stream (docs/api.md
+// "Stream limits"): {"min_fps", "max_fps"} 1..30 and {"min_quality",
+// "max_quality"} 10..95, each optional (absent = the server's), min <= max
+// when both are given; null or {} = the server's limits. A PATCH replaces
+// the whole object. Errors name the member: "stream_limits.max_fps".
+Status apply_stream_limits(const JsonBody& b, storage::Study& s) {
+  if (!b.has("stream_limits")) return ok_status();
+  const json& v = b.raw().at("stream_limits");
+  if (v.is_null()) {
+    s.stream_limits_json = "{}";
+    return ok_status();
+  }
+  if (!v.is_object())
+    return make_error("wrong_type", "stream_limits must be an object or null", "stream_limits");
+  auto prefixed = [](Error e) {
+    e.field = "stream_limits." + e.field;
+    e.message = "stream_limits: " + e.message;
+    return e;
+  };
+  auto body = JsonBody::parse(v.dump(), {"min_fps", "max_fps", "min_quality", "max_quality"});
+  if (!body) return prefixed(body.error());
+  json out = json::object();
+  for (auto [lo, hi, min, max] : {std::tuple{"min_fps", "max_fps", 1, 30},
+                                  std::tuple{"min_quality", "max_quality", 10, 95}}) {
+    auto a = body->integer(lo, min, max);
+    if (!a) return prefixed(a.error());
+    auto z = body->integer(hi, min, max);
+    if (!z) return prefixed(z.error());
+    if (*a && *z && **z < **a)
+      return make_error("out_of_range",
+                        std::string("stream_limits.") + hi + " must not be below " + lo,
+                        std::string("stream_limits.") + hi);
+    if (*a) out[lo] = **a;
+    if (*z) out[hi] = **z;
+  }
+  s.stream_limits_json = out.dump();
+  return ok_status();
+}
+
+// The study as the API shows it: study_json and its stream limits.
+json study_reply_json(const storage::Study& s) {
+  json j = study_json(s);
+  json limits = json::parse(s.stream_limits_json, nullptr, false);
+  j["stream_limits"] = limits.is_object() ? limits : json::object();
+  return j;
+}
 
 // Applies the optional study fields of a body onto `s` (create and edit).
 Status apply_study_fields(const JsonBody& b, storage::Study& s, bool require_name) {
@@ -87,11 +135,11 @@ Status apply_study_fields(const JsonBody& b, storage::Study& s, bool require_nam
   auto consent = b.string("consent_text", 0, storage::kMaxDescription);
   if (!consent) return consent.error();
   if (*consent) s.consent_text = **consent;
-  return ok_status();
+  return apply_stream_limits(b, s);
 }
 
 json study_with_conditions(storage::Store& db, const storage::Study& s) {
-  json j = study_json(s);
+  json j = study_reply_json(s);
   json conds = json::array();
   if (auto cs = db.studies().list_conditions(s.id); cs.ok())
     for (const auto& c : *cs) conds.push_back(condition_json(c));
@@ -102,16 +150,16 @@ json study_with_conditions(storage::Store& db, const storage::Study& s) {
 HttpResponse list_studies(RequestContext& ctx) {
   TRY_ASSIGN(list, ctx.db().studies().list_studies());
   json arr = json::array();
-  for (const auto& s : list) arr.push_back(study_json(s));
+  for (const auto& s : list) arr.push_back(study_reply_json(s));
   return json_reply(200, {{"studies", arr}});
 }
 
 HttpResponse create_study(RequestContext& ctx) {
-  TRY_ASSIGN(b,
-             JsonBody::parse(ctx.req.body,
-                             {"name", "description", "start_ms", "end_ms", "session_length_s",
-                              "repeatable", "anonymous_allowed", "status", "default_conditions",
-                              "platform", "completion_redirect", "repeat_rule", "consent_text"}));
+  TRY_ASSIGN(b, JsonBody::parse(
+                    ctx.req.body,
+                    {"name", "description", "start_ms", "end_ms", "session_length_s", "repeatable",
+                     "anonymous_allowed", "status", "default_conditions", "platform",
+                     "completion_redirect", "repeat_rule", "consent_text", "stream_limits"}));
   storage::Study s;
   TRY_STATUS(apply_study_fields(b, s, true));
   TRY_ASSIGN(defaults, b.boolean("default_conditions"));
@@ -128,6 +176,7 @@ HttpResponse create_study(RequestContext& ctx) {
   ns.completion_redirect = s.completion_redirect;
   ns.repeat_rule = s.repeat_rule;
   ns.consent_text = s.consent_text;
+  ns.stream_limits_json = s.stream_limits_json;
   ns.created_by = ctx.who->user.id;
   ns.created_at_ms = ctx.now_ms();
   auto& db = ctx.db();
@@ -162,10 +211,11 @@ HttpResponse get_study(RequestContext& ctx) {
 
 HttpResponse patch_study(RequestContext& ctx) {
   TRY_ASSIGN(id, ctx.id("id"));
-  TRY_ASSIGN(b, JsonBody::parse(ctx.req.body,
-                                {"name", "description", "start_ms", "end_ms", "session_length_s",
-                                 "repeatable", "anonymous_allowed", "status", "platform",
-                                 "completion_redirect", "repeat_rule", "consent_text"}));
+  TRY_ASSIGN(
+      b, JsonBody::parse(ctx.req.body,
+                         {"name", "description", "start_ms", "end_ms", "session_length_s",
+                          "repeatable", "anonymous_allowed", "status", "platform",
+                          "completion_redirect", "repeat_rule", "consent_text", "stream_limits"}));
   TRY_ASSIGN(s, ctx.db().studies().get_study(id));
   TRY_STATUS(apply_study_fields(b, s, false));
   TRY_STATUS(ctx.db().studies().update_study(s));

@@ -1002,5 +1002,84 @@ TEST(LiveLab, FrameAcksDriveTheStreamAndItsFiguresReachSpectators) {
   EXPECT_EQ((*hb)["type"], "ack");
 }
 
+// Issue 19 "within limits the researcher sets per study": a study's
+// stream_limits are checked (errors name the member), shown with the study,
+// and bound the participant's adapted stream: on a fast local link the
+// controller climbs to the study's maximum, not the server's (30 fps, q75).
+TEST(LiveLab, AStudysStreamLimitsAreCheckedAndBoundTheParticipantsStream) {
+  Lab lab(1.0);
+  lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study("score");
+  const std::string path = "/api/studies/" + std::to_string(study);
+  // bad input: the member is named, nothing changes
+  struct Bad {
+    json body;
+    int status;
+    std::string code, field;
+  };
+  for (const Bad& b : std::vector<Bad>{
+           {json{{"stream_limits", {{"max_fps", 31}}}}, 422, "out_of_range",
+            "stream_limits.max_fps"},
+           {json{{"stream_limits", {{"min_quality", 5}}}}, 422, "out_of_range",
+            "stream_limits.min_quality"},
+           {json{{"stream_limits", {{"min_fps", 20}, {"max_fps", 12}}}}, 422, "out_of_range",
+            "stream_limits.max_fps"},
+           {json{{"stream_limits", {{"max_fps", 12.5}}}}, 400, "wrong_type",
+            "stream_limits.max_fps"},
+           {json{{"stream_limits", {{"fps", 12}}}}, 400, "unknown_field", "stream_limits.fps"},
+           {json{{"stream_limits", "fast"}}, 400, "wrong_type", "stream_limits"}}) {
+    Reply r = lab.researcher->patch(path, b.body);
+    EXPECT_EQ(r.status, b.status) << b.body.dump() << " -> " << r.body;
+    EXPECT_EQ(r.j()["error"].value("code", ""), b.code) << b.body.dump() << " -> " << r.body;
+    EXPECT_EQ(r.j()["error"].value("field", ""), b.field) << b.body.dump() << " -> " << r.body;
+  }
+  Reply shown = lab.researcher->get(path);
+  ASSERT_EQ(shown.status, 200);
+  EXPECT_EQ(shown.j()["study"]["stream_limits"], json::object());  // the server's
+  Reply set = lab.researcher->patch(
+      path, json{{"stream_limits", {{"max_fps", 12}, {"min_quality", 20}, {"max_quality", 40}}}});
+  ASSERT_EQ(set.status, 200) << set.body;
+  EXPECT_EQ(set.j()["study"]["stream_limits"],
+            (json{{"max_fps", 12}, {"min_quality", 20}, {"max_quality", 40}}));
+
+  Participant p = lab.enter(study);
+  auto ws = lab.connect(p.cookie);
+  ASSERT_TRUE(ws);
+  ASSERT_TRUE(ws->wait_type("session_start").has_value());
+  ASSERT_EQ((*ws->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+            "ack");
+  // the head turns, every frame is acknowledged; the adaptation has
+  // headroom here, so within ~6 s it reaches the study's maximum
+  std::vector<json> figures;
+  std::uint64_t acked = 0;
+  int pan = 1, id = 1;
+  for (int turn = 0; turn < 500; ++turn) {
+    if (turn % 4 == 0) {
+      ws->send(json{{"type", "head"}, {"id", id++}, {"pan_steps", pan}, {"tilt_steps", 0}});
+      pan = -pan;
+    }
+    if (ws->binary_count(1) > acked) {
+      acked = ws->binary_count(1);
+      const std::vector<std::uint8_t> f = ws->latest_binary(1);
+      ASSERT_GE(f.size(), 32u);
+      const std::uint32_t seq = static_cast<std::uint32_t>(f[8]) | (f[9] << 8) | (f[10] << 16) |
+                                (static_cast<std::uint32_t>(f[11]) << 24);
+      ws->send(json{{"type", "frame_ack"}, {"id", id++}, {"camera", "head"}, {"seq", seq}});
+    }
+    figures = ws->all("stream");
+    if (!figures.empty() && figures.back().value("quality", 0) == 40) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_FALSE(figures.empty()) << "no stream event; frames " << acked;
+  for (const json& m : figures) {
+    EXPECT_LE(m["target_fps"].get<int>(), 12) << m.dump();
+    EXPECT_GE(m["quality"].get<int>(), 20) << m.dump();
+    EXPECT_LE(m["quality"].get<int>(), 40) << m.dump();
+  }
+  EXPECT_EQ(figures.back()["quality"], 40) << figures.back().dump();
+  // the JPEGs are of that quality: far smaller than q75 frames (30-45 KB)
+  EXPECT_LT(ws->latest_binary(1).size(), 28u * 1024);
+}
+
 }  // namespace
 }  // namespace grasplab::lab

@@ -107,6 +107,23 @@ std::optional<std::int64_t> query_id(const server::HttpRequest& req, const char*
   return std::nullopt;
 }
 
+// A study's stream limits (storage: a JSON object checked by the study
+// routes); members that are missing or not integers stay unset.
+live::StudyStreamLimits study_stream_limits(const storage::Study& study) {
+  live::StudyStreamLimits l;
+  const json j = json::parse(study.stream_limits_json, nullptr, false);
+  if (!j.is_object()) return l;
+  auto get = [&](const char* name, std::optional<int>& out) {
+    if (auto it = j.find(name); it != j.end() && it->is_number_integer())
+      out = static_cast<int>(std::clamp<std::int64_t>(it->get<std::int64_t>(), 0, 1000));
+  };
+  get("min_fps", l.min_fps);
+  get("max_fps", l.max_fps);
+  get("min_quality", l.min_quality);
+  get("max_quality", l.max_quality);
+  return l;
+}
+
 bool is_type(const std::string& message, std::string_view type) {
   // events are emitted with "type" first: {"type":"session_end",...}
   const std::string prefix = "{\"type\":\"" + std::string(type) + "\"";
@@ -621,6 +638,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
   storage::FeedbackLevel feedback = storage::FeedbackLevel::none;
   std::optional<std::string> scene_state;
   std::int64_t scene_version = 0;
+  live::StreamLimits stream_limits = opt.stream_limits;
   {
     std::lock_guard lock(reader_mu);
     auto list = reader->sessions().list_by_user(who->user_id);
@@ -646,6 +664,12 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
     if (!env) return env.error();
     scene_state = env->scene_state_json;
     scene_version = env->scene_version;
+    // the study's limits of the participant's stream, within the server's
+    if (opt.stream_adapt) {
+      auto study = reader->studies().get_study(session.study_id);
+      if (!study) return study.error();
+      stream_limits = live::within_study(opt.stream_limits, study_stream_limits(*study));
+    }
   }
   auto deadline = app.participant_session_deadline(session.id);
   if (!deadline) return deadline.error();
@@ -670,7 +694,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
                                             channel);
     handler->bind(
         *env.worker, live::SessionRole::kParticipant,
-        opt.stream_adapt ? std::optional<live::StreamLimits>(opt.stream_limits) : std::nullopt);
+        opt.stream_adapt ? std::optional<live::StreamLimits>(stream_limits) : std::nullopt);
     replaced = env.participant.lock();
     env.participant = handler;
     if (!env.session_id) {

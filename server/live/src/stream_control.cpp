@@ -33,6 +33,25 @@ Status validate(const StreamLimits& l) {
   return ok_status();
 }
 
+StreamLimits within_study(const StreamLimits& server, const StudyStreamLimits& study) {
+  StreamLimits l = server;
+  auto range = [](int& lo, int& hi, const std::optional<int>& slo, const std::optional<int>& shi,
+                  int min, int max) {
+    if (slo) lo = std::clamp(*slo, min, max);
+    if (shi) hi = std::clamp(*shi, min, max);
+    if (lo > hi) {
+      // the end the study set wins; the other follows it
+      if (shi && !slo)
+        lo = hi;
+      else
+        hi = lo;
+    }
+  };
+  range(l.min_fps, l.max_fps, study.min_fps, study.max_fps, 1, 30);
+  range(l.min_quality, l.max_quality, study.min_quality, study.max_quality, 10, 95);
+  return l;
+}
+
 std::string_view to_string(StreamGrade g) {
   switch (g) {
     case StreamGrade::kGood:

@@ -41,6 +41,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <optional>
 #include <string_view>
 
 #include "grasplab/core/result.hpp"
@@ -57,6 +58,17 @@ struct StreamLimits {
 };
 // invalid_argument naming the field when a limit is out of range.
 Status validate(const StreamLimits& limits);
+
+// A study's own limits (docs/api.md "Stream limits"); unset = the server's.
+struct StudyStreamLimits {
+  std::optional<int> min_fps, max_fps;          // 1..30
+  std::optional<int> min_quality, max_quality;  // 10..95
+};
+// The server's limits with the study's set ones in their place. A study
+// end that crosses the server's other end of the same range takes it along
+// (a study max_fps of 5 under a server min_fps of 10 gives 5..5); values
+// are clamped to the ranges above.
+StreamLimits within_study(const StreamLimits& server, const StudyStreamLimits& study);
 
 // Connection grade shown to the participant and the researcher.
 enum class StreamGrade { kGood, kFair, kPoor };
