@@ -97,6 +97,51 @@ TEST(BinaryFrames, CloudFrameRoundTripWithinAMillimetre) {
   EXPECT_TRUE(e->empty());
 }
 
+// A participant's slow link gets a thinned cloud frame: every object kept,
+// every k-th point (the same k for all), positions and colours unchanged,
+// within the byte cap; a frame that fits comes back as it is.
+TEST(BinaryFrames, ThinnedCloudFrameKeepsEveryObjectWithinTheCap) {
+  std::mt19937 rng(5);
+  std::vector<FrameObject> objs = objects(rng, 3, 900);
+  objs[2].points.resize(40);  // a small object keeps a few points too
+  FrameHeader h;
+  h.sequence = 9;
+  h.scene_version = 42;
+  h.sim_time = 3.5;
+  const std::vector<std::uint8_t> f = encode_cloud_frame(h, objs);
+  const std::vector<FrameObject> full = decode_cloud_frame(f).value();
+  const std::size_t cap = 8000;
+  Result<std::vector<std::uint8_t>> t = thin_cloud_frame(f, cap);
+  ASSERT_TRUE(t.ok()) << t.error().to_string();
+  EXPECT_LE(t->size(), cap);
+  EXPECT_GT(t->size(), cap / 2);  // not thinner than needed
+  const FrameHeader th = decode_frame_header(*t).value();
+  EXPECT_EQ(th.kind, FrameKind::kObjectClouds);
+  EXPECT_EQ(th.sequence, 9u);
+  EXPECT_EQ(th.scene_version, 42u);
+  EXPECT_DOUBLE_EQ(th.sim_time, 3.5);
+  const std::vector<FrameObject> thin = decode_cloud_frame(*t).value();
+  ASSERT_EQ(thin.size(), 3u);
+  const std::size_t k = (full[0].points.size() + thin[0].points.size() - 1) / thin[0].points.size();
+  ASSERT_GT(k, 1u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(thin[i].id, full[i].id);
+    EXPECT_EQ(thin[i].origin.x, full[i].origin.x);
+    ASSERT_EQ(thin[i].points.size(), (full[i].points.size() + k - 1) / k) << "object " << i;
+    for (std::size_t j = 0; j < thin[i].points.size(); ++j) {
+      const ColoredPoint& a = full[i].points[j * k];
+      const ColoredPoint& b = thin[i].points[j];
+      EXPECT_EQ(a.x, b.x);
+      EXPECT_EQ(a.y, b.y);
+      EXPECT_EQ(a.z, b.z);
+      EXPECT_EQ(a.r, b.r);
+      EXPECT_EQ(a.b, b.b);
+    }
+  }
+  EXPECT_EQ(thin_cloud_frame(f, f.size()).value(), f);  // fits: unchanged
+  EXPECT_FALSE(thin_cloud_frame(std::vector<std::uint8_t>(10, 0), cap).ok());
+}
+
 TEST(BinaryFrames, EveryTruncationIsAnError) {
   std::mt19937 rng(4);
   const std::vector<std::uint8_t> cloud = encode_cloud_frame({}, objects(rng, 2, 20));

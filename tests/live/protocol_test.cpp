@@ -73,6 +73,24 @@ TEST(Protocol, FrameAckParsesAndIsBounded) {
   EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"tail","seq":1})").error.field, "camera");
   EXPECT_EQ(bad(R"({"type":"frame_ack","id":3,"camera":"head","seq":1,"x":1})").error.code,
             "unknown_field");
+  EXPECT_FALSE(c.clouds);
+}
+
+// An object-cloud frame's ack: kind "clouds" and no camera.
+TEST(Protocol, FrameAckOfCloudsNamesNoCamera) {
+  Command c = good(R"({"type":"frame_ack","id":4,"kind":"clouds","seq":7})");
+  EXPECT_TRUE(c.clouds);
+  EXPECT_EQ(c.seq, 7u);
+  c = good(R"({"type":"frame_ack","id":4,"kind":"camera","camera":"head","seq":7})");
+  EXPECT_FALSE(c.clouds);
+  ProtocolError e = bad(R"({"type":"frame_ack","id":4,"kind":"clouds","camera":"head","seq":7})");
+  EXPECT_EQ(e.error.code, "unknown_field");
+  EXPECT_EQ(e.error.field, "camera");
+  e = bad(R"({"type":"frame_ack","id":4,"kind":"depth","seq":7})");
+  EXPECT_EQ(e.error.code, "out_of_range");
+  EXPECT_EQ(e.error.field, "kind");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":4,"kind":2,"seq":7})").error.field, "kind");
+  EXPECT_EQ(bad(R"({"type":"frame_ack","id":4,"kind":"clouds"})").error.field, "seq");
 }
 
 TEST(Protocol, MalformedJsonAndNonObjects) {
