@@ -51,6 +51,9 @@ class LinkSim {
     moving_ms_ = moving_ms;
     still_ms_ = still_ms;
   }
+  // The client reads (and acknowledges) only every `ms`: its acks come in
+  // bunches 2 ms apart, as from a page whose main thread was busy.
+  void set_ack_batches(double ms) { ack_batch_ms_ = ms; }
   void set_clouds(std::size_t cloud_bytes, double cloud_after_ms) {
     cloud_bytes_ = cloud_bytes;
     cloud_after_ms_ = cloud_after_ms;
@@ -124,7 +127,12 @@ class LinkSim {
             r.max_motion_delay_ms = std::max(r.max_motion_delay_ms, d);
         }
       }
-      while (!acks_in_flight_.empty() && acks_in_flight_.front().second <= t_) {
+      // a bunch: one ack every 2 ms for the first 40 ms of each batch
+      const bool reads =
+          ack_batch_ms_ <= 0 || (std::fmod(t_, ack_batch_ms_) < 40 && std::fmod(t_, 2) < 1);
+      for (int n = 0; reads && !acks_in_flight_.empty() && acks_in_flight_.front().second <= t_ &&
+                      (ack_batch_ms_ <= 0 || n < 1);
+           ++n) {
         if (acks_) c_.on_acked(acks_in_flight_.front().first, t_);
         acks_in_flight_.pop_front();
       }
@@ -156,7 +164,7 @@ class LinkSim {
   double t_ = 0, next_render_ = 0, budget_ = 0;
   std::uint32_t seq_ = 0, last_sent_ = 0;
   std::optional<Frame> slot_;
-  double moving_ms_ = 1, still_ms_ = 0;
+  double moving_ms_ = 1, still_ms_ = 0, ack_batch_ms_ = 0;
   std::size_t cloud_bytes_ = 0;
   double cloud_after_ms_ = 0;
   long cloud_cycle_ = -1;
@@ -305,6 +313,19 @@ TEST(StreamControl, CloudsOfEachRestFitTheWindowAndTheirShareOfASlowLink) {
   EXPECT_TRUE(r.limits_held);
   EXPECT_GT(c.stats().link_kbps, 1500.0);
   EXPECT_LT(c.stats().link_kbps, 2500.0);
+}
+
+// A page that acknowledges in bunches (every 150 ms) must not look like a
+// faster link: the bottleneck rate is measured over runs of frames.
+TEST(StreamControl, BunchedAcksDoNotInflateTheBottleneckRate) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 2 * kMbit, 100);
+  link.set_ack_batches(150);
+  const LinkRun r = link.run(30, 10);
+  EXPECT_GT(c.stats().link_kbps, 0.0);
+  EXPECT_LT(c.stats().link_kbps, 3000.0);
+  EXPECT_LT(r.mean_delay_ms, 400.0);
+  EXPECT_TRUE(r.limits_held);
 }
 
 TEST(StreamControl, CloudFramesWaitForCameraFramesAndTakeAWindowSlot) {

@@ -114,14 +114,26 @@ bool StreamController::on_acked(std::uint64_t key, double t_ms) {
   // back-to-back: this frame left while the previous acknowledged one was
   // still on its way (it reached the bottleneck before that one had left
   // it: sent at least a base delay before that ack), so the time between
-  // the two acks is what the bottleneck took for this frame's bytes
+  // the two acks is what the bottleneck took for this frame's bytes. A
+  // sample spans kRunFrames such frames in a row: a client that read late
+  // and acknowledged two frames at once would otherwise count as a link
+  // many times faster than it is.
   double base = period_min_delays_.empty()
                     ? -1.0
                     : *std::min_element(period_min_delays_.begin(), period_min_delays_.end());
   if (period_frames_ > 0 && (base < 0 || period_min_delay_ < base)) base = period_min_delay_;
-  if (base >= 0 && last_ack_ms_ >= 0 && it->sent_ms + base <= last_ack_ms_ &&
-      t_ms - last_ack_ms_ >= 1.0)
-    rate_sample(1000.0 * static_cast<double>(it->bytes) / (t_ms - last_ack_ms_));
+  const bool back_to_back = base >= 0 && last_ack_ms_ >= 0 && it->sent_ms + base <= last_ack_ms_;
+  if (!back_to_back) run_.clear();
+  if (run_.empty())
+    run_.push_back({t_ms, 0.0});  // a run starts at this ack
+  else
+    run_.push_back({t_ms, static_cast<double>(it->bytes)});
+  while (run_.size() > kRunFrames + 1) run_.pop_front();
+  if (run_.size() == kRunFrames + 1 && t_ms - run_.front().first >= 1.0) {
+    double bytes = 0;
+    for (std::size_t i = 1; i < run_.size(); ++i) bytes += run_[i].second;
+    rate_sample(1000.0 * bytes / (t_ms - run_.front().first));
+  }
   last_ack_ms_ = t_ms;
   if (it->cloud)
     period_cloud_bytes_ += static_cast<double>(it->bytes);

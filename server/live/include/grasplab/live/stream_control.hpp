@@ -11,10 +11,10 @@
 //   - the client's `frame_ack` of it (on_acked): delivery delay = ack time -
 //     send time (one-way transmission + queueing + the ack's way back);
 //     acknowledged bytes over time = the throughput the path achieved;
-//     the bottleneck rate = the median of "back-to-back" samples (a frame
-//     sent while the one acknowledged before it was still on its way: its
-//     bytes over the time between the two acks), whatever the bottleneck
-//     is (the link, or a client too busy to read);
+//     the bottleneck rate = the median of "back-to-back" samples (frames
+//     each sent while the one acknowledged before it was still on its way,
+//     kRunFrames in a row: their bytes over the time between the acks),
+//     whatever the bottleneck is (the link, or a client too busy to read);
 //   - without acks (an old client): the completed socket write (on_written)
 //     stands in for the ack; kernel buffers then hide part of the queue.
 // Flow control (ack mode): at most window() frames are unacknowledged, an
@@ -43,6 +43,7 @@
 #include <deque>
 #include <optional>
 #include <string_view>
+#include <utility>
 
 #include "grasplab/core/result.hpp"
 
@@ -95,6 +96,7 @@ class StreamController {
   static constexpr double kCloudShare = 0.25;  // of the bottleneck rate, on average
   static constexpr double kCloudLinkMs = 150;  // a cloud frame: at most this much link time
   static constexpr std::size_t kMinCloudCap = 16 * 1024;  // bytes; cloud_byte_cap() floor
+  static constexpr std::size_t kRunFrames = 4;            // back-to-back frames per sample
   static constexpr std::size_t kRateSamples = 16;         // back-to-back samples kept
   static constexpr std::size_t kMinRateSamples = 4;       // before the median counts
 
@@ -160,11 +162,12 @@ class StreamController {
   int fps_, quality_;
   bool acks_ = false;
   std::deque<InFlight> in_flight_;
-  std::deque<double> written_sent_ms_;  // no-ack mode: send times of frames being written
-  double last_ack_ms_ = -1;             // the newest acknowledgement (any frame)
-  std::deque<double> rate_samples_;     // back-to-back delivery rates, bytes/s, newest last
-  double link_rate_ = 0;                // their median, bytes/s (0 = none yet)
-  double next_cloud_ms_ = 0;            // the cloud share allows the next cloud frame from then
+  std::deque<double> written_sent_ms_;         // no-ack mode: send times of frames being written
+  double last_ack_ms_ = -1;                    // the newest acknowledgement (any frame)
+  std::deque<std::pair<double, double>> run_;  // back-to-back acks in a row: (ms, bytes)
+  std::deque<double> rate_samples_;            // back-to-back delivery rates, bytes/s, newest last
+  double link_rate_ = 0;                       // their median, bytes/s (0 = none yet)
+  double next_cloud_ms_ = 0;  // the cloud share allows the next cloud frame from then
   double period_start_ = -1;
   // this period
   int period_frames_ = 0, period_sent_ = 0, period_skipped_ = 0;
