@@ -5,8 +5,9 @@
 // 64 KiB bottleneck queue), at 1, 2, 5 and 20 Mbit/s down (half that up,
 // 100 ms round trip). For each rate it prints the frames per second the page
 // decoded while the arm moved, the bitrate the link carried, the server's
-// `stream` figures (delivered fps, kbit/s, JPEG quality, frame-rate target,
-// grade) and the command -> frame latency (keydown of a head step -> its
+// `stream` figures (delivered fps, kbit/s, its bottleneck-rate estimate,
+// JPEG quality, frame-rate target, grade), the points of the newest object
+// clouds the page got (thinned on slow links) and the command -> frame latency (keydown of a head step -> its
 // first decoded frame, from a still scene; median and max of 7).
 //
 //   deploy/build-web.sh
@@ -35,7 +36,7 @@ try {
   const { study } = await api.post('/api/studies', { name: 'Slow link bench', session_length_s: 900, anonymous_allowed: true, repeatable: false, status: 'active' });
   const links = (await api.post(`/api/studies/${study.id}/links`, { count: rates.length })).links.map((l) => l.path);
   console.log(`slow link benchmark: one participant through a throttling proxy, ${rttMs} ms round trip, up = down/2, adaptation ${adapt ? 'on' : 'off'}`);
-  console.log('down Mbit/s | page fps (arm moving) | link Mbit/s | server fps | server kbit/s | quality | target fps | grade | cmd->frame median / max ms');
+  console.log('down Mbit/s | page fps (head turning) | link Mbit/s | server fps | server kbit/s | est. link kbit/s | quality | target fps | grade | cloud points | cmd->frame median / max ms');
   for (const [i, rate] of rates.entries()) {
     const proxy = await startThrottleProxy({ targetPort: server.port, downBps: rate * MBIT, upBps: (rate / 2) * MBIT, rttMs });
     const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
@@ -51,8 +52,9 @@ try {
       const linkMbit = ((proxy.stats.downBytes - b0) * 8) / 1e6 / ((Date.now() - t0) / 1000);
       const s = (await P.gl(page, 'g.stats.stream')) || {};
       const lat = await measureLatencies(page, 7);
+      const points = await P.gl(page, 'g.stats.cloudPoints');
       console.log(
-        `${String(rate).padStart(11)} | ${motion.fps.toFixed(1).padStart(21)} | ${linkMbit.toFixed(2).padStart(11)} | ${String(s.fps ?? '-').padStart(10)} | ${String(s.kbps ?? '-').padStart(13)} | ${String(s.quality ?? '-').padStart(7)} | ${String(s.target_fps ?? '-').padStart(10)} | ${String(s.grade ?? '-').padStart(5)} | ${median(lat).toFixed(0)} / ${Math.max(...lat).toFixed(0)}`,
+        `${String(rate).padStart(10)} | ${motion.fps.toFixed(1).padStart(22)} | ${linkMbit.toFixed(2).padStart(11)} | ${String(s.fps ?? '-').padStart(10)} | ${String(s.kbps ?? '-').padStart(13)} | ${String(s.link_kbps ?? '-').padStart(16)} | ${String(s.quality ?? '-').padStart(7)} | ${String(s.target_fps ?? '-').padStart(10)} | ${String(s.grade ?? '-').padStart(5)} | ${String(points).padStart(12)} | ${median(lat).toFixed(0)} / ${Math.max(...lat).toFixed(0)}`,
       );
       const sid = await P.gl(page, 'g.state.sessionId');
       if (sid) await api.post(`/api/sessions/${sid}/end`, {});

@@ -6,7 +6,6 @@
 #   tests/web/run.sh build/server/grasplab            everything
 #   GRASPLAB_WEB_ONLY=unit tests/web/run.sh BIN       unit tests only
 #   GRASPLAB_SERVE_ARGS="--sim-speed 2" ...           extra flags for grasplab serve
-#   GRASPLAB_WEB_SLOWNET=1 tests/web/run.sh BIN        also the throttled-connection test
 # Exit code 0 = all passed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -27,12 +26,7 @@ echo "== web browser tests (artefacts in $GRASPLAB_WEB_ARTIFACTS) =="
 # a file that hangs is stopped after 7 minutes
 failed=0
 files=(tests/web/researcher.test.mjs tests/web/objects.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs
-  tests/web/platforms.test.mjs tests/web/journey.test.mjs)
-# The throttled-connection test (issue 19) does not pass yet: on a quiet
-# machine the page gets 4.9 fps unthrottled and the throttled run never sees
-# a still scene (object-cloud frames fill the link; they are not under the
-# acknowledgement window). Run it with GRASPLAB_WEB_SLOWNET=1.
-[[ -n "${GRASPLAB_WEB_SLOWNET:-}" ]] && files+=(tests/web/slownet.test.mjs)
+  tests/web/platforms.test.mjs tests/web/journey.test.mjs tests/web/slownet.test.mjs)
 for f in "${files[@]}"; do
   echo "-- $f"
   timeout --signal=TERM --kill-after=20 420 node --test "$f" || failed=1

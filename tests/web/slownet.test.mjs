@@ -3,16 +3,19 @@
 //   0. the page unthrottled first: the frame rate, socket bitrate and
 //      command -> frame latency this machine manages right now;
 //   1. does Chromium's own network emulation (DevTools protocol,
-//      Network.emulateNetworkConditions) throttle the WebSocket at all? At
-//      0.1 Mbit/s the socket may receive at most that (bytes counted from
-//      Network.webSocketFrameReceived); the test logs what it found. When
-//      it does not, the connection is throttled at the TCP level instead: a
-//      throttling proxy (tests/web/lib/throttle_proxy.mjs) between browser
-//      and server.
+//      Network.emulateNetworkConditions) throttle the WebSocket at the
+//      emulated rate? At 0.1 Mbit/s the socket should receive about that
+//      (bytes counted from Network.webSocketFrameReceived); the test logs
+//      what it found. When it does not (Chromium 156 throttles WebSockets
+//      to 40-60 % of the emulated rate), the connection is throttled at the
+//      TCP level instead: a throttling proxy
+//      (tests/web/lib/throttle_proxy.mjs) between browser and server.
 //   2. At 2 Mbit/s down, 1 Mbit/s up, 100 ms round trip the participant
-//      still gets >= 10 frames per second while the head turns and command
-//      -> frame latency (keydown of a head step -> its first decoded frame,
-//      from a still scene; median of 7) under 300 ms. On a machine so
+//      gets the object clouds of each rest (they share the acknowledgement
+//      window and a quarter of the link, thinned to it) and still gets
+//      >= 10 frames per second while the head turns and command -> frame
+//      latency (keydown of a head step -> its first decoded frame, from a
+//      still scene; median of 7) under 300 ms. On a machine so
 //      loaded that the unthrottled page got fewer than 10 fps or took more
 //      than 100 ms, the bounds follow that baseline: >= 70 % of its frame
 //      rate, at most 200 ms above its latency. The page acknowledges frames,
@@ -22,6 +25,9 @@
 //      stays usable (a gripper command is acknowledged, the head turns).
 //   3. The researcher's dashboard shows the session's delivered fps and
 //      bitrate.
+//   4. The researcher sets the study's stream limits on the study page (a
+//      bad value is refused naming the member; tests/lab checks that they
+//      bound the stream).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { startServer, launchBrowser, screenshot, until, sleep, Api } from './lib/harness.mjs';
@@ -95,14 +101,23 @@ test('Chromium network emulation on the socket, then a 2 Mbit/s, 100 ms connecti
   // socket would receive at most that; unthrottled it receives what it did above
   await cdp.send('Network.emulateNetworkConditions', { offline: false, latency: 100, downloadThroughput: 0.1 * MBIT, uploadThroughput: 0.1 * MBIT });
   const emulated = await wsBytesPerSecond(cdp, () => measureMotionFps(page1, 6));
+  // faithful: it delivers about the emulated rate (the stream, far above
+  // 0.1 Mbit/s, fills it). Chromium 156 delivers 40-60 % of it to a
+  // WebSocket (and 1.2 of an emulated 2 Mbit/s): a test at "2 Mbit/s"
+  // through it would run at ~1.2.
   const cdpThrottles = emulated <= 0.15 * MBIT && emulated < 0.5 * baseRate;
-  console.log(`# Chromium ${(await browser.version())} emulation at 0.1 Mbit/s: the socket received ${(emulated / MBIT).toFixed(2)} Mbit/s -> ${cdpThrottles ? 'it throttles WebSockets' : 'it does NOT throttle WebSockets; throttling at the TCP level (proxy) instead'}`);
+  const cdpFaithful = cdpThrottles && emulated >= 0.085 * MBIT;
+  console.log(`# Chromium ${(await browser.version())} emulation at 0.1 Mbit/s: the socket received ${(emulated / MBIT).toFixed(2)} Mbit/s -> ${cdpFaithful ? 'it throttles WebSockets at the emulated rate' : cdpThrottles ? 'it throttles WebSockets, but below the emulated rate; throttling at the TCP level (proxy) instead' : 'it does NOT throttle WebSockets; throttling at the TCP level (proxy) instead'}`);
+  // that participant is done: end the session (its environment goes quiet,
+  // the dashboard below shows only the throttled one's figures)
+  const sid1 = await P.gl(page1, 'g.state.sessionId');
   await page1.close();
+  if (sid1) await api.post(`/api/sessions/${sid1}/end`, {});
 
-  // 2. the throttled participant: CDP when it works, else the proxy
+  // 2. the throttled participant: CDP when it is faithful, else the proxy
   let proxy = null;
   let page;
-  if (cdpThrottles) {
+  if (cdpFaithful) {
     page = await openParticipant(server.base, links[1]);
     const c = await page.context().newCDPSession(page);
     await c.send('Network.enable');
@@ -119,7 +134,12 @@ test('Chromium network emulation on the socket, then a 2 Mbit/s, 100 ms connecti
     const motion = await measureMotionFps(page, 8);
     const linkMbit = proxy ? ((proxy.stats.downBytes - before) * 8) / 1e6 / ((Date.now() - t0) / 1000) : NaN;
     const stream = await P.gl(page, 'g.stats.stream');
+    const cloudsBefore = await P.gl(page, 'g.stats.cloudFrames');
     const lat = await measureLatencies(page, 7);
+    // each rest between the steps brought its object clouds (inside the
+    // same window, thinned to the link), and a still scene came every time
+    const cloudsAfter = await P.gl(page, 'g.stats.cloudFrames');
+    assert.ok(cloudsAfter > cloudsBefore, `object clouds still arrive on the slow link (${cloudsBefore} -> ${cloudsAfter})`);
     console.log(`# 2 Mbit/s, 100 ms: ${motion.fps.toFixed(1)} fps delivered (link ${linkMbit.toFixed(2)} Mbit/s); command -> frame median ${median(lat).toFixed(0)} ms, max ${Math.max(...lat).toFixed(0)} ms; server: ${JSON.stringify(stream)}`);
     await screenshot(page, 'slownet-participant');
     if (proxy) assert.ok(linkMbit <= 2.1, `the proxy throttles (${linkMbit} Mbit/s)`);
@@ -158,6 +178,7 @@ test('Chromium network emulation on the socket, then a 2 Mbit/s, 100 ms connecti
     const rctx = await browser.newContext({ viewport: { width: 1280, height: 900 } });
     const rpage = await rctx.newPage();
     await R.signIn(rpage, server.base);
+    const sid = await P.gl(page, 'g.state.sessionId');
     let n = 0;
     const figures = await until('stream figures on the dashboard', async () => {
       // the participant keeps turning the head: frames flow, figures follow
@@ -165,11 +186,29 @@ test('Chromium network emulation on the socket, then a 2 Mbit/s, 100 ms connecti
         await page.focus('#camera');
         await page.keyboard.press(n % 8 ? 'ArrowLeft' : 'ArrowRight');
       }
-      const t = await rpage.textContent('.live-card .stream-figures').catch(() => '');
+      const t = await rpage.textContent(`.live-card[data-session="${sid}"] .stream-figures`).catch(() => '');
       return /\d+(\.\d)? fps · .*(kbit|Mbit)\/s/.test(t || '') ? t : null;
     }, 30000, 250);
     console.log(`# dashboard: ${figures}`);
     await screenshot(rpage, 'slownet-dashboard');
+
+    // 4. the researcher sets the study's stream limits on its page: a bad
+    // pair is refused naming the member, good ones are stored
+    await rpage.goto(`${server.base}/researcher.html#/studies/${studyId}`);
+    await rpage.waitForSelector('#stream-form');
+    // (the inputs' own ranges stop 31 fps in the browser; a maximum below
+    // the minimum only the server sees)
+    await rpage.fill('#stream-form input[name="min_fps"]', '20');
+    await rpage.fill('#stream-form input[name="max_fps"]', '12');
+    await rpage.click('#stream-form button[type="submit"]');
+    await until('the refusal', async () => /stream_limits\.max_fps/.test((await rpage.textContent('#flash')) || ''), 10000);
+    await rpage.fill('#stream-form input[name="min_fps"]', '');
+    await rpage.fill('#stream-form input[name="max_fps"]', '15');
+    await rpage.fill('#stream-form input[name="max_quality"]', '50');
+    await rpage.click('#stream-form button[type="submit"]');
+    await until('the saved limits', async () => JSON.stringify((await api.get(`/api/studies/${studyId}`)).study.stream_limits) === '{"max_fps":15,"max_quality":50}', 10000);
+    await until('the form shows them', async () => (await rpage.inputValue('#stream-form input[name="max_fps"]').catch(() => '')) === '15', 10000);
+    await screenshot(rpage, 'slownet-stream-limits');
     await rctx.close();
   } finally {
     await page.close();

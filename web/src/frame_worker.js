@@ -1,8 +1,9 @@
 // Decodes binary frames off the main thread: camera JPEGs become
 // ImageBitmaps, cloud frames become typed arrays; both are transferred (no
-// copy) back to the page. One frame at a time; the page runs one worker per
-// stream (camera, clouds) and keeps only the newest pending frame of each
-// (latest-wins, like the server).
+// copy) back to the page. The page runs one worker per stream (camera,
+// clouds), posts at most a few frames at once (decodes overlap; each reply
+// carries the page's post number) and keeps only the newest pending frame
+// of each stream (latest-wins, like the server).
 import { decodeFrameHeader, decodeCameraFrame, decodeCloudFrame, KIND_CAMERA } from './lib/frames.js';
 
 self.onmessage = async (ev) => {

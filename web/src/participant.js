@@ -34,8 +34,8 @@ function show(el, visible) {
 // ---- camera frames: worker decode, latest-wins per stream ------------------------
 // Camera frames and object-cloud frames have a decoder (worker) each, so a
 // cloud being decoded never holds up the camera view (latency first). Each
-// stream has one frame in its worker at a time and keeps its own newest
-// waiting frame while that decodes: a cloud frame never displaces a camera
+// stream has at most `depth` frames in its worker and keeps its own newest
+// waiting frame while those decode: a cloud frame never displaces a camera
 // frame or the other way round (the server renders a camera only when the
 // scene changed, and a dropped camera frame would leave the view black
 // until something moved).
@@ -44,7 +44,11 @@ const bitmapCtx = cameraCanvas.getContext('bitmaprenderer');
 const decoders = {};
 let frameSeq = 0;
 for (const kind of ['camera', 'clouds']) {
-  const d = { worker: new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' }), busy: false, waiting: null, postedAt: 0 };
+  // camera: up to three frames in the worker at once, so the frame rate is
+  // not bounded by one decode's round trip through both event loops (on a
+  // busy machine the page's task queue alone held a decoded frame
+  // 100-300 ms: 4.6 fps decoded of 8.7 received with one); clouds: one
+  const d = { worker: new Worker(new URL('./frame_worker.js', import.meta.url), { type: 'module' }), depth: kind === 'camera' ? 3 : 1, inFlight: 0, waiting: null, postedAt: new Map(), shownSeq: 0 };
   d.worker.onmessage = (ev) => onDecoded(d, ev.data);
   decoders[kind] = d;
 }
@@ -95,22 +99,25 @@ function frameStream(buffer) {
 
 function submitFrame(buffer) {
   const d = decoders[frameStream(buffer)];
-  if (d.busy) {
+  if (d.inFlight >= d.depth) {
     d.waiting = buffer; // latest wins within its own stream
     return;
   }
-  d.busy = true;
-  d.postedAt = performance.now();
-  d.worker.postMessage({ seq: ++frameSeq, buffer }, [buffer]);
+  d.inFlight++;
+  d.postedAt.set(++frameSeq, performance.now());
+  d.worker.postMessage({ seq: frameSeq, buffer }, [buffer]);
 }
 
 function onDecoded(d, m) {
-  d.busy = false;
-  // decode time of this stream's frames (ms, smoothed), for the tests
-  const ms = performance.now() - d.postedAt;
+  d.inFlight--;
+  // post -> decoded time of this stream's frames (ms, smoothed), for the tests
+  const ms = performance.now() - (d.postedAt.get(m.seq) ?? performance.now());
+  d.postedAt.delete(m.seq);
   if (m.kind === 'camera') {
     stats.decodeMs = stats.decodeMs ? 0.8 * stats.decodeMs + 0.2 * ms : ms;
-    if (m.header.camera === camera) {
+    // frames decode side by side: never show an older one after a newer
+    if (m.header.camera === camera && m.seq > d.shownSeq) {
+      d.shownSeq = m.seq;
       if (cameraCanvas.width !== m.bitmap.width) cameraCanvas.width = m.bitmap.width;
       if (cameraCanvas.height !== m.bitmap.height) cameraCanvas.height = m.bitmap.height;
       bitmapCtx.transferFromImageBitmap(m.bitmap);

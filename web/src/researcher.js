@@ -373,6 +373,7 @@ async function studyPage(id) {
   });
 
   const crowd = crowdSection(study, reload);
+  const streamLimits = streamSection(study, reload);
   const pidOf = (s) => (s.platform_pid ? `${s.platform_pid}${s.platform_session_id ? ` / ${s.platform_session_id}` : ''}` : '');
 
   // measures (paper Fig. 9)
@@ -393,6 +394,7 @@ async function studyPage(id) {
     h('section', {}, h('h3', {}, 'Conditions'), table(['id', 'name', 'feedback', 'participants'], conditions.map((c) => h('tr', {}, h('td', {}, c.id), h('td', {}, c.name), h('td', {}, c.feedback), h('td', {}, counts[c.id] ?? 0))), { id: 'conditions' }), cform),
     h('section', {}, h('h3', {}, 'Slots'), h('div', { class: 'scroll-x' }, calendar(slots.slots)), sform),
     crowd,
+    streamLimits,
     h('section', {}, h('h3', {}, 'Participant links'), lform, newLinks,
       table(['link', 'created', 'expires', 'used', 'participant', 'completion code'], links.links.map((l) => h('tr', {}, h('td', {}, l.link_id), h('td', {}, fmtTime(l.created_at_ms)), h('td', {}, fmtTime(l.expires_at_ms)), h('td', {}, fmtTime(l.used_at_ms)), h('td', {}, l.user_id ?? ''), h('td', {}, l.completion_code ?? ''))))),
     h('section', {}, h('h3', {}, 'Participants and sessions'),
@@ -452,6 +454,31 @@ function crowdSection(study, reload) {
   return h('section', { id: 'crowd' }, h('h3', {}, 'Crowd platform and screening'), form,
     h('p', {}, 'Open link (one participant per platform id): ', openUrl ? h('code', { id: 'open-link', class: 'link-url' }, openUrl) : h('span', { class: 'muted' }, 'none')),
     h('p', {}, openButton, ' ', closeButton));
+}
+
+// The limits of the participants' camera stream (docs/api.md "Stream
+// limits"): empty = the server's. The server adapts each participant's
+// frame rate and JPEG quality to their connection within them.
+function streamSection(study, reload) {
+  const limits = study.stream_limits || {};
+  const inputs = {};
+  const spec = [['min_fps', 'Lowest frame rate (fps)', 1, 30], ['max_fps', 'Highest frame rate (fps)', 1, 30], ['min_quality', 'Lowest JPEG quality', 10, 95], ['max_quality', 'Highest JPEG quality', 10, 95]];
+  for (const [name, , min, max] of spec) inputs[name] = h('input', { name, type: 'number', min, max, step: 1, value: limits[name] ?? '', placeholder: 'server default' });
+  const form = h('form', { id: 'stream-form', class: 'stack' }, ...spec.map(([name, label, min, max]) => field(`${label}, ${min}..${max}`, inputs[name])), h('button', { type: 'submit' }, 'Save stream limits'));
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    const body = {};
+    for (const [name] of spec) if (inputs[name].value !== '') body[name] = Number(inputs[name].value);
+    try {
+      await patch(`/api/studies/${study.id}`, { stream_limits: body });
+      flash('Stream limits saved.');
+      reload();
+    } catch (e) {
+      flash(errorText(e), 'error');
+    }
+  });
+  return h('section', { id: 'stream-limits' }, h('h3', {}, 'Participants\' camera stream'),
+    h('p', { class: 'muted' }, 'Each participant\'s frame rate and image quality follow their connection (latency first, then frame rate, then quality) within these limits; empty fields keep the server\'s.'), form);
 }
 
 // ---- environments -------------------------------------------------------------------------------
