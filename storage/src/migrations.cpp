@@ -335,6 +335,12 @@ ALTER TABLE object_sets ADD COLUMN varied_poses INTEGER NOT NULL DEFAULT 0
   CHECK (varied_poses IN (0, 1));
 )SQL";
 
+// v9: the participants' camera stream limits a study sets (a JSON object;
+// '{}' = the server's).
+constexpr const char* kV9 = R"SQL(
+ALTER TABLE studies ADD COLUMN stream_limits_json TEXT NOT NULL DEFAULT '{}';
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -350,8 +356,9 @@ constexpr Migration kMigrations[] = {
     {6, "crowd platforms, open links, participant records with consent", kV6},
     {7, "object library and object sets", kV7},
     {8, "object sets with varied resting poses", kV8},
+    {9, "study stream limits", kV9},
 };
-static_assert(std::size(kMigrations) == 8, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 9, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;

@@ -345,6 +345,12 @@ ALTER TABLE object_sets ADD COLUMN varied_poses INTEGER NOT NULL DEFAULT 0
   CHECK (varied_poses IN (0, 1));
 )SQL";
 
+// v9: the participants' camera stream limits a study sets (a JSON object;
+// '{}' = the server's).
+constexpr const char* kV9 = R"SQL(
+ALTER TABLE studies ADD COLUMN stream_limits_json TEXT NOT NULL DEFAULT '{}';
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -361,6 +367,7 @@ constexpr Migration kMigrations[] = {
     {6, "crowd platforms, open links, participant records with consent", kV6},
     {7, "object library and object sets", kV7},
     {8, "object sets with varied resting poses", kV8},
+    {9, "study stream limits", kV9},
 };
 
 std::int64_t now_ms() {

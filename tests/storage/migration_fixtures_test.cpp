@@ -8,6 +8,8 @@
 // accept new rows in every table, and have exactly the schema of a database
 // created fresh at the latest version.
 #include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
 #include <libpq-fe.h>
 #include <sqlite3.h>
 
@@ -598,6 +600,15 @@ void check_v7_rows(Store& s) {
   EXPECT_FALSE(set->varied_poses);
 }
 
+void check_v9_rows(Store& s) {
+  SCOPED_TRACE("rows of version 9");
+  GL_GET(st, s.studies().get_study(2));
+  EXPECT_EQ(nlohmann::json::parse(st->stream_limits_json),
+            nlohmann::json({{"max_fps", 15}, {"min_quality", 20}}));
+  GL_GET(first, s.studies().get_study(1));
+  EXPECT_EQ(first->stream_limits_json, "{}");  // the server's limits
+}
+
 void check_v8_rows(Store& s) {
   SCOPED_TRACE("rows of version 8");
   GL_GET(set, s.objects().find_set("lying about"));
@@ -786,6 +797,7 @@ TEST_P(MigrationFixtureTest, UpgradeKeepsEveryRowAndEndsAtTheFreshSchema) {
     if (v >= 6) check_v6_rows(*s);
     if (v >= 7) check_v7_rows(*s);
     if (v >= 8) check_v8_rows(*s);
+    if (v >= 9) check_v9_rows(*s);
     write_new_rows(*s, db, v);
     EXPECT_EQ(s->integrity_check().value(), "ok");
   }

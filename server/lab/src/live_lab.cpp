@@ -107,6 +107,23 @@ std::optional<std::int64_t> query_id(const server::HttpRequest& req, const char*
   return std::nullopt;
 }
 
+// A study's stream limits (storage: a JSON object checked by the study
+// routes); members that are missing or not integers stay unset.
+live::StudyStreamLimits study_stream_limits(const storage::Study& study) {
+  live::StudyStreamLimits l;
+  const json j = json::parse(study.stream_limits_json, nullptr, false);
+  if (!j.is_object()) return l;
+  auto get = [&](const char* name, std::optional<int>& out) {
+    if (auto it = j.find(name); it != j.end() && it->is_number_integer())
+      out = static_cast<int>(std::clamp<std::int64_t>(it->get<std::int64_t>(), 0, 1000));
+  };
+  get("min_fps", l.min_fps);
+  get("max_fps", l.max_fps);
+  get("min_quality", l.min_quality);
+  get("max_quality", l.max_quality);
+  return l;
+}
+
 bool is_type(const std::string& message, std::string_view type) {
   // events are emitted with "type" first: {"type":"session_end",...}
   const std::string prefix = "{\"type\":\"" + std::string(type) + "\"";
@@ -368,7 +385,9 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
       if (stream_) {
         const double now = now_ms();
         for (const live::Session::FrameAck& a : session_->take_frame_acks())
-          stream_->on_acked(frame_key(a.camera, a.seq), now);
+          stream_->on_acked(
+              a.clouds ? live::StreamController::cloud_key(a.seq) : frame_key(a.camera, a.seq),
+              now);
         stream_event = update_stream_locked(now);
       }
     }
@@ -392,12 +411,44 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     std::lock_guard lock(mu_);
     writing_camera_ = false;
     if (!session_) return nullptr;
-    // clouds first (they change rarely and matter), then the newest camera frame
-    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
-    if (clouds.bytes) {
-      sent_clouds_ = clouds.sequence;
-      return clouds.bytes;
+    if (!stream_) {
+      // spectators (and participants without adaptation): clouds first
+      // (they change rarely and matter), then the newest camera frame
+      if (auto clouds = next_clouds_locked()) return clouds;
+      return next_camera_locked(0);
     }
+    // the participant: camera frames first (they answer commands), within
+    // the controller's window; the newest object clouds when no camera
+    // frame is on its way, inside the same window and the clouds' share of
+    // the link, thinned to what the link carries in kCloudLinkMs. Each
+    // waits in its own slot of the worker (latest-wins per stream), so
+    // neither displaces the other; an ack wakes the writer again.
+    const double now = now_ms();
+    if (auto frame = next_camera_locked(now)) return frame;
+    if (!stream_->may_send_cloud(now)) return nullptr;
+    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
+    if (!clouds.bytes) return nullptr;
+    sent_clouds_ = clouds.sequence;
+    std::shared_ptr<const std::vector<std::uint8_t>> bytes = clouds.bytes;
+    if (const std::size_t cap = stream_->cloud_byte_cap(); cap > 0 && bytes->size() > cap) {
+      Result<std::vector<std::uint8_t>> thin = live::thin_cloud_frame(*bytes, cap);
+      if (thin) bytes = std::make_shared<const std::vector<std::uint8_t>>(std::move(*thin));
+    }
+    stream_->on_cloud_sent(live::StreamController::cloud_key(clouds.sequence), bytes->size(), now);
+    return bytes;
+  }
+
+  // mu_ held: the newest object clouds not sent yet (no adaptation), or null.
+  std::shared_ptr<const std::vector<std::uint8_t>> next_clouds_locked() {
+    live::PublishedFrame clouds = session_->next_clouds(sent_clouds_);
+    if (!clouds.bytes) return nullptr;
+    sent_clouds_ = clouds.sequence;
+    return clouds.bytes;
+  }
+
+  // mu_ held: the newest frame of the selected camera not sent yet, within
+  // the controller's window when there is one (now = its time), or null.
+  std::shared_ptr<const std::vector<std::uint8_t>> next_camera_locked(double now) {
     // frame sequences count per camera: remember the last one sent of each,
     // so a newly selected camera's first frame is never taken for one
     // already sent of another camera with the same number
@@ -406,10 +457,8 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
     live::PublishedFrame frame = session_->next_camera_frame(sent_frames_.at(cam));
     if (!frame.bytes) return nullptr;
     if (stream_) {
-      // the participant: at most the controller's window of frames
-      // unacknowledged; the newest waits in the worker's slot (an ack wakes
-      // the writer again)
-      const double now = now_ms();
+      // at most the controller's window of frames unacknowledged; the
+      // newest waits in the worker's slot
       if (!stream_->may_send(now)) return nullptr;
       const std::uint32_t last = sent_frames_.at(cam);
       const std::uint32_t gap = last > 0 && frame.sequence > last ? frame.sequence - last - 1 : 0;
@@ -436,7 +485,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
   void on_close() override { lab_->detach(this, environment_id_); }
 
   static std::uint64_t frame_key(sim::CameraId camera, std::uint32_t seq) {
-    return (static_cast<std::uint64_t>(camera) << 32) | seq;
+    return live::StreamController::camera_key(static_cast<int>(camera), seq);
   }
   static double now_ms() {
     return std::chrono::duration<double, std::milli>(
@@ -461,6 +510,7 @@ class LiveHandler : public server::WsHandler, public std::enable_shared_from_thi
                                 {"quality", st.quality},
                                 {"target_fps", st.target_fps},
                                 {"delay_ms", std::round(st.delay_ms)},
+                                {"link_kbps", std::round(st.link_kbps)},
                                 {"grade", std::string(live::to_string(st.grade))},
                                 {"acks", st.acks}});
   }
@@ -589,6 +639,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
   storage::FeedbackLevel feedback = storage::FeedbackLevel::none;
   std::optional<std::string> scene_state;
   std::int64_t scene_version = 0;
+  live::StreamLimits stream_limits = opt.stream_limits;
   {
     std::lock_guard lock(reader_mu);
     auto list = reader->sessions().list_by_user(who->user_id);
@@ -614,6 +665,12 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
     if (!env) return env.error();
     scene_state = env->scene_state_json;
     scene_version = env->scene_version;
+    // the study's limits of the participant's stream, within the server's
+    if (opt.stream_adapt) {
+      auto study = reader->studies().get_study(session.study_id);
+      if (!study) return study.error();
+      stream_limits = live::within_study(opt.stream_limits, study_stream_limits(*study));
+    }
   }
   auto deadline = app.participant_session_deadline(session.id);
   if (!deadline) return deadline.error();
@@ -638,7 +695,7 @@ Result<std::shared_ptr<server::WsHandler>> LiveLab::Impl::open(
                                             channel);
     handler->bind(
         *env.worker, live::SessionRole::kParticipant,
-        opt.stream_adapt ? std::optional<live::StreamLimits>(opt.stream_limits) : std::nullopt);
+        opt.stream_adapt ? std::optional<live::StreamLimits>(stream_limits) : std::nullopt);
     replaced = env.participant.lock();
     env.participant = handler;
     if (!env.session_id) {
