@@ -47,7 +47,7 @@ void serve_usage(std::FILE* out) {
                "  --sim-speed X          simulated seconds per wall second (0.1 .. 50; default 1)\n"
                "  --stream-fps MIN:MAX   participants' camera frame rate range of the stream\n"
                "                         adaptation (1..30; default 10:30)\n"
-               "  --stream-quality MIN:MAX  its JPEG quality range (10..95; default 30:75)\n"
+               "  --stream-quality MIN:MAX  its JPEG quality range (10..95; default 20:75)\n"
                "  --no-stream-adapt      send camera frames as the page asks, unadapted\n"
                "  --no-live              no environments and no /ws (HTTP API only)\n"
                "  -h, --help             this text\n");

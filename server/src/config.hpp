@@ -20,7 +20,7 @@ struct ServeConfig {
   // "Stream adaptation"): limits the adaptation stays within.
   bool stream_adapt = true;
   int stream_min_fps = 10, stream_max_fps = 30;          // 1..30
-  int stream_min_quality = 30, stream_max_quality = 75;  // 10..95
+  int stream_min_quality = 20, stream_max_quality = 75;  // 10..95
 };
 
 // "127.0.0.1:8080", "[::1]:8080", ":8080" (= 127.0.0.1), port 0..65535.

@@ -1050,7 +1050,7 @@ TEST(LiveLab, FrameAcksDriveTheStreamAndItsFiguresReachSpectators) {
   }
   ASSERT_TRUE(figures.has_value()) << "no stream event measured from acks; frames " << acked;
   EXPECT_EQ((*figures)["session_id"], p.session_id);
-  EXPECT_GE((*figures)["quality"].get<int>(), 30);
+  EXPECT_GE((*figures)["quality"].get<int>(), 20);  // the server's default range 20..75
   EXPECT_LE((*figures)["quality"].get<int>(), 75);
   EXPECT_GE((*figures)["target_fps"].get<int>(), 10);
   EXPECT_LE((*figures)["target_fps"].get<int>(), 30);

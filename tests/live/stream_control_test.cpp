@@ -351,14 +351,14 @@ TEST(StreamControl, CloudFramesWaitForCameraFramesAndTakeAWindowSlot) {
 }
 
 TEST(StreamControl, AStudysLimitsReplaceTheServersAndCrossedEndsFollow) {
-  const StreamLimits server;  // 10..30 fps, q 30..75
+  const StreamLimits server;  // 10..30 fps, q 20..75
   StudyStreamLimits study;
   study.max_fps = 15;
   study.max_quality = 50;
   StreamLimits l = within_study(server, study);
   EXPECT_EQ(l.min_fps, 10);
   EXPECT_EQ(l.max_fps, 15);
-  EXPECT_EQ(l.min_quality, 30);
+  EXPECT_EQ(l.min_quality, 20);
   EXPECT_EQ(l.max_quality, 50);
   EXPECT_TRUE(validate(l));
   study = {};
@@ -402,7 +402,7 @@ TEST(StreamControl, ValidateNamesTheField) {
   l.min_quality = 5;
   EXPECT_EQ(validate(l).error().field, "min_quality");
   l = {};
-  l.max_quality = 20;
+  l.max_quality = 15;  // below the default min_quality (20)
   EXPECT_EQ(validate(l).error().field, "max_quality");
   l = {};
   l.queue_target_ms = 0;

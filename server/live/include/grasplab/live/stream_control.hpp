@@ -54,7 +54,7 @@ namespace grasplab::live {
 // controller's targets.
 struct StreamLimits {
   int min_fps = 10, max_fps = 30;          // 1..30, min <= max
-  int min_quality = 30, max_quality = 75;  // JPEG quality 10..95, min <= max
+  int min_quality = 20, max_quality = 75;  // JPEG quality 10..95, min <= max
   double queue_target_ms = 80;             // queueing delay tolerated, 10..1000 ms
 };
 // invalid_argument naming the field when a limit is out of range.
