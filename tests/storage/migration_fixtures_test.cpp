@@ -9,9 +9,9 @@
 // created fresh at the latest version.
 #include <gtest/gtest.h>
 
-#include <nlohmann/json.hpp>
 #include <libpq-fe.h>
 #include <sqlite3.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <fstream>
