@@ -83,7 +83,14 @@ class WsConnection : public WsUpgrade<NextLayer>,
     ws_->set_option(t);
     ws_->set_option(websocket::stream_base::decorator(
         [](websocket::response_type& res) { res.set(http::field::server, "grasplab"); }));
-    ws_->read_message_max(shared_->opt.ws_max_message_bytes);
+    // The message limit is ours (on_read), not Beast's: when Beast fails a
+    // read with message_too_big it sends the 1009 close and tears the socket
+    // down after one 2 KB read (Boost 1.74's teardown stops at the first
+    // read), so the rest of the client's message still in the socket makes
+    // the kernel answer with an RST that can overtake the close frame — the
+    // client then sees no close code. Closing ourselves runs the normal
+    // closing handshake, which reads and discards up to the peer's close.
+    ws_->read_message_max(0);
     ws_->async_accept(
         req, beast::bind_front_handler(&WsConnection::on_accept, this->shared_from_this()));
   }
@@ -99,20 +106,36 @@ class WsConnection : public WsUpgrade<NextLayer>,
     do_write();
   }
 
+  // Reads a message in pieces of at most kReadChunk bytes, so no more than
+  // the message limit plus one piece is ever buffered.
+  static constexpr std::size_t kReadChunk = 16 * 1024;
   void do_read() {
-    ws_->async_read(read_buffer_,
-                    beast::bind_front_handler(&WsConnection::on_read, this->shared_from_this()));
+    reading_ = true;
+    ws_->async_read_some(
+        read_buffer_, kReadChunk,
+        beast::bind_front_handler(&WsConnection::on_read, this->shared_from_this()));
   }
 
-  void on_read(beast::error_code ec, std::size_t bytes) {
+  void on_read(beast::error_code ec, std::size_t) {
+    reading_ = false;
     if (ec) {
-      if (ec == websocket::error::message_too_big) {
-        shared_->count_error("ws_message_too_big");
-      } else if (ec != websocket::error::closed) {
-        fail(*shared_, ec, "ws_read");
-      }
+      if (ec != websocket::error::closed) fail(*shared_, ec, "ws_read");
       return finish();
     }
+    if (read_buffer_.size() > shared_->opt.ws_max_message_bytes) {
+      // over the limit: 1009 and a normal close; nothing more is read here
+      shared_->count_error("ws_message_too_big");
+      read_buffer_.clear();
+      read_buffer_.shrink_to_fit();
+      if (close_code_ == 0) {
+        close_code_ = 1009;
+        close_reason_ =
+            "message over " + std::to_string(shared_->opt.ws_max_message_bytes) + " bytes";
+      }
+      return do_write();  // queued text, then the close frame
+    }
+    if (!ws_->is_message_done()) return do_read();
+    const std::size_t bytes = read_buffer_.size();
     try {
       if (ws_->got_text()) {
         const auto data = read_buffer_.cdata();
@@ -205,6 +228,16 @@ class WsConnection : public WsUpgrade<NextLayer>,
     }
     current_binary_.reset();
     current_text_.clear();
+    if (ec == websocket::error::closed || ec == net::error::operation_aborted) {
+      // The read side is closing the stream (a close frame came in, or a
+      // message over the limit: Beast sends the 1009 close itself and then
+      // drains and tears the socket down). Closing the socket here would cut
+      // that short: the peer could get an RST before the close frame, see no
+      // close code, and lose what it had not read. The pending read finishes
+      // the connection (or, when reading stopped, this does).
+      if (!reading_) finish();
+      return;
+    }
     if (ec) {
       fail(*shared_, ec, "ws_write");
       return hard_close();
@@ -216,7 +249,9 @@ class WsConnection : public WsUpgrade<NextLayer>,
     writing_ = false;
     timer_.cancel();
     if (ec) fail(*shared_, ec, "ws_close");
-    // the pending read completes with `closed` and finishes the connection
+    // a pending read completes with `closed` and finishes the connection;
+    // without one (a message over the limit stopped reading) finish here
+    if (!reading_) finish();
   }
 
   void hard_close() {
@@ -261,7 +296,8 @@ class WsConnection : public WsUpgrade<NextLayer>,
   std::atomic<bool> wake_pending_{false};
   int close_code_ = 0;
   std::string close_reason_;
-  bool accepted_ = false, writing_ = false, close_sent_ = false, finished_ = false;
+  bool accepted_ = false, writing_ = false, reading_ = false, close_sent_ = false,
+       finished_ = false;
   bool counted_ = false, closed_notified_ = false;
 };
 

@@ -672,6 +672,39 @@ TEST(LiveLab, BadInputIsAnsweredAndEveryoneGoesOn) {
   EXPECT_TRUE(back->wait_type("session_start").has_value());
 }
 
+// The 1009 close of a message over the limit must reach a client that is
+// being sent frames at the time: the close frame is written while a frame
+// write may be in flight, and the socket must not be cut before it (seen:
+// close code 0 — an RST overtook the close frame). Five rounds, each on a
+// fresh connection of the same participant with the head camera at 30 fps.
+TEST(LiveLab, AnOversizeMessageIsClosedWith1009WhileFramesStream) {
+  Lab lab;
+  lab.add_environment("bench 1");
+  const std::int64_t study = lab.add_study("score");
+  Participant a = lab.enter(study);
+  for (int round = 0; round < 5; ++round) {
+    auto ws = lab.connect(a.cookie);
+    ASSERT_TRUE(ws);
+    ASSERT_TRUE(ws->wait_type("session_start").has_value()) << "round " << round;
+    ASSERT_EQ((*ws->request({{"type", "select_camera"}, {"camera", "head"}, {"fps", 30}}))["type"],
+              "ack");
+    // frames render on change: keep the head moving so frames are in flight
+    for (int i = 0; i < 4; ++i) {
+      const std::uint64_t nb = ws->binary_count(1);
+      ws->send_text(
+          json(
+              {{"type", "head"}, {"id", 100 + i}, {"pan_steps", i % 2 ? -1 : 1}, {"tilt_steps", 0}})
+              .dump());
+      ASSERT_TRUE(ws->wait_binary(1, nb + 1)) << "round " << round << ": no frame";
+    }
+    ws->send_text(
+        json({{"type", "head"}, {"id", 200}, {"pan_steps", 1}, {"tilt_steps", 0}}).dump());
+    ws->send_text(std::string(100'000, ' '));
+    EXPECT_TRUE(ws->wait_closed()) << "round " << round;
+    EXPECT_EQ(ws->close_code(), 1009) << "round " << round;
+  }
+}
+
 // Resident set size of this process in kB (the server runs in-process).
 // A researcher's own object in a library set: the environment resolves the
 // set (built-in and library members), a participant session runs on it and

@@ -304,6 +304,7 @@ test('an object that slips before it is named is said so; the task line names th
   await screenshot(page, 'crowd-slipped-task');
   await sleep(2000); // let it come to rest
 
+  console.log(`# targets re-sent so far: ${await P.gl(page, 'g.stats.targetRetries')}`);
   assert.ok(await pickSomething(page), 'a second pickup succeeded');
   await P.answerLabel(page, 'green block');
   await until('the placement target', () => P.gl(page, 'g.state.placementTarget != null'), 15000);

@@ -22,7 +22,7 @@ let skewMs = 0;
 let endedShown = false;
 
 // counters the browser tests read (window.grasplab)
-const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, cloudPoints: 0, decodeErrors: 0, decodeMs: 0, lastFrameAt: 0, messages: [], overlay: null };
+const stats = { cameraFrames: 0, cameraSeq: 0, cloudFrames: 0, cloudPoints: 0, decodeErrors: 0, decodeMs: 0, lastFrameAt: 0, messages: [], overlay: null, targetRetries: 0 };
 
 function setText(el, text) {
   if (el.textContent !== text) el.textContent = text;
@@ -215,6 +215,7 @@ function onMessage(msg) {
   if (stats.messages.length > 500) stats.messages.splice(0, 250);
   if (msg.type === 'ack' && msg.op === 'heartbeat' && msg.server_time_ms) skewMs = msg.server_time_ms - Date.now();
   if (msg.type === 'error' && msg.op === 'label') setText($('label-error'), msg.message || 'Please try another name.');
+  if (msg.type === 'ack' || msg.type === 'error') onTargetReply(msg);
   if (msg.type === 'stream') showConnection(msg);
   state = applyMessage(state, msg);
   if (msg.type === 'session_start') socket.send('select_camera', { camera, fps: 30, quality: 75 });
@@ -286,8 +287,36 @@ const PRESETS = {
 };
 
 // ---- controls -----------------------------------------------------------------------
+// The latest target the participant gave each arm, and the id of the command
+// that carried it. A target the server could not take (`busy`: its command
+// queue was full; `rate_limited`) or that could not be sent (the socket was
+// reconnecting) is sent again, so the gripper never stops short of a marker
+// the participant let go of. Only the latest target is retried.
+const wantedTarget = { left: null, right: null };
+const targetIds = new Map(); // command id -> arm, for the retry decision
+const retryTimers = { left: 0, right: 0 };
 function sendTarget(arm, pose) {
-  socket?.send('set_gripper_target', { arm, position: pose.position, orientation: pose.orientation, frame: 'base_link' });
+  wantedTarget[arm] = { id: null, pose };
+  const id = socket?.send('set_gripper_target', { arm, position: pose.position, orientation: pose.orientation, frame: 'base_link' });
+  if (id == null) return retryTarget(arm, 500);
+  wantedTarget[arm].id = id;
+  targetIds.set(id, arm);
+  if (targetIds.size > 256) targetIds.delete(targetIds.keys().next().value);
+}
+function retryTarget(arm, delayMs) {
+  clearTimeout(retryTimers[arm]);
+  retryTimers[arm] = setTimeout(() => {
+    if (wantedTarget[arm] && state.sessionId != null) sendTarget(arm, wantedTarget[arm].pose);
+  }, delayMs);
+}
+function onTargetReply(msg) {
+  if (msg.op !== 'set_gripper_target' || !targetIds.has(msg.id)) return;
+  const arm = targetIds.get(msg.id);
+  targetIds.delete(msg.id);
+  if (msg.type === 'error' && (msg.code === 'busy' || msg.code === 'rate_limited') && wantedTarget[arm]?.id === msg.id) {
+    stats.targetRetries += 1;
+    retryTarget(arm, msg.code === 'busy' ? 150 : 400);
+  }
 }
 let lastTargetAt = { left: 0, right: 0 };
 function onTarget(arm, pose, final) {

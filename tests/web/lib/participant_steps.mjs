@@ -149,10 +149,18 @@ export async function pickUp(page, o) {
   if (yaw < -Math.PI / 2) yaw += Math.PI;
   await keyYaw(page, arm, yaw);
   const gripZ = Math.max(TABLE_TOP_Z + 0.5 * (o.top - TABLE_TOP_Z), o.top - 0.02);
-  await keyMoveTo(page, arm, { x: o.cx, y: o.cy, z: gripZ + 0.12 });
-  await waitArmAtMarker(page, arm, 0.03);
-  await keyMoveTo(page, arm, { x: o.cx, y: o.cy, z: gripZ });
-  await waitArmAtMarker(page, arm, 0.02);
+  // An arm that cannot get there (another object in the way) is a failed
+  // attempt on this object, not a failed test: the caller tries the next.
+  try {
+    await keyMoveTo(page, arm, { x: o.cx, y: o.cy, z: gripZ + 0.12 });
+    await waitArmAtMarker(page, arm, 0.03);
+    await keyMoveTo(page, arm, { x: o.cx, y: o.cy, z: gripZ });
+    await waitArmAtMarker(page, arm, 0.02);
+  } catch (e) {
+    const why = await gl(page, `({ arm: g.state.arms.right, marker: g.scene.markerPose('right').position, retries: g.stats.targetRetries, lastError: g.state.lastError })`);
+    console.log(`# pickUp: ${e.message}; ${JSON.stringify(why)}`);
+    return false;
+  }
   await page.click(`button[data-arm="${arm}"][data-action="close"]`);
   await until('the gripper to close', () => gl(page, `g.state.arms.right.closed && !g.state.arms.right.moving`), 10000);
   await sleep(500);
