@@ -105,29 +105,8 @@ if(GRASPLAB_WITH_SERVER)
     endif()
   endforeach()
 
-  # one executable, subcommands (server/src/main.cpp); the subcommands of a
-  # part come with the part: `learn` with trials, `bot`/`crowd`/`loadtest`
-  # with bots, the live lab behind `serve` with lab. main.cpp sees which
-  # parts are built through GRASPLAB_WITH_LAB / _TRIALS / _BOTS.
-  add_executable(grasplab server/src/main.cpp server/src/cli_sim.cpp)
-  set_target_properties(grasplab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/server)
-  target_include_directories(grasplab PRIVATE server/src)
-  target_link_libraries(grasplab PRIVATE grasplab_server grasplab_sim grasplab_learning
-                                         nlohmann_json::nlohmann_json)
-  foreach(part lab trials bots)
-    if(TARGET grasplab_${part})
-      target_link_libraries(grasplab PRIVATE grasplab_${part})
-      string(TOUPPER ${part} part_upper)
-      target_compile_definitions(grasplab PRIVATE GRASPLAB_WITH_${part_upper}=1)
-    endif()
-  endforeach()
-  if(TARGET grasplab_trials)
-    target_sources(grasplab PRIVATE server/src/cli_learn.cpp server/src/cli_learn_data.cpp
-                                   server/src/cli_objects.cpp)
-  endif()
-  if(TARGET grasplab_bots)
-    target_sources(grasplab PRIVATE server/src/cli_bot.cpp)
-  endif()
+  # the `grasplab` command line: the top of the dependency graph (cli/)
+  add_subdirectory(cli)
 endif()
 
 if(GRASPLAB_BUILD_TESTS)

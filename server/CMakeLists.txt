@@ -1,18 +1,20 @@
 # server: HTTP + WebSocket (Boost.Beast/Asio), auth, studies and scheduling,
-# scoring and feedback, wiring of the other modules, the `grasplab` binary.
+# scoring and feedback, the configuration of `grasplab serve`. The command
+# line that starts it lives in cli/, above every library.
 #
 # Build cost: Asio/Beast are header-only; they are compiled once in
-# src/asio_impl.cpp (separate compilation). Only src/http_server.cpp,
-# src/ws_connection.cpp (the websocket stream) and src/http_client.cpp
-# include Beast; no Beast type is in a public header.
+# src/asio_impl.cpp (separate compilation; the bots' HTTP and WebSocket
+# clients use the same objects). Only src/http_server.cpp and
+# src/ws_connection.cpp (the websocket stream) include Beast here; no Beast
+# type is in a public header.
 add_library(grasplab_server STATIC
   src/asio_impl.cpp
   src/http_server.cpp
   src/ws_connection.cpp
-  src/http_client.cpp
   src/http_types.cpp
   src/metrics.cpp
   src/security.cpp
+  src/forwarded.cpp
   src/rate_limiter.cpp
   src/hash_pool.cpp
   src/router.cpp
@@ -25,7 +27,6 @@ add_library(grasplab_server STATIC
   src/app_studies.cpp
   src/app_research.cpp
   src/app_objects.cpp
-  src/cli_serve.cpp
 )
 target_include_directories(grasplab_server PUBLIC include PRIVATE src)
 target_compile_definitions(grasplab_server PRIVATE
@@ -38,6 +39,3 @@ target_link_libraries(grasplab_server
   PUBLIC grasplab_core grasplab_storage
   PRIVATE nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto
           PkgConfig::SODIUM Threads::Threads)
-
-# The `grasplab` executable is defined in the top-level CMakeLists, after
-# the libraries it wires together (server/lab, trials, bots).

@@ -17,12 +17,13 @@
 #include <vector>
 
 #include "grasplab/server/app.hpp"
-#include "grasplab/server/http_client.hpp"
+#include "grasplab/bots/http_client.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 
 using namespace grasplab;
 using namespace grasplab::server;
+using grasplab::bots::HttpClient;
 namespace fs = std::filesystem;
 
 namespace {

@@ -3,7 +3,7 @@
 #include <chrono>
 #include <thread>
 
-#include "grasplab/server/http_client.hpp"
+#include "grasplab/bots/http_client.hpp"
 #include "json_get.hpp"
 
 namespace grasplab::bots {
@@ -13,8 +13,8 @@ using Steady = std::chrono::steady_clock;
 
 LabApi::LabApi(Endpoint endpoint, int timeout_ms)
     : endpoint_(std::move(endpoint)),
-      http_(std::make_unique<server::HttpClient>(
-          endpoint_.host, endpoint_.port, server::ClientOptions{false, timeout_ms, 64u << 20})) {}
+      http_(std::make_unique<HttpClient>(
+          endpoint_.host, endpoint_.port, ClientOptions{false, timeout_ms, 64u << 20})) {}
 LabApi::~LabApi() = default;
 LabApi::LabApi(LabApi&&) noexcept = default;
 LabApi& LabApi::operator=(LabApi&&) noexcept = default;
@@ -30,7 +30,7 @@ Result<ApiReply> LabApi::call(const std::string& method, const std::string& path
     text = body.dump();
   }
   if (!csrf_.empty()) headers.emplace_back("X-CSRF-Token", csrf_);
-  Result<server::ClientResponse> r = http_->request(method, path, text, headers);
+  Result<ClientResponse> r = http_->request(method, path, text, headers);
   if (!r) return r.error();
   ApiReply out;
   out.status = r->status;

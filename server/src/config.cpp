@@ -1,4 +1,4 @@
-#include "config.hpp"
+#include "grasplab/server/config.hpp"
 
 #include <fstream>
 #include <sstream>
@@ -49,7 +49,8 @@ Status apply_config_json(const std::string& text, ServeConfig& cfg) {
                                   "db_sync",
                                   "login_max_failures_per_account",
                                   "login_max_failures_per_ip",
-                                  "login_window_s"});
+                                  "login_window_s",
+                                  "trusted_proxies"});
   if (!b) return b.error();
   auto str = [&](const char* k, std::string& dst) -> Status {
     auto v = b->string(k, 0, 4096);
@@ -110,6 +111,20 @@ Status apply_config_json(const std::string& text, ServeConfig& cfg) {
     if (sync != "full" && sync != "normal")
       return make_error("invalid_argument", "db_sync must be full or normal", "db_sync");
     cfg.app.db_sync_full = sync == "full";
+  }
+  if (b->has("trusted_proxies")) {
+    const auto& a = b->raw().at("trusted_proxies");
+    if (!a.is_array() || a.size() > 256)
+      return make_error("wrong_type", "trusted_proxies must be an array of at most 256 strings",
+                        "trusted_proxies");
+    cfg.http.trusted_proxies.clear();
+    for (const auto& o : a) {
+      if (!o.is_string())
+        return make_error("wrong_type", "trusted_proxies must hold strings", "trusted_proxies");
+      auto r = parse_ip_range(o.get<std::string>());
+      if (!r) return make_error(r.error().code, r.error().message, "trusted_proxies");
+      cfg.http.trusted_proxies.push_back(*r);
+    }
   }
   if (b->has("allowed_origins")) {
     const auto& a = b->raw().at("allowed_origins");

@@ -95,7 +95,7 @@ template <class Derived>
 class Session {
  public:
   explicit Session(std::shared_ptr<Shared> shared, std::string remote)
-      : shared_(std::move(shared)), remote_(std::move(remote)) {}
+      : shared_(std::move(shared)), remote_(std::move(remote)), client_(remote_) {}
   ~Session() {
     shared_->connections--;
     shared_->set_connections_gauge();
@@ -206,8 +206,14 @@ class Session {
       hr.headers.emplace_back(std::move(name), std::string(f.value()));
     }
     hr.body = std::move(req.body());
-    hr.remote_address = remote_;
-    hr.tls = derived().is_tls();
+    hr.peer_address = remote_;
+    const ClientAddress client =
+        client_address(remote_, hr.header("x-forwarded-for"), hr.header("x-forwarded-proto"),
+                       shared_->opt.trusted_proxies);
+    hr.remote_address = client.address;
+    hr.tls = derived().is_tls() || client.https;
+    // log lines name the client; "via" the proxy when there was one
+    client_ = client.via_proxy ? client.address + " via " + remote_ : remote_;
 
     if (beast::websocket::is_upgrade(req)) return upgrade(std::move(req), std::move(hr));
 
@@ -238,7 +244,8 @@ class Session {
           error_response(404, "not_found", "no WebSocket endpoint at this path", "path"));
     using Stream = std::remove_reference_t<decltype(derived().stream())>;
     auto ex = derived().stream().get_executor();
-    auto conn = make_ws_connection(shared_, remote_, ex, static_cast<const Stream*>(nullptr));
+    auto conn =
+        make_ws_connection(shared_, hr.remote_address, ex, static_cast<const Stream*>(nullptr));
     auto preq = std::make_shared<http::request<http::string_body>>(std::move(req));
     net::post(*shared_->pool, [self = derived().shared_from_this(), conn, preq, ex,
                                endpoint = it->second, hr = std::move(hr)]() mutable {
@@ -255,7 +262,7 @@ class Session {
           return self->reply_and_close(
               error_response(upgrade_refusal_status(e.code), e.code, e.message, e.field));
         }
-        self->shared_->log_line(self->remote_ + " GET " + self->target_.substr(0, 200) +
+        self->shared_->log_line(self->client_ + " GET " + self->target_.substr(0, 200) +
                                 " 101 websocket");
         conn->accept(std::move(self->derived().stream()), std::move(*preq), std::move(*d));
       });
@@ -298,7 +305,7 @@ class Session {
             .count();
     char buf[96];
     std::snprintf(buf, sizeof buf, " %u %zu %.1fms", res_.result_int(), bytes, ms);
-    shared_->log_line(remote_ + " " + method_ + " " + log_target_ + buf);
+    shared_->log_line(client_ + " " + method_ + " " + log_target_ + buf);
     if (ec) return fail(*shared_, ec, "write");
     if (close) return derived().do_eof();
     res_ = {};
@@ -312,6 +319,7 @@ class Session {
   Derived& derived() { return static_cast<Derived&>(*this); }
 
   std::string remote_;
+  std::string client_;  // for log lines: the client, and the proxy it came through
   beast::flat_buffer buffer_;
   std::optional<http::request_parser<http::string_body>> parser_;
   std::size_t body_limit_ = 0;  // of the request being read

@@ -356,7 +356,7 @@ TEST_F(ObjectRoutes, LargeUploadsPassAndBodiesOverTheUploadLimitAre413) {
       "Content-Type: application/zip\r\nExpect: 100-continue\r\n"
       "Content-Length: " +
       std::to_string((80u << 20) + 1) + "\r\n\r\n";
-  server::HttpClient raw("127.0.0.1", server_->port());
+  bots::HttpClient raw("127.0.0.1", server_->port());
   auto reply = raw.raw(head);
   ASSERT_TRUE(reply.ok()) << reply.error().to_string();
   EXPECT_EQ(reply->rfind("HTTP/1.1 413", 0), 0u) << reply->substr(0, 200);

@@ -186,6 +186,55 @@ TEST(PasswordHashing, RegisterAndResetAreLimitedPerClientAddress) {
             201);
 }
 
+// Behind nginx every request comes from the proxy's address: with the proxy
+// trusted, the per-address limit applies to each forwarded client; without
+// it, X-Forwarded-For is ignored (a client cannot pick its own address).
+// X-Forwarded-Proto https from the proxy marks the cookies Secure.
+TEST(PasswordHashing, BehindATrustedProxyTheLimitIsPerForwardedClient) {
+  for (bool trusted : {true, false}) {
+    SCOPED_TRACE(trusted ? "proxy trusted" : "proxy not trusted");
+    TestServer srv;
+    auto cfg = srv.default_config();
+    cfg.hashing_per_ip = RateLimit{2, 60'000};
+    HttpServerOptions http;
+    if (trusted) http.trusted_proxies = {*parse_ip_range("127.0.0.0/8")};
+    srv.start(cfg, http);
+    auto c = srv.client();
+    int n = 0;
+    auto reg = [&](const std::string& forwarded_for) {
+      const json body{{"username", "user" + std::to_string(n++)},
+                      {"password", "a long enough password"}};
+      return c->send("POST", "/api/auth/register", body.dump(),
+                     {{"X-Forwarded-For", forwarded_for}, {"X-Forwarded-Proto", "https"}});
+    };
+    EXPECT_EQ(reg("198.51.100.1").status, 201);
+    EXPECT_EQ(reg("198.51.100.1").status, 201);
+    EXPECT_EQ(reg("198.51.100.1").status, 429);
+    // another client behind the same proxy, and one that forged an entry
+    // to the left of the proxy's own
+    EXPECT_EQ(reg("198.51.100.2").status, trusted ? 201 : 429);
+    EXPECT_EQ(reg("203.0.113.7, 198.51.100.1").status, 429);
+    const Reply r = reg("198.51.100.3");
+    EXPECT_EQ(r.status, trusted ? 201 : 429) << r.body;
+    // the client reached nginx over https: behind a trusted proxy the session
+    // cookie is Secure; otherwise the header is not believed
+    const Reply login =
+        c->send("POST", "/api/auth/login",
+                json{{"username", "user0"}, {"password", "a long enough password"}}.dump(),
+                {{"X-Forwarded-For", "198.51.100.1"}, {"X-Forwarded-Proto", "https"}});
+    ASSERT_EQ(login.status, 200) << login.body;
+    EXPECT_EQ(login.header("set-cookie").find("Secure") != std::string::npos, trusted)
+        << login.header("set-cookie");
+    if (trusted) {
+      // and the log names the client and the proxy
+      bool logged = false;
+      for (const std::string& line : srv.log_lines())
+        logged = logged || line.find("198.51.100.3 via 127.0.0.1 POST") != std::string::npos;
+      EXPECT_TRUE(logged);
+    }
+  }
+}
+
 TEST(PasswordHashing, ParallelWrongPasswordsNeverPassTheAccountLimit) {
   TestServer srv;
   auto cfg = srv.default_config();

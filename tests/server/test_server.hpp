@@ -13,14 +13,18 @@
 #include <nlohmann/json.hpp>
 
 #include "grasplab/core/clock.hpp"
+#include "grasplab/bots/http_client.hpp"
 #include "grasplab/server/app.hpp"
-#include "grasplab/server/http_client.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 
 namespace grasplab::server::testing {
 
 using json = nlohmann::json;
+// the HTTP client the tests talk to the server with (a bots/ part)
+using bots::ClientOptions;
+using bots::ClientResponse;
+using bots::HttpClient;
 
 struct Reply {
   int status = 0;  // -1 = transport error

@@ -4,9 +4,10 @@
 
 #include <set>
 
-#include "config.hpp"
+#include "grasplab/server/config.hpp"
 #include "grasplab/core/clock.hpp"
 #include "grasplab/server/environment_pool.hpp"
+#include "grasplab/server/forwarded.hpp"
 #include "grasplab/server/http_types.hpp"
 #include "grasplab/server/metrics.hpp"
 #include "grasplab/server/rate_limiter.hpp"
@@ -59,6 +60,69 @@ TEST(Security, TokensAreRandomAndStoredAsDigests) {
   const auto code = random_code(10);
   EXPECT_EQ(code.size(), 10u);
   EXPECT_EQ(code.find_first_of("01IO"), std::string::npos);
+}
+
+TEST(Forwarded, RangesParseAndBadOnesNameTheValue) {
+  for (const char* ok : {"127.0.0.1", "10.0.0.0/8", "0.0.0.0/0", "::1", "fd00::/8", "[::1]"})
+    EXPECT_TRUE(parse_ip_range(ok).ok()) << ok;
+  for (const char* bad : {"", "localhost", "10.0.0.0/33", "::/129", "10.1.2.3/8", "10.0.0.0/",
+                          "10.0.0.0/x", "1.2.3.4:80", "999.1.1.1"}) {
+    auto r = parse_ip_range(bad);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_EQ(r.error().code, "invalid_argument");
+    EXPECT_EQ(r.error().field, "trusted_proxy");
+    EXPECT_NE(r.error().message.find(bad), std::string::npos) << r.error().message;
+  }
+  std::vector<IpRange> lan{*parse_ip_range("10.0.0.0/8"), *parse_ip_range("fd00::/8")};
+  EXPECT_TRUE(in_ranges("10.200.3.4", lan));
+  EXPECT_TRUE(in_ranges("::ffff:10.1.2.3", lan));  // IPv4-mapped peer
+  EXPECT_TRUE(in_ranges("fd12::7", lan));
+  EXPECT_FALSE(in_ranges("11.0.0.1", lan));
+  EXPECT_FALSE(in_ranges("fe80::1", lan));
+  EXPECT_FALSE(in_ranges("not an address", lan));
+}
+
+TEST(Forwarded, TheClientIsTheRightMostAddressNoTrustedProxyWrote) {
+  const std::vector<IpRange> proxies{*parse_ip_range("127.0.0.1"), *parse_ip_range("10.0.0.0/8")};
+  // not from a proxy: the headers are ignored, whatever they say
+  ClientAddress c = client_address("203.0.113.9", "198.51.100.1", "https", proxies);
+  EXPECT_EQ(c.address, "203.0.113.9");
+  EXPECT_FALSE(c.https);
+  EXPECT_FALSE(c.via_proxy);
+  // one proxy: the address it appended
+  c = client_address("127.0.0.1", "198.51.100.1", "https", proxies);
+  EXPECT_EQ(c.address, "198.51.100.1");
+  EXPECT_TRUE(c.https);
+  EXPECT_TRUE(c.via_proxy);
+  // a forged entry on the left stays on the left; two of our proxies on the right
+  c = client_address("127.0.0.1", "6.6.6.6, 198.51.100.1 ,10.1.1.1", "http", proxies);
+  EXPECT_EQ(c.address, "198.51.100.1");
+  EXPECT_FALSE(c.https);
+  // garbage where the client should be: the last hop we can vouch for
+  c = client_address("127.0.0.1", "<script>, 10.1.1.1", "", proxies);
+  EXPECT_EQ(c.address, "10.1.1.1");
+  // no header from a proxy: the proxy itself
+  c = client_address("127.0.0.1", "", "", proxies);
+  EXPECT_EQ(c.address, "127.0.0.1");
+  // IPv6 in brackets
+  c = client_address("127.0.0.1", "[2001:db8::5]", "HTTPS", proxies);
+  EXPECT_EQ(c.address, "2001:db8::5");
+  EXPECT_TRUE(c.https);
+  // nobody trusted: nobody believed
+  c = client_address("127.0.0.1", "198.51.100.1", "https", {});
+  EXPECT_EQ(c.address, "127.0.0.1");
+}
+
+TEST(Config, TrustedProxiesComeFromTheConfigFileAndBadOnesAreNamed) {
+  ServeConfig cfg;
+  ASSERT_TRUE(apply_config_json(R"({"trusted_proxies":["127.0.0.1","10.0.0.0/8"]})", cfg).ok());
+  ASSERT_EQ(cfg.http.trusted_proxies.size(), 2u);
+  EXPECT_EQ(cfg.http.trusted_proxies[1].text, "10.0.0.0/8");
+  Status st = apply_config_json(R"({"trusted_proxies":["nginx"]})", cfg);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().field, "trusted_proxies");
+  EXPECT_NE(st.error().message.find("nginx"), std::string::npos);
+  EXPECT_FALSE(apply_config_json(R"({"trusted_proxies":"127.0.0.1"})", cfg).ok());
 }
 
 TEST(RateLimiter, BlocksAfterLimitUntilWindowPasses) {

@@ -17,11 +17,9 @@
 #include "grasplab/bots/endpoint.hpp"
 #include "grasplab/core/result.hpp"
 
-namespace grasplab::server {
-class HttpClient;
-}
-
 namespace grasplab::bots {
+
+class HttpClient;
 
 struct ApiReply {
   int status = 0;
@@ -75,7 +73,7 @@ class LabApi {
 
  private:
   Endpoint endpoint_;
-  std::unique_ptr<server::HttpClient> http_;
+  std::unique_ptr<HttpClient> http_;
   std::string csrf_;
 };
 

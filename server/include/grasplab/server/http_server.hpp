@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "grasplab/core/result.hpp"
+#include "grasplab/server/forwarded.hpp"
 #include "grasplab/server/http_types.hpp"
 #include "grasplab/server/metrics.hpp"
 #include "grasplab/server/websocket.hpp"
@@ -62,6 +63,9 @@ struct HttpServerOptions {
   std::size_t ws_max_text_backlog_bytes = 1024 * 1024;  // queued text per connection
   int ws_write_timeout_ms = 20'000;                     // one message
   int ws_idle_timeout_ms = 60'000;                      // nothing from the client (pings at half)
+  // Reverse proxies whose X-Forwarded-For / X-Forwarded-Proto are believed
+  // (forwarded.hpp); empty = those headers are ignored from everyone.
+  std::vector<IpRange> trusted_proxies;
   // One line per request (remote, method, target, status, bytes, ms). Null = stderr.
   std::function<void(const std::string&)> log;
 };

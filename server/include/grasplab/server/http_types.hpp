@@ -20,8 +20,13 @@ struct HttpRequest {
   // Header names are lower case; repeated headers keep their order.
   std::vector<std::pair<std::string, std::string>> headers;
   std::string body;
-  std::string remote_address;  // peer IP as text ("127.0.0.1")
-  bool tls = false;            // request arrived over built-in TLS
+  // The client's IP as text ("127.0.0.1"): the TCP peer, or behind a trusted
+  // proxy the address it vouches for (forwarded.hpp). Rate limits key on it.
+  std::string remote_address;
+  std::string peer_address;  // the TCP peer itself (a proxy's address when behind one)
+  // The client reached us over TLS: built-in TLS, or a trusted proxy's
+  // X-Forwarded-Proto https (cookies are then marked Secure).
+  bool tls = false;
 
   // First value of a header (name is case-insensitive), empty if absent.
   std::string header(std::string_view name) const;

@@ -1,7 +1,7 @@
 // The grasplab binary: one executable, subcommands.
 //
-// The wiring parts (GRASPLAB_PARTS: lab, trials, bots) are optional; the
-// top-level CMakeLists defines GRASPLAB_WITH_LAB / _TRIALS / _BOTS for the
+// The wiring parts (GRASPLAB_PARTS: lab, trials, bots) are optional;
+// cli/CMakeLists.txt defines GRASPLAB_WITH_LAB / _TRIALS / _BOTS for the
 // parts it builds. Without the live lab `serve` runs the HTTP server alone;
 // a subcommand whose part is not built says so (exit code 2).
 #include <cstdio>
@@ -10,7 +10,7 @@
 
 #include "cli_serve.hpp"
 #include "cli_sim.hpp"
-#include "config.hpp"
+#include "grasplab/server/config.hpp"
 #ifdef GRASPLAB_WITH_BOTS
 #include "cli_bot.hpp"
 #endif

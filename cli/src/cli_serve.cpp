@@ -10,7 +10,7 @@
 #include <iostream>
 #include <string>
 
-#include "config.hpp"
+#include "grasplab/server/config.hpp"
 #include "grasplab/server/app.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/admin.hpp"
@@ -43,6 +43,8 @@ void serve_usage(std::FILE* out) {
                "                         default: the request's own Host)\n"
                "  --kdf LEVEL            password hashing cost: interactive (default) | moderate\n"
                "  --secure-cookies       mark cookies Secure (behind a TLS proxy)\n"
+               "  --trusted-proxy ADDR   believe X-Forwarded-For/-Proto from this address or\n"
+               "                         CIDR range (repeatable; e.g. nginx on 127.0.0.1)\n"
                "  --no-registration      disable self-registration\n"
                "  --sim-speed X          simulated seconds per wall second (0.1 .. 50; default 1)\n"
                "  --stream-fps MIN:MAX   participants' camera frame rate range of the stream\n"
@@ -196,6 +198,18 @@ int run_serve_command(int argc, char** argv, const LiveAttach& attach) {
       cfg.app.kdf = *k;
     } else if (a == "--secure-cookies") {
       cfg.app.secure_cookies = true;
+    } else if (a == "--trusted-proxy") {
+      if (!need()) return 2;
+      auto r = parse_ip_range(v);
+      if (!r) {
+        std::fprintf(stderr, "grasplab serve: --trusted-proxy: %s\n", r.error().message.c_str());
+        return 2;
+      }
+      if (cfg.http.trusted_proxies.size() >= 256) {
+        std::fprintf(stderr, "grasplab serve: at most 256 --trusted-proxy ranges\n");
+        return 2;
+      }
+      cfg.http.trusted_proxies.push_back(*r);
     } else if (a == "--no-registration") {
       cfg.app.registration_open = false;
     } else if (a == "--no-live") {

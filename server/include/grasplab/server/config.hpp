@@ -32,7 +32,7 @@ Status parse_listen(const std::string& s, HttpServerOptions& out);
 //   allowed_origins (array), kdf, session_ttl_s, reset_token_ttl_s,
 //   registration_open, secure_cookies, db_connections, db_sync
 //   ("full"|"normal"), login_max_failures_per_account, login_max_failures_per_ip,
-//   login_window_s.
+//   login_window_s, trusted_proxies (array of addresses / CIDR ranges).
 Status apply_config_json(const std::string& text, ServeConfig& cfg);
 Status load_config_file(const std::string& path, ServeConfig& cfg);
 

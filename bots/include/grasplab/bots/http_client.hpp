@@ -12,7 +12,7 @@
 
 #include "grasplab/core/result.hpp"
 
-namespace grasplab::server {
+namespace grasplab::bots {
 
 struct ClientResponse {
   int status = 0;
@@ -55,4 +55,4 @@ class HttpClient {
   std::map<std::string, std::string> cookies_;
 };
 
-}  // namespace grasplab::server
+}  // namespace grasplab::bots

@@ -1,7 +1,7 @@
 // Synchronous-looking client over Beast async operations run on a private
 // io_context, so that every step has a timeout (tcp_stream timeouts apply to
 // async operations only).
-#include "grasplab/server/http_client.hpp"
+#include "grasplab/bots/http_client.hpp"
 
 #include <chrono>
 #include <optional>
@@ -14,7 +14,7 @@
 #include <boost/beast/http.hpp>
 #include <boost/beast/ssl.hpp>
 
-namespace grasplab::server {
+namespace grasplab::bots {
 
 namespace beast = boost::beast;
 namespace http = beast::http;
@@ -229,4 +229,4 @@ Result<std::string> HttpClient::raw(const std::string& bytes) {
   return out;
 }
 
-}  // namespace grasplab::server
+}  // namespace grasplab::bots
