@@ -24,6 +24,10 @@ packages=(
   pcl-tools
   # the browser for the web tests, and Node.js for the page build
   chromium nodejs npm
+  # the front door of a lab (deploy/nginx/grasplab.conf): the web tests run
+  # a real nginx with it; envsubst renders the template, openssl makes the
+  # test's throwaway certificate
+  nginx gettext-base openssl
 )
 
 missing=()

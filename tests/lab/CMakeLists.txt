@@ -7,7 +7,7 @@
 grasplab_add_test(lab_tests SERIAL
   SOURCES lab_test.cpp object_routes_test.cpp ws_test_client.cpp ../server/test_server.cpp
           ../storage/pg_test_cluster.cpp ../support/object_files.cpp
-  LIBS grasplab_lab grasplab_live grasplab_server grasplab_sim grasplab_trials grasplab_storage
+  LIBS grasplab_lab grasplab_live grasplab_server grasplab_http_client grasplab_sim grasplab_trials grasplab_storage
        nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto PkgConfig::LIBPQ
        PkgConfig::LIBARCHIVE PkgConfig::TESTS_PNG)
 target_compile_definitions(lab_tests PRIVATE
@@ -17,7 +17,7 @@ target_compile_definitions(lab_tests PRIVATE
 if(TARGET grasplab)
   grasplab_add_test(lab_crash_tests SERIAL
     SOURCES crash_recovery_test.cpp ws_test_client.cpp ../server/test_server.cpp
-    LIBS grasplab_server grasplab_sim grasplab_storage
+    LIBS grasplab_server grasplab_http_client grasplab_sim grasplab_storage
          nlohmann_json::nlohmann_json Boost::boost OpenSSL::SSL OpenSSL::Crypto)
   target_compile_definitions(lab_crash_tests PRIVATE
     BOOST_ASIO_SEPARATE_COMPILATION BOOST_BEAST_SEPARATE_COMPILATION BOOST_ASIO_NO_DEPRECATED)

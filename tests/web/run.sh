@@ -27,7 +27,7 @@ echo "== web browser tests (artefacts in $GRASPLAB_WEB_ARTIFACTS) =="
 # a file that hangs is stopped after 7 minutes
 failed=0
 files=(tests/web/researcher.test.mjs tests/web/objects.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs
-  tests/web/platforms.test.mjs tests/web/journey.test.mjs)
+  tests/web/platforms.test.mjs tests/web/journey.test.mjs tests/web/nginx.test.mjs)
 # The throttled-connection test (issue 19) is not reliable yet: on a quiet
 # machine (unthrottled >= 10 fps, so the absolute bounds apply) the page got
 # 9.4-10.0 fps at 2 Mbit/s: the controller sits at its floor (10 fps) because
