@@ -16,8 +16,8 @@
 #include <thread>
 #include <vector>
 
-#include "grasplab/server/app.hpp"
 #include "grasplab/bots/http_client.hpp"
+#include "grasplab/server/app.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/sqlite_store.hpp"
 

@@ -13,8 +13,8 @@ using Steady = std::chrono::steady_clock;
 
 LabApi::LabApi(Endpoint endpoint, int timeout_ms)
     : endpoint_(std::move(endpoint)),
-      http_(std::make_unique<HttpClient>(
-          endpoint_.host, endpoint_.port, ClientOptions{false, timeout_ms, 64u << 20})) {}
+      http_(std::make_unique<HttpClient>(endpoint_.host, endpoint_.port,
+                                         ClientOptions{false, timeout_ms, 64u << 20})) {}
 LabApi::~LabApi() = default;
 LabApi::LabApi(LabApi&&) noexcept = default;
 LabApi& LabApi::operator=(LabApi&&) noexcept = default;

@@ -10,8 +10,8 @@
 #include <iostream>
 #include <string>
 
-#include "grasplab/server/config.hpp"
 #include "grasplab/server/app.hpp"
+#include "grasplab/server/config.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/admin.hpp"
 #include "grasplab/storage/pg_store.hpp"

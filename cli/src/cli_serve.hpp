@@ -18,8 +18,8 @@ namespace grasplab::cli {
 // it starts; the handle keeps it alive and is released after the server
 // stopped. The executable passes lab::attach_live_lab; this library does
 // not depend on the simulator.
-using LiveAttach = std::function<Result<std::shared_ptr<void>>(
-    server::App&, server::HttpServer&, const server::ServeConfig&)>;
+using LiveAttach = std::function<Result<std::shared_ptr<void>>(server::App&, server::HttpServer&,
+                                                               const server::ServeConfig&)>;
 
 // argv[0] is "serve". Runs until SIGINT/SIGTERM. Returns the exit code.
 int run_serve_command(int argc, char** argv, const LiveAttach& attach = {});

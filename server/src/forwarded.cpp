@@ -62,8 +62,8 @@ Result<IpRange> parse_ip_range(std::string_view text) {
   bool v4 = false;
   const auto addr = parse_address(t.substr(0, slash), &v4);
   auto bad = [&](const std::string& why) {
-    return make_error("invalid_argument",
-                      "'" + std::string(text.substr(0, 64)) + "' is not " + why, "trusted_proxy");
+    return make_error("invalid_argument", "'" + std::string(text.substr(0, 64)) + "' is not " + why,
+                      "trusted_proxy");
   };
   if (!addr) return bad("an IPv4 or IPv6 address or CIDR range (e.g. 10.0.0.0/8)");
   IpRange r;
@@ -87,8 +87,9 @@ Result<IpRange> parse_ip_range(std::string_view text) {
   std::array<std::uint8_t, 16> masked = r.bytes;
   int keep = r.prefix_bits;
   for (int i = 0; i < 16; ++i, keep -= 8) {
-    const std::uint8_t mask =
-        keep >= 8 ? 0xff : keep <= 0 ? 0 : static_cast<std::uint8_t>(0xff << (8 - keep));
+    const std::uint8_t mask = keep >= 8   ? 0xff
+                              : keep <= 0 ? 0
+                                          : static_cast<std::uint8_t>(0xff << (8 - keep));
     masked[i] &= mask;
   }
   if (masked != r.bytes) return bad("a range: it has host bits set after the prefix");

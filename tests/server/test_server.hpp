@@ -12,8 +12,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "grasplab/core/clock.hpp"
 #include "grasplab/bots/http_client.hpp"
+#include "grasplab/core/clock.hpp"
 #include "grasplab/server/app.hpp"
 #include "grasplab/server/http_server.hpp"
 #include "grasplab/storage/sqlite_store.hpp"

@@ -4,8 +4,8 @@
 
 #include <set>
 
-#include "grasplab/server/config.hpp"
 #include "grasplab/core/clock.hpp"
+#include "grasplab/server/config.hpp"
 #include "grasplab/server/environment_pool.hpp"
 #include "grasplab/server/forwarded.hpp"
 #include "grasplab/server/http_types.hpp"
