@@ -28,6 +28,7 @@ add_library(grasplab_storage STATIC
   src/export.cpp
   src/tar_gz.cpp
   src/object_library.cpp
+  src/leases.cpp
   src/object_archive.cpp
 )
 target_include_directories(grasplab_storage PUBLIC include)

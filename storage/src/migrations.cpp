@@ -341,6 +341,19 @@ constexpr const char* kV9 = R"SQL(
 ALTER TABLE studies ADD COLUMN stream_limits_json TEXT NOT NULL DEFAULT '{}';
 )SQL";
 
+// v10: leases of environments to lab nodes (several nodes on one database).
+constexpr const char* kV10 = R"SQL(
+CREATE TABLE environment_leases (
+  environment_id INTEGER PRIMARY KEY REFERENCES environments(id) ON DELETE CASCADE,
+  node TEXT NOT NULL,
+  node_url TEXT NOT NULL,
+  instance TEXT NOT NULL,
+  epoch INTEGER NOT NULL CHECK (epoch >= 1),
+  acquired_at_ms INTEGER NOT NULL,
+  expires_at_ms INTEGER NOT NULL
+);
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -357,8 +370,9 @@ constexpr Migration kMigrations[] = {
     {7, "object library and object sets", kV7},
     {8, "object sets with varied resting poses", kV8},
     {9, "study stream limits", kV9},
+    {10, "environment leases of lab nodes", kV10},
 };
-static_assert(std::size(kMigrations) == 9, "kSchemaVersion in sqlite_store.hpp must match");
+static_assert(std::size(kMigrations) == 10, "kSchemaVersion in sqlite_store.hpp must match");
 
 std::int64_t now_ms() {
   using namespace std::chrono;

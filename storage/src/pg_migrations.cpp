@@ -351,6 +351,19 @@ constexpr const char* kV9 = R"SQL(
 ALTER TABLE studies ADD COLUMN stream_limits_json TEXT NOT NULL DEFAULT '{}';
 )SQL";
 
+// v10: leases of environments to lab nodes (several nodes on one database).
+constexpr const char* kV10 = R"SQL(
+CREATE TABLE environment_leases (
+  environment_id BIGINT PRIMARY KEY REFERENCES environments(id) ON DELETE CASCADE,
+  node TEXT NOT NULL,
+  node_url TEXT NOT NULL,
+  instance TEXT NOT NULL,
+  epoch BIGINT NOT NULL CHECK (epoch >= 1),
+  acquired_at_ms BIGINT NOT NULL,
+  expires_at_ms BIGINT NOT NULL
+);
+)SQL";
+
 struct Migration {
   int version;
   const char* name;
@@ -368,6 +381,7 @@ constexpr Migration kMigrations[] = {
     {7, "object library and object sets", kV7},
     {8, "object sets with varied resting poses", kV8},
     {9, "study stream limits", kV9},
+    {10, "environment leases of lab nodes", kV10},
 };
 
 std::int64_t now_ms() {

@@ -23,6 +23,7 @@ std::unique_ptr<DemonstrationRepository> make_demonstration_repository(Db& db);
 std::unique_ptr<ModelRepository> make_model_repository(Db& db);
 std::unique_ptr<LearningRunRepository> make_learning_run_repository(Db& db);
 std::unique_ptr<ObjectLibraryRepository> make_object_library(Db& db);  // object_library.cpp
+std::unique_ptr<LeaseRepository> make_lease_repository(Db& db);        // leases.cpp
 
 // Keys of transaction-scoped advisory locks (pg_advisory_xact_lock(k1, k2)).
 inline constexpr int kLockClassEvents = 0x67'6c'65;  // the event log's append order

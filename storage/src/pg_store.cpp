@@ -152,6 +152,7 @@ class PgStore final : public Store {
     models_ = detail::pg::make_model_repository(db_);
     runs_ = detail::pg::make_learning_run_repository(db_);
     objects_ = detail::pg::make_object_library(db_);
+    leases_ = detail::pg::make_lease_repository(db_);
     return ok_status();
   }
 
@@ -166,6 +167,7 @@ class PgStore final : public Store {
   ModelRepository& models() override { return *models_; }
   LearningRunRepository& runs() override { return *runs_; }
   ObjectLibraryRepository& objects() override { return *objects_; }
+  LeaseRepository& leases() override { return *leases_; }
 
   Status transaction(const std::function<Status()>& body) override {
     GL_LOCK(db_);
@@ -225,6 +227,7 @@ class PgStore final : public Store {
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<LearningRunRepository> runs_;
   std::unique_ptr<ObjectLibraryRepository> objects_;
+  std::unique_ptr<LeaseRepository> leases_;
 };
 
 Status check_url(const std::string& url) {

@@ -20,6 +20,7 @@ std::unique_ptr<DemonstrationRepository> make_demonstration_repository(Db& db);
 std::unique_ptr<ModelRepository> make_model_repository(Db& db);
 std::unique_ptr<LearningRunRepository> make_learning_run_repository(Db& db);
 std::unique_ptr<ObjectLibraryRepository> make_object_library(Db& db);  // object_library.cpp
+std::unique_ptr<LeaseRepository> make_lease_repository(Db& db);        // leases.cpp
 
 // Helpers shared by the repository sources.
 #define GL_TRY(expr)                                      \

@@ -63,6 +63,7 @@ class SqliteStore final : public Store {
     models_ = detail::make_model_repository(db_);
     runs_ = detail::make_learning_run_repository(db_);
     objects_ = detail::make_object_library(db_);
+    leases_ = detail::make_lease_repository(db_);
     return ok_status();
   }
 
@@ -77,6 +78,7 @@ class SqliteStore final : public Store {
   ModelRepository& models() override { return *models_; }
   LearningRunRepository& runs() override { return *runs_; }
   ObjectLibraryRepository& objects() override { return *objects_; }
+  LeaseRepository& leases() override { return *leases_; }
 
   Status transaction(const std::function<Status()>& body) override {
     GL_LOCK(db_);
@@ -135,6 +137,7 @@ class SqliteStore final : public Store {
   std::unique_ptr<ModelRepository> models_;
   std::unique_ptr<LearningRunRepository> runs_;
   std::unique_ptr<ObjectLibraryRepository> objects_;
+  std::unique_ptr<LeaseRepository> leases_;
 };
 
 }  // namespace

@@ -435,6 +435,48 @@ TEST_P(CrossProcessTest, EventIdsIncreaseInAppendOrderAcrossProcesses) {
       << "the reader missed events that committed after it paged past their ids";
 }
 
+// Nodes racing for one expired lease (processes started together): exactly
+// one takes it, and its epoch is the only new one.
+TEST_P(CrossProcessTest, ProcessesTakingOverOneExpiredLeaseExactlyOneWins) {
+  const int kProcs = 8;
+  std::int64_t env = 0;
+  {
+    auto s = db_.open();
+    ASSERT_NE(s, nullptr);
+    env = s->environments().create({"contended", "default", 5, 1000})->id;
+    // held by a node that died: expired at 2000
+    ASSERT_TRUE(s->leases().claim(env, "dead", "http://dead", "dead-1", 1000, 1000).ok());
+  }
+  auto r = run_children(
+      db_.location(), kProcs,
+      [&](int i, Store& s) -> Result<std::vector<std::int64_t>> {
+        const std::string node = "node-" + std::to_string(i);
+        auto l = s.leases().claim(env, node, "http://" + node, node + "-inst", 5000, 10'000);
+        if (l.ok()) return std::vector<std::int64_t>{1, l->epoch, i};
+        if (l.error().code == "conflict") return std::vector<std::int64_t>{0, 0, i};
+        return l.error();
+      },
+      patient());
+  ASSERT_EQ(r.error, "");
+  int won = 0;
+  std::int64_t winner = -1;
+  for (const auto& v : r.values) {
+    ASSERT_EQ(v.size(), 3u);
+    if (v[0] == 1) {
+      ++won;
+      winner = v[2];
+      EXPECT_EQ(v[1], 2);  // one takeover: epoch 1 -> 2
+    }
+  }
+  EXPECT_EQ(won, 1);
+  auto s = db_.open();
+  auto all = s->leases().list();
+  ASSERT_TRUE(all.ok());
+  ASSERT_EQ(all->size(), 1u);
+  EXPECT_EQ(all->front().node, "node-" + std::to_string(winner));
+  EXPECT_EQ(all->front().epoch, 2);
+}
+
 INSTANTIATE_TEST_SUITE_P(, CrossProcessTest,
                          ::testing::Values(Backend::sqlite, Backend::postgresql),
                          testing::backend_name);

@@ -609,6 +609,23 @@ void check_v9_rows(Store& s) {
   EXPECT_EQ(first->stream_limits_json, "{}");  // the server's limits
 }
 
+void check_v10_rows(Store& s) {
+  SCOPED_TRACE("rows of version 10");
+  GL_GET(leases, s.leases().list());
+  ASSERT_EQ(leases->size(), 1u);
+  const EnvironmentLease& l = leases->front();
+  EXPECT_EQ(l.environment_id, 1);
+  EXPECT_EQ(l.node, "node-a");
+  EXPECT_EQ(l.node_url, "http://10.0.0.1:8080");
+  EXPECT_EQ(l.instance, "inst-0001");
+  EXPECT_EQ(l.epoch, 3);
+  EXPECT_EQ(l.acquired_at_ms, 1700060000000);
+  EXPECT_EQ(l.expires_at_ms, 1700060015000);
+  // still fenced after the upgrade: another instance waits for the expiry
+  EXPECT_EQ(s.leases().claim(1, "node-b", "http://b", "inst-b", 1700060014999, 5000).error().code,
+            "conflict");
+}
+
 void check_v8_rows(Store& s) {
   SCOPED_TRACE("rows of version 8");
   GL_GET(set, s.objects().find_set("lying about"));
@@ -798,6 +815,7 @@ TEST_P(MigrationFixtureTest, UpgradeKeepsEveryRowAndEndsAtTheFreshSchema) {
     if (v >= 7) check_v7_rows(*s);
     if (v >= 8) check_v8_rows(*s);
     if (v >= 9) check_v9_rows(*s);
+    if (v >= 10) check_v10_rows(*s);
     write_new_rows(*s, db, v);
     EXPECT_EQ(s->integrity_check().value(), "ok");
   }

@@ -30,6 +30,64 @@ class RepositoriesTest : public ::testing::TestWithParam<Backend> {
   std::unique_ptr<Store> store_;
 };
 
+// Environment leases of lab nodes: taken when free or expired, kept by
+// their instance, taken over (epoch + 1) only after expiry, renewed only by
+// the holder of that epoch, released on a clean stop.
+TEST_P(RepositoriesTest, EnvironmentLeasesAreHeldUntilTheyExpireAndFencedByEpoch) {
+  auto env = store_->environments().create({"bench", "default", 3, 1000});
+  ASSERT_TRUE(env.ok()) << env.error().to_string();
+  LeaseRepository& leases = store_->leases();
+  const std::int64_t id = env->id;
+  auto a = leases.claim(id, "node-a", "http://10.0.0.1:8080", "inst-a", 10'000, 5'000);
+  ASSERT_TRUE(a.ok()) << a.error().to_string();
+  EXPECT_EQ(a->epoch, 1);
+  EXPECT_EQ(a->node, "node-a");
+  EXPECT_EQ(a->expires_at_ms, 15'000);
+  // another node while it is held: conflict, naming the holder
+  auto b = leases.claim(id, "node-b", "http://10.0.0.2:8080", "inst-b", 14'999, 5'000);
+  ASSERT_FALSE(b.ok());
+  EXPECT_EQ(b.error().code, "conflict");
+  EXPECT_EQ(b.error().field, "environment_id");
+  EXPECT_NE(b.error().message.find("node-a"), std::string::npos) << b.error().message;
+  // the holder renews (same epoch) and claims again without a new epoch
+  EXPECT_TRUE(leases.renew(id, "inst-a", 1, 14'000, 5'000).value());
+  auto again = leases.claim(id, "node-a", "http://10.0.0.1:8080", "inst-a", 14'500, 5'000);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->epoch, 1);
+  EXPECT_EQ(again->acquired_at_ms, 10'000);
+  // a restarted node-a is a new instance: it waits for the expiry like anyone
+  EXPECT_EQ(leases.claim(id, "node-a", "http://10.0.0.1:8080", "inst-a2", 19'000, 5'000)
+                .error()
+                .code,
+            "conflict");
+  // expired (19'500): node b takes it over with a new epoch
+  b = leases.claim(id, "node-b", "http://10.0.0.2:8080", "inst-b", 19'500, 5'000);
+  ASSERT_TRUE(b.ok()) << b.error().to_string();
+  EXPECT_EQ(b->epoch, 2);
+  EXPECT_EQ(b->acquired_at_ms, 19'500);
+  // the old holder can no longer renew: it must stop its worker
+  EXPECT_FALSE(leases.renew(id, "inst-a", 1, 19'600, 5'000).value());
+  EXPECT_FALSE(leases.renew(id, "inst-b", 1, 19'600, 5'000).value());  // wrong epoch
+  EXPECT_TRUE(leases.renew(id, "inst-b", 2, 19'600, 5'000).value());
+  // releasing someone else's lease does nothing; the holder's frees it
+  ASSERT_TRUE(leases.release(id, "inst-a").ok());
+  ASSERT_EQ(leases.list()->size(), 1u);
+  EXPECT_EQ(leases.list()->front().node, "node-b");
+  ASSERT_TRUE(leases.release(id, "inst-b").ok());
+  EXPECT_TRUE(leases.list()->empty());
+  auto c = leases.claim(id, "node-c", "http://10.0.0.3:8080", "inst-c", 19'700, 5'000);
+  ASSERT_TRUE(c.ok());
+  EXPECT_EQ(c->epoch, 1);  // a released lease starts over
+  // bad input is named
+  EXPECT_EQ(leases.claim(999'999, "node-a", "u", "i", 1, 5'000).error().code, "not_found");
+  EXPECT_EQ(leases.claim(id, "Node A", "u", "i", 1, 5'000).error().field, "node");
+  EXPECT_EQ(leases.claim(id, "-a", "u", "i", 1, 5'000).error().field, "node");
+  EXPECT_EQ(leases.claim(id, "a", "", "i", 1, 5'000).error().field, "node_url");
+  EXPECT_EQ(leases.claim(id, "a", "u", "", 1, 5'000).error().field, "instance");
+  EXPECT_EQ(leases.claim(id, "a", "u", "i", 1, 10).error().field, "ttl_ms");
+  EXPECT_EQ(leases.renew(id, "i", 1, 1, 10'000'000).error().field, "ttl_ms");
+}
+
 TEST_P(RepositoriesTest, OpenSetsWalForeignKeysAndLatestSchema) {
   EXPECT_EQ(store_->backend(), sqlite() ? "sqlite" : "postgresql");
   EXPECT_EQ(store_->schema_version().value(), kSchemaVersion);

@@ -264,6 +264,25 @@ struct Environment {
   std::int64_t updated_at_ms = 0;
 };
 
+// ---- lab nodes -------------------------------------------------------------------
+
+// An environment's lease to one lab node (docs/deploy.md "Several nodes"):
+// the environment is live on that node while the lease is unexpired.
+inline constexpr std::size_t kMaxNodeName = 64;   // [a-z0-9-], starts with a letter or digit
+inline constexpr std::size_t kMaxNodeUrl = 512;   // where the node is reached
+inline constexpr std::size_t kMaxInstance = 64;   // a node process's random id
+inline constexpr std::int64_t kMinLeaseTtlMs = 1000;
+inline constexpr std::int64_t kMaxLeaseTtlMs = 600'000;
+struct EnvironmentLease {
+  std::int64_t environment_id = 0;
+  std::string node{};      // the node's name (--node)
+  std::string node_url{};  // the node's own address (--advertise)
+  std::string instance{};  // the holding process (a restarted node is a new instance)
+  std::int64_t epoch = 0;  // 1, 2, ...: +1 whenever another instance takes the lease over
+  std::int64_t acquired_at_ms = 0;
+  std::int64_t expires_at_ms = 0;  // the holder's clock; free to take from then on
+};
+
 // ---- scheduling ------------------------------------------------------------------
 
 struct NewSlot {

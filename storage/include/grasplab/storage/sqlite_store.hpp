@@ -13,7 +13,7 @@
 namespace grasplab::storage {
 
 // The number of migrations this build knows (= schema version after open).
-inline constexpr int kSchemaVersion = 9;
+inline constexpr int kSchemaVersion = 10;
 
 enum class SyncMode {
   // fsync of the WAL at every COMMIT: a committed transaction survives a

@@ -132,6 +132,34 @@ class EnvironmentRepository {
                                                 std::int64_t now_ms) = 0;
 };
 
+// Leases of environments to lab nodes. Times are the callers' clocks (ms
+// since the epoch): the nodes of a lab keep NTP time, and the skew between
+// them must stay well below the TTL (seconds). Every operation is atomic
+// across processes.
+class LeaseRepository {
+ public:
+  virtual ~LeaseRepository() = default;
+  // Takes or keeps the environment's lease for `instance` of `node` until
+  // now_ms + ttl_ms: when it is free, expired (expires_at_ms <= now_ms), or
+  // already this instance's. Taking it from another instance increments
+  // the epoch (fencing token). Of concurrent claimers exactly one wins; the
+  // others get conflict (field environment_id, the holder named).
+  // not_found when the environment does not exist; invalid_argument for a
+  // bad name, URL, instance or TTL (kMinLeaseTtlMs..kMaxLeaseTtlMs).
+  virtual Result<EnvironmentLease> claim(std::int64_t environment_id, const std::string& node,
+                                         const std::string& node_url,
+                                         const std::string& instance, std::int64_t now_ms,
+                                         std::int64_t ttl_ms) = 0;
+  // Extends this instance's lease of that epoch to now_ms + ttl_ms; false
+  // when it is no longer ours (taken over or released).
+  virtual Result<bool> renew(std::int64_t environment_id, const std::string& instance,
+                             std::int64_t epoch, std::int64_t now_ms, std::int64_t ttl_ms) = 0;
+  // Gives the lease up (a clean stop); nothing happens when it is not ours.
+  virtual Status release(std::int64_t environment_id, const std::string& instance) = 0;
+  // Every lease (expired ones too), by environment id.
+  virtual Result<std::vector<EnvironmentLease>> list() = 0;
+};
+
 class ScheduleRepository {
  public:
   virtual ~ScheduleRepository() = default;
@@ -327,6 +355,7 @@ class Store {
   virtual ModelRepository& models() = 0;
   virtual LearningRunRepository& runs() = 0;
   virtual ObjectLibraryRepository& objects() = 0;
+  virtual LeaseRepository& leases() = 0;
 
   // Runs body as one transaction: COMMIT when it returns ok, ROLLBACK (and
   // its error returned) otherwise. Nested calls become savepoints. Repository
