@@ -17,6 +17,9 @@ constexpr double kEwma = 0.5;                  // weight of the newest period
 constexpr double kMaxPeriodMs = 3000;          // a slow link's period grows to this
 constexpr double kWindowRttCapMs = 200;        // the window fills at most this much path
 constexpr double kMaxDelayMs = 250;            // delivery delay above this is congestion
+// a run of frames sent over at least this share of the time their acks took
+// was paced by the sender, not the link
+constexpr double kAppLimitedShare = 0.8;
 }  // namespace
 
 Status validate(const StreamLimits& l) {
@@ -125,14 +128,23 @@ bool StreamController::on_acked(std::uint64_t key, double t_ms) {
   const bool back_to_back = base >= 0 && last_ack_ms_ >= 0 && it->sent_ms + base <= last_ack_ms_;
   if (!back_to_back) run_.clear();
   if (run_.empty())
-    run_.push_back({t_ms, 0.0});  // a run starts at this ack
+    run_.push_back({t_ms, 0.0, it->sent_ms});  // a run starts at this ack
   else
-    run_.push_back({t_ms, static_cast<double>(it->bytes)});
+    run_.push_back({t_ms, static_cast<double>(it->bytes), it->sent_ms});
   while (run_.size() > kRunFrames + 1) run_.pop_front();
-  if (run_.size() == kRunFrames + 1 && t_ms - run_.front().first >= 1.0) {
+  if (run_.size() == kRunFrames + 1 && t_ms - run_.front().ack_ms >= 1.0) {
     double bytes = 0;
-    for (std::size_t i = 1; i < run_.size(); ++i) bytes += run_[i].second;
-    rate_sample(1000.0 * bytes / (t_ms - run_.front().first));
+    for (std::size_t i = 1; i < run_.size(); ++i) bytes += run_[i].bytes;
+    const double ack_span = t_ms - run_.front().ack_ms;
+    const double send_span = it->sent_ms - run_.front().sent_ms;
+    // App-limited: the frames left no faster than the acks came back, so
+    // the acks only mirror the renderer's pace (a link faster than what is
+    // sent looks exactly as fast as what is sent). Such a sample may raise
+    // the estimate, never lower it: otherwise a stream held at a low frame
+    // rate measures its own rate as the link's and never climbs back (seen:
+    // a 2 Mbit/s link estimated at 1.2 Mbit/s, the frame rate stuck at 10).
+    const bool app_limited = send_span >= kAppLimitedShare * ack_span;
+    rate_sample(1000.0 * bytes / ack_span, app_limited);
   }
   last_ack_ms_ = t_ms;
   if (it->cloud)
@@ -145,7 +157,11 @@ bool StreamController::on_acked(std::uint64_t key, double t_ms) {
   return true;
 }
 
-void StreamController::rate_sample(double bytes_per_s) {
+void StreamController::rate_sample(double bytes_per_s, bool app_limited) {
+  if (app_limited) {
+    ++app_limited_samples_;
+    if (bytes_per_s <= link_rate_) return;
+  }
   rate_samples_.push_back(bytes_per_s);
   while (rate_samples_.size() > kRateSamples) rate_samples_.pop_front();
   if (rate_samples_.size() < kMinRateSamples) return;

@@ -15,6 +15,9 @@
 //     each sent while the one acknowledged before it was still on its way,
 //     kRunFrames in a row: their bytes over the time between the acks),
 //     whatever the bottleneck is (the link, or a client too busy to read);
+//     a sample whose frames were sent no faster than their acks came back
+//     is app-limited (the renderer, not the link, set the pace): it may
+//     raise the estimate, never lower it;
 //   - without acks (an old client): the completed socket write (on_written)
 //     stands in for the ack; kernel buffers then hide part of the queue.
 // Flow control (ack mode): at most window() frames are unacknowledged, an
@@ -151,7 +154,7 @@ class StreamController {
     double last_ack_at_send;  // time of the newest ack when it was sent (-1: none)
   };
   void delivered(std::size_t bytes, double delay_ms);
-  void rate_sample(double bytes_per_s);
+  void rate_sample(double bytes_per_s, bool app_limited);
   double expiry_ms(const InFlight& f) const;  // unacknowledged for this long: lost
   void expire(double t_ms);
   int camera_in_flight() const;
@@ -164,7 +167,11 @@ class StreamController {
   std::deque<InFlight> in_flight_;
   std::deque<double> written_sent_ms_;         // no-ack mode: send times of frames being written
   double last_ack_ms_ = -1;                    // the newest acknowledgement (any frame)
-  std::deque<std::pair<double, double>> run_;  // back-to-back acks in a row: (ms, bytes)
+  struct RunAck {
+    double ack_ms, bytes, sent_ms;
+  };
+  std::deque<RunAck> run_;                     // back-to-back acks in a row
+  int app_limited_samples_ = 0;                // rate samples paced by the sender (kept if higher)
   std::deque<double> rate_samples_;            // back-to-back delivery rates, bytes/s, newest last
   double link_rate_ = 0;                       // their median, bytes/s (0 = none yet)
   double next_cloud_ms_ = 0;  // the cloud share allows the next cloud frame from then
