@@ -28,6 +28,8 @@ packages=(
   # a real nginx with it; envsubst renders the template, openssl makes the
   # test's throwaway certificate
   nginx gettext-base openssl
+  # systemd-analyze checks deploy/systemd/grasplab@.service (tests/deploy)
+  systemd
 )
 
 missing=()

@@ -48,3 +48,12 @@ if(GRASPLAB_WITH_SERVER)
     endif()
   endforeach()
 endif()
+
+# deployment files: the systemd unit of a lab node (nginx's configuration is
+# tested with a real nginx and browser in tests/web/nginx.test.mjs)
+if(TARGET grasplab)
+  add_test(NAME deploy.SystemdUnitVerifies
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deploy/systemd_unit_test.sh ${PROJECT_SOURCE_DIR}
+                   $<TARGET_FILE:grasplab>)
+  set_tests_properties(deploy.SystemdUnitVerifies PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 60)
+endif()
