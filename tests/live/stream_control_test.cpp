@@ -42,6 +42,9 @@ class LinkSim {
       : c_(c), capacity_(capacity_bytes_per_s), rtt_(rtt_ms), acks_(acks) {}
 
   void set_capacity(double bytes_per_s) { capacity_ = bytes_per_s; }
+  // JPEG bytes per quality unit (frame_bytes: 400; real head frames of a
+  // busy scene are larger)
+  void set_bytes_per_quality(std::size_t b) { bytes_per_quality_ = b; }
   // The scene moves for `moving_ms`, then rests for `still_ms`, and so on
   // (the renderer publishes nothing at rest); a cloud frame of
   // `cloud_bytes` is published `cloud_after_ms` into each rest, as the
@@ -72,7 +75,11 @@ class LinkSim {
       const double phase = still_ms_ > 0 ? std::fmod(t_, cycle) : 0;
       const bool moving = phase < moving_ms_;
       if (moving && t_ >= next_render_) {
-        slot_ = Frame{++seq_, frame_bytes(c_.quality()), t_};
+        slot_ = Frame{++seq_,
+                      bytes_per_quality_ > 0
+                          ? bytes_per_quality_ * static_cast<std::size_t>(c_.quality())
+                          : frame_bytes(c_.quality()),
+                      t_};
         next_render_ = t_ + 1000.0 / c_.target_fps();
       }
       // the rest segmentation's clouds, once per rest
@@ -165,7 +172,7 @@ class LinkSim {
   std::uint32_t seq_ = 0, last_sent_ = 0;
   std::optional<Frame> slot_;
   double moving_ms_ = 1, still_ms_ = 0, ack_batch_ms_ = 0;
-  std::size_t cloud_bytes_ = 0;
+  std::size_t cloud_bytes_ = 0, bytes_per_quality_ = 0;
   double cloud_after_ms_ = 0;
   long cloud_cycle_ = -1;
   std::uint32_t cloud_seq_ = 0, last_cloud_sent_ = 0;
@@ -313,6 +320,28 @@ TEST(StreamControl, CloudsOfEachRestFitTheWindowAndTheirShareOfASlowLink) {
   EXPECT_TRUE(r.limits_held);
   EXPECT_GT(c.stats().link_kbps, 1500.0);
   EXPECT_LT(c.stats().link_kbps, 2500.0);
+}
+
+// Frames of 12 KB at the minimum quality, with the clouds of each rest: at
+// a low frame rate the stream sends less than the 2 Mbit/s link carries and
+// its acks come back at the renderer's pace. Those samples must not pull the
+// link estimate down to that pace (in the browser test the estimate sat at
+// ~1.2 Mbit/s and the frame rate at its floor of 10). This simulation did
+// not show the ratchet before the app-limited rule either; it holds the
+// figures the rule must keep.
+TEST(StreamControl, ARendererPacedStreamDoesNotTakeItsOwnPaceForTheLink) {
+  StreamController c(StreamLimits{});
+  LinkSim link(c, 2 * kMbit, 100);
+  link.set_bytes_per_quality(600);  // q20 = 12 KB, q75 = 45 KB
+  link.set_motion(2000, 1500);
+  link.set_clouds(120 * 1000, 300);
+  const LinkRun r = link.run(60, 20);
+  EXPECT_GT(c.stats().link_kbps, 1600.0);
+  EXPECT_LT(c.stats().link_kbps, 2500.0);
+  EXPECT_GT(r.final_fps, 10);  // above the floor: the link has room for it
+  EXPECT_GE(r.delivered_fps / (2000.0 / 3500.0), 11.0);
+  EXPECT_LT(r.mean_delay_ms, 300.0);
+  EXPECT_TRUE(r.limits_held);
 }
 
 // A page that acknowledges in bunches (every 150 ms) must not look like a

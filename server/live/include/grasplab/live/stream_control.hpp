@@ -165,16 +165,16 @@ class StreamController {
   int fps_, quality_;
   bool acks_ = false;
   std::deque<InFlight> in_flight_;
-  std::deque<double> written_sent_ms_;         // no-ack mode: send times of frames being written
-  double last_ack_ms_ = -1;                    // the newest acknowledgement (any frame)
+  std::deque<double> written_sent_ms_;  // no-ack mode: send times of frames being written
+  double last_ack_ms_ = -1;             // the newest acknowledgement (any frame)
   struct RunAck {
     double ack_ms, bytes, sent_ms;
   };
-  std::deque<RunAck> run_;                     // back-to-back acks in a row
-  int app_limited_samples_ = 0;                // rate samples paced by the sender (kept if higher)
-  std::deque<double> rate_samples_;            // back-to-back delivery rates, bytes/s, newest last
-  double link_rate_ = 0;                       // their median, bytes/s (0 = none yet)
-  double next_cloud_ms_ = 0;  // the cloud share allows the next cloud frame from then
+  std::deque<RunAck> run_;           // back-to-back acks in a row
+  int app_limited_samples_ = 0;      // rate samples paced by the sender (kept if higher)
+  std::deque<double> rate_samples_;  // back-to-back delivery rates, bytes/s, newest last
+  double link_rate_ = 0;             // their median, bytes/s (0 = none yet)
+  double next_cloud_ms_ = 0;         // the cloud share allows the next cloud frame from then
   double period_start_ = -1;
   // this period
   int period_frames_ = 0, period_sent_ = 0, period_skipped_ = 0;
