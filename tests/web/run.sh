@@ -6,7 +6,6 @@
 #   tests/web/run.sh build/server/grasplab            everything
 #   GRASPLAB_WEB_ONLY=unit tests/web/run.sh BIN       unit tests only
 #   GRASPLAB_SERVE_ARGS="--sim-speed 2" ...           extra flags for grasplab serve
-#   GRASPLAB_WEB_SLOWNET=1 tests/web/run.sh BIN        also the throttled-connection test
 # Exit code 0 = all passed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -27,13 +26,8 @@ echo "== web browser tests (artefacts in $GRASPLAB_WEB_ARTIFACTS) =="
 # a file that hangs is stopped after 7 minutes
 failed=0
 files=(tests/web/researcher.test.mjs tests/web/objects.test.mjs tests/web/learning.test.mjs tests/web/crowd.test.mjs
-  tests/web/platforms.test.mjs tests/web/journey.test.mjs tests/web/nginx.test.mjs)
-# The throttled-connection test (issue 19) is not reliable yet: on a quiet
-# machine (unthrottled >= 10 fps, so the absolute bounds apply) the page got
-# 9.4-10.0 fps at 2 Mbit/s: the controller sits at its floor (10 fps) because
-# the link it measures through the throttling proxy is 1.2-1.5 Mbit/s and the
-# clouds take up to a quarter of it. Run it with GRASPLAB_WEB_SLOWNET=1.
-[[ -n "${GRASPLAB_WEB_SLOWNET:-}" ]] && files+=(tests/web/slownet.test.mjs)
+  tests/web/platforms.test.mjs tests/web/journey.test.mjs tests/web/nginx.test.mjs
+  tests/web/slownet.test.mjs)
 for f in "${files[@]}"; do
   echo "-- $f"
   timeout --signal=TERM --kill-after=20 420 node --test "$f" || failed=1
