@@ -3,11 +3,10 @@
 # (normal and sanitizer builds), runs every test. Exit code 0 = all passed.
 #   deploy/test.sh            everything
 #   GRASPLAB_SKIP_SANITIZE=1  skip the ASan+UBSan build
-#   GRASPLAB_ASAN_ALL=1       the ASan stage also builds and runs the live,
-#                             server and bots suites (threads, untrusted input)
 #   GRASPLAB_TSAN=1           a ThreadSanitizer build of the live, lab and
-#                             storage concurrency tests
-# (the last two are opt-in until their CI time is measured: issue 17)
+#                             storage concurrency tests (opt-in: OSMesa's
+#                             uninstrumented threads still need suppressions,
+#                             issue 17)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -32,18 +31,17 @@ tests/web/run.sh build/server/grasplab
 echo "web tests: $((SECONDS - start)) s"
 
 if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
-  echo "== sanitizer build (ASan + UBSan): core, sim, perception, storage, live-lab, learning and trials tests =="
+  echo "== sanitizer build (ASan + UBSan): every suite =="
   # Debug + GRASPLAB_SANITIZE compiles at -O1 -g1 (CMakeLists.txt): ASan's
   # recommended setting (at -O0 single trials tests took 90-570 s).
   cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_SANITIZE=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
+  # every suite: the threaded code (live workers and sessions, the live
+  # lab, the HTTP server) and the parsers of untrusted input (protocol,
+  # HTTP, archives, recordings) included
   asan_targets=(core_tests core_pcd_tests sim_tests sim_perception_tests storage_tests lab_tests
-    learning_tests trials_tests)
-  asan_suites='core|core_pcd|sim|sim_perception|storage|lab|learning|trials'
-  if [[ -n "${GRASPLAB_ASAN_ALL:-}" ]]; then
-    asan_targets+=(live_tests server_tests bots_tests)
-    asan_suites+='|live|server|bots'
-  fi
+    learning_tests trials_tests live_tests server_tests bots_tests)
+  asan_suites='core|core_pcd|sim|sim_perception|storage|lab|learning|trials|live|server|bots'
   start=$SECONDS
   cmake --build build-asan -j "$jobs" --target "${asan_targets[@]}"
   echo "asan build: $((SECONDS - start)) s"
