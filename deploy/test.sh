@@ -3,10 +3,8 @@
 # (normal and sanitizer builds), runs every test. Exit code 0 = all passed.
 #   deploy/test.sh            everything
 #   GRASPLAB_SKIP_SANITIZE=1  skip the ASan+UBSan build
-#   GRASPLAB_TSAN=1           a ThreadSanitizer build of the live, lab and
-#                             storage concurrency tests (opt-in: OSMesa's
-#                             uninstrumented threads still need suppressions,
-#                             issue 17)
+#   GRASPLAB_SKIP_TSAN=1      skip the ThreadSanitizer build of the live, lab,
+#                             storage and hashing concurrency tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -62,14 +60,17 @@ if [[ -z "${GRASPLAB_SKIP_SANITIZE:-}" ]]; then
   echo "asan tests: $((SECONDS - start)) s"
 fi
 
-if [[ -n "${GRASPLAB_TSAN:-}" ]]; then
+if [[ -z "${GRASPLAB_SKIP_TSAN:-}" ]]; then
   echo "== ThreadSanitizer build: live, lab and storage concurrency tests =="
+  # set before the build: test discovery runs the binaries, and at exit
+  # OpenNI 2 (through PCL) trips TSan; tests/tsan.supp names only libraries
+  # that are not instrumented (Mesa's llvmpipe threads, OpenNI 2)
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tests/tsan.supp"
   cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DGRASPLAB_TSAN=ON \
     -DGRASPLAB_BUILD_BENCH=OFF >/dev/null
   start=$SECONDS
   cmake --build build-tsan -j "$jobs" --target live_tests lab_tests storage_tests server_tests
   echo "tsan build: $((SECONDS - start)) s"
-  export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
   start=$SECONDS
   # the threaded parts: environment workers and sessions, the live lab,
   # DbWriter and concurrent stores, the hashing pool and login limiter

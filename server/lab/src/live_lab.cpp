@@ -248,11 +248,17 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     }
     auto env = std::make_unique<Env>();
     env->worker = std::move(*worker);
-    // the lab hears every session end of this environment (slot over on the worker)
+    // the lab hears every session end of this environment (slot over on the
+    // worker). Handled on the control thread, not in the callback: the worker
+    // calls its listeners under its listener lock, and `mu` is held here
+    // while listeners are added (lock order: mu, then the listener lock).
     std::weak_ptr<Impl> weak = weak_from_this();
     env->lab_listener = env->worker->add_listener([weak, environment_id](const std::string& msg) {
       if (!is_type(msg, "session_end")) return;
-      if (auto self = weak.lock()) self->on_worker_session_end(environment_id, msg);
+      if (auto self = weak.lock())
+        self->post_control([weak, environment_id, msg] {
+          if (auto s = weak.lock()) s->on_worker_session_end(environment_id, msg);
+        });
     });
     Env* raw = env.get();
     envs.emplace(environment_id, std::move(env));
@@ -261,30 +267,33 @@ struct LiveLab::Impl : std::enable_shared_from_this<LiveLab::Impl> {
     return raw;
   }
 
-  // Worker thread: a session ended on the environment (its deadline, or
-  // ended by us). When it was still bound, the App stores the end.
+  // Control thread: a session ended on the environment (its deadline, or
+  // ended by us). When it is still bound, the App stores the end. The
+  // event's completion code names the session: by now the environment may
+  // be bound to the next participant, whose session must not end with it.
   void on_worker_session_end(std::int64_t environment_id, const std::string& msg) {
     std::optional<std::int64_t> session;
-    std::string code;
+    std::string code, ended_code;
     bool aborted = false;
+    try {
+      const json j = json::parse(msg);
+      aborted = j.value("reason", "") == "aborted";
+      ended_code = j.value("completion_code", "");
+    } catch (...) {
+    }
     {
       std::lock_guard lock(mu);
       auto it = envs.find(environment_id);
       if (it == envs.end() || !it->second->session_id) return;  // ended by us: already handled
+      if (!ended_code.empty() && it->second->completion_code != ended_code) return;
       session = it->second->session_id;
       code = it->second->completion_code;
       it->second->session_id.reset();
       it->second->completion_code.clear();
     }
-    try {
-      aborted = json::parse(msg).value("reason", "") == "aborted";
-    } catch (...) {
-    }
-    post_control([this, session, code, aborted] {
-      if (auto st = app.finish_participant_session(*session, code, aborted); !st)
-        log("live lab: ending session " + std::to_string(*session) +
-            " failed: " + st.error().to_string());
-    });
+    if (auto st = app.finish_participant_session(*session, code, aborted); !st)
+      log("live lab: ending session " + std::to_string(*session) +
+          " failed: " + st.error().to_string());
   }
 
   // App (HTTP handler thread): a participant session ends; end its live part.
