@@ -26,7 +26,7 @@ bool has_id(const std::string& t) {
   return t != "auth_sessions" && t != "password_resets" && t != "condition_assignments" &&
          t != "study_participants" && t != "demonstration_ground_truth" &&
          t != "library_object_files" && t != "library_object_previews" &&
-         t != "object_set_members";
+         t != "object_set_members" && t != "environment_leases";
 }
 
 Result<std::vector<TableCount>> sqlite_counts(detail::Db& db) {
@@ -126,6 +126,7 @@ const std::vector<std::string>& lab_tables() {
       "conditions",
       "condition_assignments",
       "environments",
+      "environment_leases",
       "slots",
       "appointments",
       "participant_links",

@@ -6,6 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <set>
+
+#include <sqlite3.h>
 
 #include "storage_test_util.hpp"
 
@@ -29,6 +32,33 @@ class AdminTest : public ::testing::Test {
   TestDb sqlite_{Backend::sqlite, "pilot.db"};
   TestDb pg_{Backend::postgresql};
 };
+
+// The copy moves every table of the schema: lab_tables() is the list of
+// the latest schema's tables (a new migration's table must join it, or
+// `admin copy` would leave its rows behind).
+TEST(AdminTables, TheCopysTablesAreTheSchemasTables) {
+  TestDb db{Backend::sqlite, "tables.db"};
+  auto s = db.open();
+  ASSERT_NE(s, nullptr);
+  s.reset();
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(
+      sqlite3_open_v2(db.dir().file("tables.db").c_str(), &raw, SQLITE_OPEN_READONLY, nullptr),
+      SQLITE_OK);
+  std::set<std::string> schema;
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw,
+                               "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT "
+                               "LIKE 'sqlite_%' AND name != 'schema_migrations'",
+                               -1, &st, nullptr),
+            SQLITE_OK);
+  while (sqlite3_step(st) == SQLITE_ROW)
+    schema.insert(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)));
+  sqlite3_finalize(st);
+  sqlite3_close(raw);
+  const std::set<std::string> copied(lab_tables().begin(), lab_tables().end());
+  EXPECT_EQ(copied, schema);
+}
 
 TEST_F(AdminTest, StatusReportsVersionAndCountsWithoutMigrating) {
   auto empty = store_status(pg_.location());
