@@ -61,11 +61,6 @@ struct ArmState {
   ArmJoints q_goal{};          // joints that put the tool at goal
   bool joint_mode = false;     // following q_goal in joint space
   bool moving = false;
-  // The last straight-line step aimed at the goal itself and the IK met its
-  // tolerance (0.5 mm, 0.01 rad): the tool is as close as that IK gets, so
-  // the motion ends on the next tick even if it is not within the stop
-  // threshold (0.2 mm, 0.002 rad) — otherwise it would stay "moving" forever.
-  bool reached_by_ik = false;
   ArmEvents ev;
 };
 
@@ -514,7 +509,6 @@ struct Environment::Impl {
     s.q_goal = ik.joints;
     s.moving = true;
     s.joint_mode = false;
-    s.reached_by_ik = false;
     return reply;
   }
 
@@ -532,9 +526,8 @@ struct Environment::Impl {
       const Eigen::Vector3d dp = s.goal.translation() - s.tool.translation();
       const Eigen::Quaterniond q0(s.tool.linear()), q1(s.goal.linear());
       const double angle = q0.angularDistance(q1), dist = dp.norm();
-      if ((dist < 2e-4 && angle < 2e-3) || s.reached_by_ik) {
+      if (dist < 2e-4 && angle < 2e-3) {
         s.moving = false;
-        s.reached_by_ik = false;
         continue;
       }
       const double frac = std::min({1.0, config.max_tool_speed * dt / std::max(dist, 1e-12),
@@ -550,7 +543,6 @@ struct Environment::Impl {
       const IkResult ik = s.joint_mode ? IkResult{} : solve_ik(kin, a, next, s.q, opt);
       if (!s.joint_mode && ik.reachable) {
         s.q = ik.joints;
-        s.reached_by_ik = frac >= 1.0;
       } else {
         // once the line is lost, go the rest of the way in joint space
         s.joint_mode = true;

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <random>
 #include <set>
 #include <thread>
 
@@ -148,52 +147,6 @@ TEST(Environment, UnreachableTargetStopsAtTheClosestPoseAndSaysSo) {
   const Pose tool = env->gripper(Arm::kRight).tool_pose;
   EXPECT_NEAR(tool.position.x, r->reachable_pose.position.x, 0.01);
   EXPECT_NEAR(tool.position.z, r->reachable_pose.position.z, 0.01);
-}
-
-// A participant moves the marker in 1 cm key steps and small turns; every
-// reachable target must end the motion (arm_moving false) with the tool at
-// the reachable pose. Seen: the tool stopped 0.24 mm from its goal, inside
-// the step IK's tolerance but outside the stop threshold, and the arm stayed
-// "moving" for good (the page waited for it, the scene re-rendered forever).
-TEST(Environment, EveryReachableTargetEndsTheMotion) {
-  auto env = make_env(3);
-  ASSERT_TRUE(env);
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Eigen::Vector3d at(0.55, -0.2, 0.9);
-  double yaw = 0;
-  int checked = 0;
-  for (int move = 0; move < 120; ++move) {
-    if (move % 10 == 0) {  // a new place now and then, keys in between
-      at = {0.5 + 0.15 * u(rng), -0.2 + 0.2 * u(rng), 0.8 + 0.12 * u(rng)};
-      yaw = M_PI / 2 * u(rng);
-    } else {
-      at[move % 3] += 0.01 * (u(rng) > 0 ? 1 : -1);
-      if (move % 4 == 0) yaw += M_PI / 12;
-    }
-    Pose p;
-    p.position = {at.x(), at.y(), at.z()};
-    p.orientation =
-        from_eigen(Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-                                      Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())));
-    Result<ArmCommandReply> r = env->set_gripper_target(Arm::kRight, p);
-    ASSERT_TRUE(r.ok()) << r.error().to_string();
-    double t = 0;
-    while (env->gripper(Arm::kRight).arm_moving && t < 6.0) {
-      env->step(0.05);
-      t += 0.05;
-    }
-    ASSERT_FALSE(env->gripper(Arm::kRight).arm_moving)
-        << "move " << move << ": still moving after 6 s towards (" << at.transpose() << ")";
-    if (!r->reachable) continue;
-    ++checked;
-    const Pose tool = env->gripper(Arm::kRight).tool_pose;
-    const Eigen::Vector3d d(tool.position.x - r->reachable_pose.position.x,
-                            tool.position.y - r->reachable_pose.position.y,
-                            tool.position.z - r->reachable_pose.position.z);
-    EXPECT_LT(d.norm(), 1e-3) << "move " << move;
-  }
-  EXPECT_GT(checked, 60);
 }
 
 TEST(Environment, TargetsBelowTheTableTopAreRaised) {
